@@ -1,0 +1,242 @@
+"""The SUMO highway env: API conventions, observation, executor behaviours, collisions, determinism."""
+
+import gymnasium as gym
+import libsumo
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+from stable_baselines3.common.vec_env import SubprocVecEnv
+
+from toolkit.errors import ToolkitError
+from toolkit.highway import ENV_ID, HighwayConfig, LowLevelAction, Maneuver
+from toolkit.highway.env import LANE_WIDTH, HighwayEnv
+from toolkit.highway.simulation import EGO_ID
+
+STRAIGHT_S = 100.0  # loop coordinate on the lower straight (s in [-400, 400] m runs along +x at y = -400)
+
+
+def run(env, action, decisions, **reset_kwargs):
+    env.reset(**reset_kwargs)
+    infos = []
+    for _ in range(decisions):
+        _, _, terminated, truncated, info = env.step(action)
+        infos.append(info)
+        if terminated or truncated:
+            break
+    return infos
+
+
+def test_gymnasium_and_sb3_checkers_pass(make_highway):
+    env = make_highway()
+    gym_check_env(env.unwrapped, skip_render_check=True)
+    env.close()
+    env = HighwayEnv()
+    try:
+        sb3_check_env(env, warn=True)
+    finally:
+        env.close()
+
+
+def test_defaults_are_the_thesis_settings(make_highway):
+    env = make_highway().unwrapped
+    cfg = env.config
+    assert (cfg.lanes, cfg.ego.max_speed, cfg.traffic.npv_count) == (3, 36.0, (15, 20))
+    assert (cfg.step_length, cfg.decision_period, cfg.episode_duration, cfg.max_decisions) == (0.2, 1.0, 60.0, 60)
+    assert env.observation_space.shape == (7, 5)
+    assert env.action_space.n == 3
+    _, info = env.reset(seed=3)
+    assert 15 <= info["npv_count"] <= 20
+
+
+def test_observation_matches_sumo_states_across_the_seam(make_highway):
+    env = make_highway().unwrapped
+    length = 0.0
+    env.reset(seed=0)
+    length = env.sim.geometry.length
+    # ego 10 m before the lap seam; one NPV 30 m ahead (past the seam), one 20 m behind in the next lane
+    npvs = [{"offset": 30.0, "lane": 1, "speed": 25.0}, {"offset": -20.0, "lane": 2, "speed": 30.0}]
+    obs, _ = env.reset(seed=0, options={"ego_s": length - 10.0, "ego_lane": 1, "ego_speed": 25.0, "npvs": npvs})
+    ego_xy = np.array(libsumo.vehicle.getPosition(EGO_ID))
+    rows = obs[1:3]
+    assert rows[:, 0].tolist() == [1.0, 1.0]
+    assert np.all(obs[3:] == 0.0)  # zero rows when fewer vehicles are seen
+    for row in rows:
+        # the seam lies on a straight along +x, so road-frame offsets equal world offsets there
+        match = [
+            v for v in ("npv0", "npv1")
+            if abs((libsumo.vehicle.getPosition(v)[0] - ego_xy[0]) / 100 - row[1]) < 5e-3
+        ]
+        assert len(match) == 1, row
+        v = match[0]
+        world = np.array(libsumo.vehicle.getPosition(v)) - ego_xy
+        # SUMO scales lane positions to the edge length, so inner lanes read up to ~1% short
+        assert row[1] == pytest.approx(world[0] / 100, rel=1e-2)
+        assert row[2] == pytest.approx(world[1] / 100, abs=1e-3)  # heading +x, so left is +y
+        assert row[3] == pytest.approx(
+            (libsumo.vehicle.getSpeed(v) - libsumo.vehicle.getSpeed(EGO_ID)) / 20, abs=1e-4
+        )
+    assert rows[0, 1] == pytest.approx(-0.20, abs=2e-3)  # nearest first: 20 m behind,
+    assert rows[1, 1] == pytest.approx(0.30, abs=2e-3)  # then 30 m ahead, across the seam
+    assert obs[0, 2] == pytest.approx(LANE_WIDTH / 100, abs=1e-4)  # ego row is absolute: lane 1 centre
+
+
+def test_keep_lane_behind_slower_leader_holds_a_safe_gap(make_highway):
+    env = make_highway().unwrapped
+    npvs = [{"offset": 60.0, "lane": 0, "speed": 15.0}]
+    env.reset(seed=1, options={"ego_s": STRAIGHT_S, "ego_lane": 0, "ego_speed": 30.0, "npvs": npvs})
+    libsumo.vehicle.setLaneChangeMode("npv0", 0)  # the leader would otherwise move left to go faster
+    gaps = []
+    for _ in range(60):
+        _, _, terminated, truncated, info = env.step(Maneuver.KEEP_LANE)
+        leader, gap = libsumo.vehicle.getLeader(EGO_ID, 200.0)
+        assert not info["collision"]
+        gaps.append(gap + libsumo.vehicle.getMinGap(EGO_ID))
+        if terminated or truncated:
+            break
+    assert truncated and not terminated
+    assert leader == "npv0"
+    assert min(gaps) > 5.0
+    speed = info["speed"]
+    assert speed == pytest.approx(15.0, abs=0.5)  # settles at the leader's speed...
+    assert gaps[-1] == pytest.approx(5.0 + 1.5 * speed, abs=2.0)  # ...at the 1.5 s time headway
+
+
+def test_overtake_changes_to_the_left_lane(make_highway):
+    env = make_highway().unwrapped
+    npvs = [{"offset": 70.0, "lane": 0, "speed": 18.0}]
+    infos = run(env, Maneuver.OVERTAKE, 8, seed=2,
+                options={"ego_s": STRAIGHT_S, "ego_lane": 0, "ego_speed": 30.0, "npvs": npvs})
+    assert sum(i["lane_changes_left"] for i in infos) == 1
+    assert infos[-1]["lane_index"] == 1
+    assert not any(i["collision"] for i in infos)
+    assert libsumo.vehicle.getLateralLanePosition(EGO_ID) == pytest.approx(0.0, abs=0.05)  # change completed
+
+
+def test_overtake_without_leader_is_cruise_control(make_highway):
+    env = make_highway().unwrapped
+    infos = run(env, Maneuver.OVERTAKE, 15, seed=2, options={"ego_lane": 0, "ego_speed": 25.0, "npvs": []})
+    assert all(i["lane_index"] == 0 for i in infos)
+    assert infos[-1]["speed"] > 35.0
+
+
+def test_rightmost_reaches_lane_zero_one_change_at_a_time(make_highway):
+    env = make_highway().unwrapped
+    infos = run(env, Maneuver.RIGHTMOST, 15, seed=3, options={"ego_lane": 2, "ego_speed": 30.0, "npvs": []})
+    lanes = [i["lane_index"] for i in infos]
+    assert lanes[-1] == 0
+    assert sum(i["lane_changes_right"] for i in infos) == 2
+    first, second = lanes.index(1), lanes.index(0)
+    # each change takes 3 s and the next starts 1 s after the previous ends
+    assert second - first >= 4
+
+
+def test_low_level_faster_into_a_leader_collides_and_terminates(make_highway):
+    env = make_highway(actions="low-level").unwrapped
+    assert env.action_space.n == 5
+    npvs = [{"offset": 40.0, "lane": 1, "speed": 12.0}]
+    infos = run(env, LowLevelAction.FASTER, 20, seed=4,
+                options={"ego_s": STRAIGHT_S, "ego_lane": 1, "ego_speed": 32.0, "npvs": npvs})
+    last = infos[-1]
+    assert last["collision"] and last["collided_with"] == "npv0"
+    assert last["reward_components"]["collision"] == -1.0
+    assert len(infos) < 20  # terminated early
+
+
+def test_low_level_lane_change_into_a_neighbour_is_a_side_collision(make_highway):
+    env = make_highway(actions="low-level").unwrapped
+    npvs = [{"offset": 0.0, "lane": 1, "speed": 25.0}]  # alongside, one lane to the left
+    infos = run(env, LowLevelAction.LANE_LEFT, 6, seed=5,
+                options={"ego_s": STRAIGHT_S, "ego_lane": 0, "ego_speed": 25.0, "npvs": npvs})
+    assert infos[-1]["collision"] and infos[-1]["collided_with"] == "npv0"
+
+
+def test_maneuver_overtake_waits_for_a_free_left_lane(make_highway):
+    env = make_highway().unwrapped
+    npvs = [{"offset": 60.0, "lane": 0, "speed": 15.0}, {"offset": 0.0, "lane": 1, "speed": 20.0}]
+    infos = run(env, Maneuver.OVERTAKE, 1, seed=5,
+                options={"ego_s": STRAIGHT_S, "ego_lane": 0, "ego_speed": 20.0, "npvs": npvs})
+    assert infos[0]["lane_changes_left"] == 0 and not infos[0]["collision"]
+
+
+def test_reward_components_and_weights(make_highway):
+    env = make_highway(style="aggressive").unwrapped
+    env.reset(seed=6, options={"ego_lane": 0, "ego_speed": 36.0, "npvs": []})
+    _, reward, _, _, info = env.step(Maneuver.KEEP_LANE)
+    c = info["reward_components"]
+    assert c["right_lane"] == pytest.approx(0.1)  # rightmost lane: maximum
+    assert c["high_speed"] == pytest.approx(0.1, abs=1e-3)  # 36 m/s: top of the 30–36 range
+    assert reward == pytest.approx(0.8 * c["high_speed"])  # aggressive: 0 / 0.8 / 0 (Table 3.3)
+    env.reset(seed=6, options={"ego_lane": 2, "ego_speed": 33.0, "npvs": []})
+    _, _, _, _, info = env.step(Maneuver.KEEP_LANE)
+    assert info["reward_components"]["right_lane"] == 0.0  # leftmost lane: 0
+
+
+def test_same_seed_same_trajectory_other_seed_differs(make_highway):
+    env = make_highway().unwrapped
+    actions = np.random.default_rng(0).integers(3, size=60)
+
+    def trajectory(seed):
+        obs, _ = env.reset(seed=seed)
+        out = [obs]
+        for a in actions:
+            obs, _, terminated, truncated, _ = env.step(int(a))
+            out.append(obs)
+            if terminated or truncated:
+                break
+        return np.array(out)
+
+    a, b, c = trajectory(11), trajectory(11), trajectory(12)
+    assert a.shape == b.shape and np.array_equal(a, b)
+    assert a.shape != c.shape or not np.array_equal(a, c)
+
+
+def test_second_env_in_one_process_is_refused(make_highway):
+    env = make_highway()
+    env.reset(seed=0)
+    other = HighwayEnv()
+    with pytest.raises(RuntimeError, match="SubprocVecEnv"):
+        other.reset(seed=0)
+
+
+def test_subproc_vec_env_steps_independently():
+    venv = SubprocVecEnv([lambda: gym.make(ENV_ID) for _ in range(2)], start_method="fork")
+    try:
+        venv.seed(100)
+        obs = venv.reset()
+        assert obs.shape == (2, 7, 5)
+        assert not np.array_equal(obs[0], obs[1])
+        for _ in range(5):
+            obs, _, _, infos = venv.step(np.array([Maneuver.KEEP_LANE, Maneuver.RIGHTMOST]))
+        assert infos[0]["maneuver_name"] == "keep_lane" and infos[1]["maneuver_name"] == "rightmost"
+        assert infos[0]["time"] == pytest.approx(5.0) and infos[1]["time"] == pytest.approx(5.0)
+    finally:
+        venv.close()
+
+
+def test_render_gives_an_rgb_image(make_highway):
+    env = make_highway(render_mode="rgb_array")
+    env.reset(seed=0)
+    env.step(0)
+    frame = env.render()
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
+    assert frame.std() > 5  # not blank
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"style": "reckless"}, "unknown style"),
+        ({"actions": "continuous"}, "unknown action space"),
+        ({"config": {"lanes": 3, "no_such_key": 1}}, "unknown config key"),
+        ({"config": {"episode_duration": -5}}, "must be positive"),
+    ],
+)
+def test_bad_config_is_refused_with_a_clear_message(kwargs, message):
+    with pytest.raises(ToolkitError, match=message):
+        HighwayEnv(**kwargs)
+
+
+def test_config_from_dict_builds_nested_values():
+    cfg = HighwayConfig.from_dict({"style": "comfort", "traffic": {"npv_count": [5, 6]}})
+    assert cfg.reward_weights.collision == 30.0 and cfg.traffic.npv_count == (5, 6)

@@ -1,0 +1,39 @@
+"""Traffic statistics the thesis describes (§3.1.1, Table 3.2), measured on the real simulation."""
+
+import numpy as np
+
+from toolkit.highway import Maneuver
+from toolkit.highway.env import HighwayEnv
+
+
+def vehicles_ahead(env: HighwayEnv, max_distance: float = 100.0) -> int:
+    tr = env.traffic
+    others = np.arange(len(tr.ids)) != tr.ego
+    dx = env.sim.geometry.wrap(tr.s - tr.s[tr.ego])
+    return int(((dx > 0) & (dx <= max_distance) & others).sum())
+
+
+def test_traffic_density_and_lane_dependent_speeds_last_the_episode():
+    env = HighwayEnv()
+    ahead_at_start, end_speeds, end_counts = [], {0: [], 1: [], 2: []}, np.zeros(3)
+    seeds = range(8)
+    try:
+        for seed in seeds:
+            _, info = env.reset(seed=seed)
+            assert 15 <= info["npv_count"] <= 20
+            ahead_at_start.append(vehicles_ahead(env))
+            for _ in range(60):
+                _, _, terminated, truncated, _ = env.step(Maneuver.KEEP_LANE)
+                if terminated or truncated:
+                    break
+            tr = env.traffic
+            for i in np.flatnonzero(np.arange(len(tr.ids)) != tr.ego):
+                end_speeds[int(tr.lane[i])].append(tr.vx[i])
+                end_counts[tr.lane[i]] += 1
+    finally:
+        env.close()
+    # §3.1.1: "about 7 to 8 vehicles ahead of the EV in a 0–100 m range"
+    assert 6.0 <= np.mean(ahead_at_start) <= 9.0
+    mean_speed = [np.mean(end_speeds[k]) for k in range(3)]
+    assert mean_speed[0] < mean_speed[1] < mean_speed[2]  # slower on the right, faster on the left
+    assert np.all(end_counts / len(seeds) >= 3.0)  # traffic has not all drifted into one lane

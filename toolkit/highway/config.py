@@ -1,0 +1,152 @@
+"""Typed configuration of the SUMO highway environment; defaults are the thesis's (ch. 3)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields, is_dataclass, replace
+from pathlib import Path
+from typing import Any, Literal
+
+from toolkit.errors import ToolkitError
+
+SUMO_NETS = Path(__file__).resolve().parents[2] / "sumo_nets"
+
+ActionSpaceName = Literal["maneuver", "low-level"]
+ACTION_SPACES: tuple[str, ...] = ("maneuver", "low-level")
+
+
+@dataclass(frozen=True)
+class RewardWeights:
+    """Weights of Eq. 3.4, R = c_coll·R_coll + c_rml·R_rml + c_hs·R_hs (R_coll ∈ {−1, 0})."""
+
+    collision: float
+    high_speed: float
+    right_lane: float
+
+
+# Thesis Table 3.3 (columns: collision, speed, right lane).
+STYLES: dict[str, RewardWeights] = {
+    "comfort": RewardWeights(collision=30.0, high_speed=0.0, right_lane=0.8),
+    "standard": RewardWeights(collision=3.0, high_speed=0.4, right_lane=0.2),
+    "aggressive": RewardWeights(collision=0.0, high_speed=0.8, right_lane=0.0),
+}
+
+
+def style_weights(style: str) -> RewardWeights:
+    try:
+        return STYLES[style]
+    except KeyError:
+        raise ToolkitError(f"unknown style {style!r}; choose one of {', '.join(STYLES)}") from None
+
+
+@dataclass(frozen=True)
+class TrafficConfig:
+    npv_count: tuple[int, int] = (15, 20)  # §3.1.1: 15–20 NPVs drawn per episode
+    lane_speeds: tuple[float, ...] = (20.0, 25.0, 30.0)  # Table 3.2 speed levels, SUMO lane 0 (right) first
+    speed_factor_std: float = 0.05  # per-vehicle spread of the desired speed around its lane's level
+    # Placement window around the ego [m]; with 15-20 NPVs it gives §3.1.1's "7 to 8 vehicles ahead of the
+    # EV in a 0–100 m range": 8.1 at t = 0 over seeds 0-99 (checked by tests/test_highway_traffic.py).
+    spawn_window: tuple[float, float] = (-50.0, 170.0)
+    min_spacing: float = 20.0  # [m] between placement slots on a lane: 5 m car + 2.5 m minGap + IDM headway
+    ego_clearance: float = 25.0  # [m] no NPV placed closer than this ahead/behind the ego on its lane
+
+
+@dataclass(frozen=True)
+class EgoConfig:
+    max_speed: float = 36.0  # §3.1.1: 130 km/h
+    max_accel: float = 3.0  # [m/s²] highway-env IDM COMFORT_ACC_MAX
+    max_decel: float = 6.0  # [m/s²] highway-env ACC_MAX (braking bound of the executor)
+    time_headway: float = 1.5  # [s] ACC safe time gap (§3.1.3 "keeps a safe time headway")
+    standstill_gap: float = 5.0  # [m] ACC gap at standstill
+    # Constant-time-gap ACC gains (a = k_gap·e_gap + k_rel·Δv), damping ratio ≈ 0.8.
+    acc_gap_gain: float = 0.2
+    acc_speed_gain: float = 0.7
+    cruise_gain: float = 0.5  # [1/s] speed-error gain of cruise control
+    lane_change_duration: float = 3.0  # [s] SUMO --lanechange.duration (notes: 3 s at ~1.07 m/s lateral)
+    rightmost_wait: float = 1.0  # [s] §3.1.3: change right, wait one second, repeat
+    overtake_trigger_distance: float = 100.0  # [m] a leader this close counts as "ahead" (§3.1.2 x range)
+    low_level_speeds: tuple[float, ...] = (20.0, 24.0, 28.0, 32.0, 36.0)  # Table 3.2: Cont(20, 36)
+    initial_speed: float | None = None  # None: the ego starts at its lane's traffic speed
+
+
+@dataclass(frozen=True)
+class ObservationConfig:
+    vehicles_count: int = 7  # §3.1.2: the EV and its V = 6 closest vehicles
+    features: tuple[str, ...] = ("presence", "x", "y", "vx", "vy")  # §3.1.2: highway-env kinematics
+    position_range: float = 100.0  # §3.1.2: x, y normalized from [−100, 100]
+    velocity_range: float = 20.0  # §3.1.2: vx, vy normalized from [−20, 20]
+    perception_distance: float = 200.0  # [m] highway-env PERCEPTION_DISTANCE = 5·MAX_SPEED
+    clip: bool = True
+
+
+@dataclass(frozen=True)
+class HighwayConfig:
+    lanes: int = 3  # §3.1.1
+    step_length: float = 0.2  # [s] §3.2: simulation at 5 Hz
+    decision_period: float = 1.0  # [s] §3.2: policy frequency 1 Hz
+    episode_duration: float = 60.0  # [s] §3.2: episodes of at most 60 s
+    style: str = "standard"
+    reward_weights: RewardWeights | None = None  # custom weights; None takes the style's (Table 3.3)
+    high_speed_range: tuple[float, float] = (30.0, 36.0)  # [m/s] §3.1.4 l_min, l_max of Eq. 3.8
+    dense_reward_scale: float = 0.1  # §3.1.4: dense rewards mapped to [0, 0.1]
+    actions: str = "maneuver"  # "maneuver" (Discrete 3, §3.1.3) or "low-level" (Discrete 5)
+    traffic: TrafficConfig = field(default_factory=TrafficConfig)
+    ego: EgoConfig = field(default_factory=EgoConfig)
+    observation: ObservationConfig = field(default_factory=ObservationConfig)
+    net_file: Path = SUMO_NETS / "highway.net.xml"
+    additional_files: tuple[Path, ...] = (SUMO_NETS / "highway.vtypes.xml", SUMO_NETS / "highway.routes.xml")
+
+    def __post_init__(self) -> None:
+        if self.reward_weights is None:
+            object.__setattr__(self, "reward_weights", style_weights(self.style))
+        elif self.style not in STYLES and self.style != "custom":
+            style_weights(self.style)
+        if self.actions not in ACTION_SPACES:
+            raise ToolkitError(f"unknown action space {self.actions!r}; choose one of {', '.join(ACTION_SPACES)}")
+        if len(self.traffic.lane_speeds) != self.lanes:
+            raise ToolkitError(f"traffic.lane_speeds needs one speed per lane ({self.lanes})")
+        for name in ("step_length", "decision_period", "episode_duration"):
+            if getattr(self, name) <= 0:
+                raise ToolkitError(f"{name} must be positive, got {getattr(self, name)}")
+        ratio = self.decision_period / self.step_length
+        if abs(ratio - round(ratio)) > 1e-9:
+            raise ToolkitError("decision_period must be a whole number of simulation steps")
+        lo, hi = self.traffic.npv_count
+        if not 0 <= lo <= hi:
+            raise ToolkitError(f"traffic.npv_count must satisfy 0 <= min <= max, got {self.traffic.npv_count}")
+        if self.high_speed_range[1] <= self.high_speed_range[0]:
+            raise ToolkitError("high_speed_range must be (l_min, l_max) with l_min < l_max")
+
+    @property
+    def substeps(self) -> int:
+        return round(self.decision_period / self.step_length)
+
+    @property
+    def max_decisions(self) -> int:
+        return round(self.episode_duration / self.decision_period)
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> HighwayConfig:
+        """Build from plain (e.g. JSON) values, refusing unknown keys with a clear message."""
+        return _update(cls(), values)
+
+    def with_updates(self, **values: Any) -> HighwayConfig:
+        return _update(self, values)
+
+
+def _update(obj: Any, values: dict[str, Any]) -> Any:
+    known = {f.name: f for f in fields(obj)}
+    changes: dict[str, Any] = {}
+    for key, value in values.items():
+        if key not in known:
+            raise ToolkitError(f"unknown config key {key!r} for {type(obj).__name__}; known: {', '.join(known)}")
+        current = getattr(obj, key)
+        if is_dataclass(current) and isinstance(value, dict):
+            value = _update(current, value)
+        elif key == "reward_weights" and isinstance(value, dict):
+            value = RewardWeights(**value)
+        elif isinstance(current, tuple) and isinstance(value, list):
+            value = tuple(value)
+        changes[key] = value
+    if "style" in changes and "reward_weights" not in changes and isinstance(obj, HighwayConfig):
+        changes["reward_weights"] = None
+    return replace(obj, **changes)

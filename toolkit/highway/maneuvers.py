@@ -1,0 +1,142 @@
+"""Behavior executor: turns the decision maker's action into TraCI speed and lane commands (§3.1.3).
+
+The agent decides at 1 Hz; the executor runs the chosen behavior every simulation step (5 Hz) until a
+different action is chosen, like the thesis's loop of Fig. 3.3. Speeds are commanded with
+``setSpeed(v + a·dt)`` under speed mode 0, so the acceleration is exactly the bounded command and SUMO adds
+no safety of its own (a bad decision can collide); lanes with ``changeLane`` under lane-change mode 0,
+executed over ``--lanechange.duration`` seconds.
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum
+
+import libsumo
+
+from toolkit.highway.config import HighwayConfig
+from toolkit.highway.simulation import EGO_ID, fast
+
+
+class Maneuver(IntEnum):
+    """The high-level action space of §3.1.3 (Discrete(3))."""
+
+    KEEP_LANE = 0
+    OVERTAKE = 1
+    RIGHTMOST = 2
+
+
+class LowLevelAction(IntEnum):
+    """highway-env's DiscreteMetaAction order (Discrete(5)), the thesis's low-level baseline [16]."""
+
+    LANE_LEFT = 0
+    IDLE = 1
+    LANE_RIGHT = 2
+    FASTER = 3
+    SLOWER = 4
+
+
+def action_names(actions: str) -> tuple[str, ...]:
+    enum = Maneuver if actions == "maneuver" else LowLevelAction
+    return tuple(m.name.lower() for m in enum)
+
+
+class BehaviorExecutor:
+    """Runs one maneuver (or low-level action) on the ego, one simulation step at a time."""
+
+    def __init__(self, config: HighwayConfig) -> None:
+        self.config = config
+        self.ego = config.ego
+        self.dt = config.step_length
+        self.low_level = config.actions == "low-level"
+        self.action = 0
+        self.lane_change_until = 0.0
+        self.target_speed_index = 0
+
+    def reset(self, speed: float) -> None:
+        libsumo.vehicle.setSpeedMode(EGO_ID, 0)
+        libsumo.vehicle.setLaneChangeMode(EGO_ID, 0)
+        self.min_gap = libsumo.vehicle.getMinGap(EGO_ID)
+        self.action = 0
+        self.lane_change_until = -1.0
+        self.rightmost_ready_at = 0.0
+        levels = self.ego.low_level_speeds
+        self.target_speed_index = min(range(len(levels)), key=lambda i: abs(levels[i] - speed))
+
+    def set_action(self, action: int, now: float) -> None:
+        if self.low_level:
+            self._set_low_level(LowLevelAction(action), now)
+        elif action == Maneuver.RIGHTMOST and self.action != Maneuver.RIGHTMOST:
+            self.rightmost_ready_at = now
+        self.action = int(action)
+
+    def apply(self, now: float, speed: float, lane: int) -> None:
+        """Issue this simulation step's commands; call right before ``simulationStep``."""
+        if self.low_level:
+            target = self.ego.low_level_speeds[self.target_speed_index]
+            self._command_speed(speed, self.ego.cruise_gain * (target - speed))
+            return
+        leader = fast.vehicle_getLeader(EGO_ID, self.ego.overtake_trigger_distance)
+        if self.action == Maneuver.OVERTAKE:
+            if leader[0] and lane < self.config.lanes - 1 and not self._changing(now):
+                self._change_lane(lane + 1, now, check=True)
+            self._command_speed(speed, self._cruise(speed))
+            return
+        if (
+            self.action == Maneuver.RIGHTMOST
+            and lane > 0
+            and not self._changing(now)
+            and now >= self.rightmost_ready_at
+            and self._change_lane(lane - 1, now, check=True)
+        ):
+            self.rightmost_ready_at = self.lane_change_until + self.ego.rightmost_wait
+        self._command_speed(speed, self._acc(speed, leader))
+
+    # --- longitudinal control -------------------------------------------------------------------
+    def _cruise(self, speed: float) -> float:
+        return self.ego.cruise_gain * (self.ego.max_speed - speed)
+
+    def _acc(self, speed: float, leader: tuple[str, float]) -> float:
+        """Constant-time-gap ACC: follow a leader at the safe headway, otherwise cruise at max speed."""
+        accel = self._cruise(speed)
+        if leader[0]:
+            gap = leader[1] + self.min_gap  # SUMO's gap excludes the ego's minGap
+            desired = self.ego.standstill_gap + self.ego.time_headway * speed
+            closing = fast.vehicle_getSpeed(leader[0]) - speed
+            accel = min(accel, self.ego.acc_gap_gain * (gap - desired) + self.ego.acc_speed_gain * closing)
+        return accel
+
+    def _command_speed(self, speed: float, accel: float) -> None:
+        accel = min(max(accel, -self.ego.max_decel), self.ego.max_accel)
+        new_speed = min(max(speed + accel * self.dt, 0.0), self.ego.max_speed)
+        fast.vehicle_setSpeed(EGO_ID, new_speed)
+
+    # --- lateral control ------------------------------------------------------------------------
+    def _changing(self, now: float) -> bool:
+        return now < self.lane_change_until
+
+    def _change_lane(self, target: int, now: float, check: bool) -> bool:
+        """Start a lane change; with ``check`` only if no vehicle is alongside in the target lane."""
+        if not 0 <= target < self.config.lanes:
+            return False
+        if check and self._blocked(target > libsumo.vehicle.getLaneIndex(EGO_ID)):
+            return False
+        libsumo.vehicle.changeLane(EGO_ID, target, self.ego.lane_change_duration)
+        self.lane_change_until = now + self.ego.lane_change_duration
+        return True
+
+    def _blocked(self, left: bool) -> bool:
+        """Blind-spot check: a vehicle overlapping the ego lengthwise in the target lane."""
+        leaders = libsumo.vehicle.getLeftLeaders(EGO_ID) if left else libsumo.vehicle.getRightLeaders(EGO_ID)
+        followers = (
+            libsumo.vehicle.getLeftFollowers(EGO_ID) if left else libsumo.vehicle.getRightFollowers(EGO_ID)
+        )
+        return any(gap + self.min_gap < 0 for _, gap in (*leaders, *followers))
+
+    def _set_low_level(self, action: LowLevelAction, now: float) -> None:
+        if action == LowLevelAction.FASTER:
+            self.target_speed_index = min(self.target_speed_index + 1, len(self.ego.low_level_speeds) - 1)
+        elif action == LowLevelAction.SLOWER:
+            self.target_speed_index = max(self.target_speed_index - 1, 0)
+        elif action in (LowLevelAction.LANE_LEFT, LowLevelAction.LANE_RIGHT) and not self._changing(now):
+            lane = libsumo.vehicle.getLaneIndex(EGO_ID)
+            self._change_lane(lane + (1 if action == LowLevelAction.LANE_LEFT else -1), now, check=False)
