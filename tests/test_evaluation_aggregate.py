@@ -1,0 +1,134 @@
+"""Confidence intervals and aggregation on samples whose answers are worked out by hand."""
+
+import math
+
+import pandas as pd
+import pytest
+
+from toolkit.errors import ToolkitError
+from toolkit.evaluation import aggregate, t_interval, totals, wilson_interval
+from toolkit.evaluation.stats import t_cdf, t_quantile
+
+
+@pytest.mark.parametrize(
+    ("df", "expected"),  # two-sided 95% critical values from a printed t table
+    [(1, 12.7062047), (2, 4.3026527), (4, 2.7764451), (5, 2.5705818), (9, 2.2621572), (30, 2.0422725)],
+)
+def test_t_quantile_matches_t_table(df, expected):
+    assert t_quantile(0.975, df) == pytest.approx(expected, abs=1e-6)
+    assert t_cdf(expected, df) == pytest.approx(0.975, abs=1e-7)
+    assert t_quantile(0.025, df) == pytest.approx(-expected, abs=1e-6)
+
+
+def test_t_interval_on_known_sample():
+    # 1..5: mean 3, s = sqrt(2.5), se = 0.707107, t(0.975, 4) = 2.776445 -> half width 1.963243
+    ci = t_interval([1, 2, 3, 4, 5, float("nan")])
+    assert ci.n == 5 and ci.mean == 3.0
+    assert ci.low == pytest.approx(1.036757, abs=1e-6) and ci.high == pytest.approx(4.963243, abs=1e-6)
+    assert ci.half_width == pytest.approx(1.963243, abs=1e-6)
+    one = t_interval([7.0])
+    assert one.mean == 7.0 and math.isnan(one.low) and math.isnan(one.high)
+
+
+def test_wilson_interval_on_known_sample():
+    # 12 collisions in 1000: center (p + z²/2n)/(1 + z²/n) = 0.013867, half 0.006990
+    ci = wilson_interval(12, 1000)
+    assert ci.mean == 0.012
+    assert ci.low == pytest.approx(0.0068776, abs=1e-6) and ci.high == pytest.approx(0.0208573, abs=1e-6)
+    zero = wilson_interval(0, 100)  # no collisions still gives an upper bound (Wald would give [0, 0])
+    assert zero.low == 0.0 and zero.high == pytest.approx(0.036994, abs=1e-5)
+
+
+def _episodes():
+    return pd.DataFrame(
+        {
+            "style": ["standard"] * 6 + ["comfort"] * 2 + ["standard"],
+            "training_seed": [0, 0, 1, 1, 2, 2, 0, 0, 0],
+            "episode": [0, 1, 0, 1, 0, 1, 0, 1, 2],
+            "seed": [0, 1, 0, 1, 0, 1, 0, 1, 2],
+            "avg_speed_mps": [30, 32, 28, 30, 31, 33, 24, 23, 1000],
+            "avg_decel_mps2": [-4, float("nan"), -5, -3, -4, -6, -2, -3, 99],
+            "collided": pd.array([False, True, False, False, False, False, False, False, None], "boolean"),
+            "error": [""] * 8 + ["RuntimeError: SUMO crashed"],  # the failed last row must be ignored
+        }
+    )
+
+
+def _cell(table, style, metric, level):
+    rows = table[(table["style"] == style) & (table["metric"] == metric) & (table["level"] == level)]
+    assert len(rows) == 1
+    return rows.iloc[0]
+
+
+def test_aggregate_pooled_and_over_seeds():
+    table = aggregate(_episodes(), by=["style"], seed_column="training_seed")
+    assert list(table.columns) == ["style", "metric", "level", "mean", "ci_low", "ci_high", "n", "method"]
+    assert list(dict.fromkeys(table["style"])) == ["standard", "comfort"]
+    assert set(table["metric"]) == {"avg_speed_mps", "avg_decel_mps2", "collided_pct"}
+
+    # pooled speed of standard: 30,32,28,30,31,33: mean 30.6667, s = 1.75119, t(0.975,5) = 2.570582
+    pooled = _cell(table, "standard", "avg_speed_mps", "episodes")
+    assert pooled["n"] == 6 and pooled["mean"] == pytest.approx(30.666667, abs=1e-6)
+    assert pooled["ci_high"] - pooled["mean"] == pytest.approx(1.837767, abs=1e-5)
+    # per-seed means 31, 29, 32: mean 30.6667, s = 1.527525, t(0.975,2) = 4.302653 -> half 3.794583
+    seeds = _cell(table, "standard", "avg_speed_mps", "seeds")
+    assert seeds["n"] == 3 and seeds["mean"] == pytest.approx(30.666667, abs=1e-6)
+    assert seeds["ci_high"] - seeds["mean"] == pytest.approx(3.794583, abs=1e-5)
+
+    # NaN decel left out: pooled n = 5, mean (-4-5-3-4-6)/5 = -4.4; per-seed -4, -4, -5 -> -4.3333
+    assert _cell(table, "standard", "avg_decel_mps2", "episodes")[["mean", "n"]].tolist() == [-4.4, 5]
+    assert _cell(table, "standard", "avg_decel_mps2", "seeds")["mean"] == pytest.approx(-13 / 3)
+
+    # collision rate: 1 of 6 pooled (Wilson), per-seed 50%, 0%, 0% -> 16.67% with a t interval
+    rate = _cell(table, "standard", "collided_pct", "episodes")
+    assert rate["mean"] == pytest.approx(100 / 6) and rate["method"] == "wilson"
+    assert rate["ci_low"] == pytest.approx(100 * wilson_interval(1, 6).low)
+    seed_rate = _cell(table, "standard", "collided_pct", "seeds")
+    assert seed_rate["mean"] == pytest.approx(100 / 6) and seed_rate["method"] == "t"
+    assert seed_rate["ci_high"] == pytest.approx(100 / 6 + 4.302653 * 28.867513 / math.sqrt(3), abs=1e-4)
+    assert seed_rate["ci_low"] == 0.0  # 16.67 - 71.7 clipped: a rate is never negative
+
+
+def test_one_training_seed_has_no_seed_interval():
+    one_seed = _episodes().assign(training_seed=0)
+    table = aggregate(one_seed, seed_column="training_seed", metrics=["collided"])
+    rate = _cell(table, "standard", "collided_pct", "seeds")
+    assert rate["n"] == 1 and rate["mean"] == pytest.approx(100 / 6)
+    assert math.isnan(rate["ci_low"]) and math.isnan(rate["ci_high"])
+
+
+def test_aggregate_without_seeds_and_without_groups():
+    table = aggregate(_episodes(), by=["style"], metrics=["avg_speed_mps"])
+    assert set(table["level"]) == {"episodes"} and len(table) == 2
+    assert _cell(table, "comfort", "avg_speed_mps", "episodes")["mean"] == 23.5
+    overall = aggregate(_episodes(), by=[], metrics=["avg_speed_mps"])
+    assert overall["mean"].item() == pytest.approx((30 + 32 + 28 + 30 + 31 + 33 + 24 + 23) / 8)
+
+
+def test_totals_for_table_3_1():
+    episodes = _episodes().assign(km_travelled=[1.5] * 9)
+    table = totals(episodes, by=["style"])
+    standard = table[table["style"] == "standard"].set_index("metric")
+    assert standard.loc["collided_total", "mean"] == 1 and standard.loc["km_travelled_total", "mean"] == 9.0
+    assert standard.loc["km_travelled_total", "n"] == 6
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"by": ["driving_style"]}, "no column"),
+        ({"metrics": ["speed"]}, "unknown metric column 'speed'"),
+        ({"metrics": ["error"]}, "not numeric or bool"),
+        ({"confidence": 95}, "confidence must be between 0 and 1"),
+        ({"seed_column": "model_seed"}, "no column"),
+    ],
+)
+def test_bad_aggregation_inputs(kwargs, message):
+    with pytest.raises(ToolkitError, match=message):
+        aggregate(_episodes(), **kwargs)
+
+
+def test_no_complete_episodes_is_an_error():
+    failed = _episodes().assign(error="boom")
+    with pytest.raises(ToolkitError, match="no complete episodes"):
+        aggregate(failed)

@@ -1,0 +1,78 @@
+"""Policies for the recorder: any callable ``obs -> action``.
+
+A policy may also have a ``reset(seed: int) -> None`` method; the recorder calls it before each
+episode with that episode's seed. Stateful policies (random, scripted) use it so that an episode's
+actions depend only on its seed, so a resumed run records the same episodes as an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+Policy = Callable[[Any], Any]
+
+
+def sb3_policy(model: Any, deterministic: bool = True) -> Policy:
+    """Wrap a Stable-Baselines3 model: ``model.predict(obs, deterministic)``, keeping only the action.
+
+    Evaluation in the thesis is "in exploitation" (Table 3.4 vs Fig. 3.5), hence deterministic=True.
+    """
+
+    def policy(obs: Any) -> Any:
+        action, _state = model.predict(obs, deterministic=deterministic)
+        return action
+
+    return policy
+
+
+class RandomPolicy:
+    """Uniform random actions from ``action_space``, reseeded per episode from ``(seed, episode seed)``."""
+
+    def __init__(self, action_space: gym.Space, seed: int = 0) -> None:
+        self.action_space = action_space
+        self.seed = seed
+        self.reset(0)
+
+    def reset(self, seed: int) -> None:
+        self.action_space.seed(int(np.random.SeedSequence([self.seed, seed]).generate_state(1)[0]))
+
+    def __call__(self, obs: Any) -> Any:
+        return self.action_space.sample()
+
+
+def random_policy(action_space: gym.Space, seed: int = 0) -> RandomPolicy:
+    """A baseline that ignores the observation. Note: it seeds ``action_space`` in place."""
+    return RandomPolicy(action_space, seed)
+
+
+class ScriptedPolicy:
+    """Plays ``actions`` in order from each episode's start, then repeats the last one (or cycles)."""
+
+    def __init__(self, actions: Sequence[Any], cycle: bool = False) -> None:
+        if len(actions) == 0:
+            raise ValueError("ScriptedPolicy needs at least one action")
+        self.actions = list(actions)
+        self.cycle = cycle
+        self._step = 0
+
+    def reset(self, seed: int) -> None:
+        self._step = 0
+
+    def __call__(self, obs: Any) -> Any:
+        index = self._step % len(self.actions) if self.cycle else min(self._step, len(self.actions) - 1)
+        self._step += 1
+        return self.actions[index]
+
+
+def constant_policy(action: Any) -> ScriptedPolicy:
+    """Always the same action, e.g. 'keep lane' as a do-nothing baseline."""
+    return ScriptedPolicy([action])
+
+
+def scripted_policy(actions: Sequence[Any], cycle: bool = False) -> ScriptedPolicy:
+    """A fixed action sequence per episode (tests, demos, hand-made maneuvers)."""
+    return ScriptedPolicy(actions, cycle)

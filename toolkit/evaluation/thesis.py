@@ -1,0 +1,113 @@
+"""The thesis's published numbers (chapter 3), as data, to compare our runs against.
+
+Copied from the thesis text (section 3.2): Table 3.1 (high- vs low-level agent), Table 3.4 (driving
+styles trained from scratch) and Table 3.5 (comfort/aggressive fine-tuned from the standard model,
+i.e. curriculum learning). Keys are our metric names as produced by :func:`aggregate` (so
+``collided_pct`` is the thesis's "Collision rate" in %); row keys are the thesis's row labels, looked
+up case-insensitively with :meth:`ThesisTable.row` (``"standard"`` finds ``"Standard"``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import pandas as pd
+
+
+@dataclass(frozen=True)
+class Column:
+    """A thesis table column: our metric name, the thesis header, and how many decimals to print."""
+
+    metric: str
+    header: str
+    decimals: int
+
+
+@dataclass(frozen=True)
+class ThesisTable:
+    """One published table: ``rows[row][metric]`` is the thesis's value."""
+
+    number: str
+    caption: str
+    row_header: str
+    columns: tuple[Column, ...]
+    rows: dict[str, dict[str, float]]
+
+    @property
+    def metrics(self) -> tuple[str, ...]:
+        return tuple(c.metric for c in self.columns)
+
+    def row(self, label: str) -> dict[str, float] | None:
+        """The thesis's values for ``label`` (case-insensitive), or None if the thesis has no such row."""
+        for key, values in self.rows.items():
+            if key.lower() == str(label).lower():
+                return values
+        return None
+
+    def to_frame(self) -> pd.DataFrame:
+        """Rows x metrics, in the thesis's order."""
+        return pd.DataFrame.from_dict(self.rows, orient="index")[list(self.metrics)]
+
+
+DRIVING_STYLE_COLUMNS: tuple[Column, ...] = (
+    Column("episode_length_s", "Avg. ep. length [s]", 1),
+    Column("collided_pct", "Collision rate [%]", 1),
+    Column("km_travelled", "Avg. km travelled", 2),
+    Column("avg_speed_mps", "Avg. speed [m/s]", 1),
+    Column("avg_decel_mps2", "Avg. decel. [m/s²]", 2),
+    Column("avg_accel_mps2", "Avg. acc. [m/s²]", 2),
+    Column("decision_changes", "Avg. dec. change", 2),
+    Column("left_lane_changes", "Avg. left change", 2),
+    Column("right_lane_changes", "Avg. right change", 2),
+)
+
+
+def _style_rows(values: dict[str, tuple[float, ...]]) -> dict[str, dict[str, float]]:
+    return {
+        style: dict(zip((c.metric for c in DRIVING_STYLE_COLUMNS), row, strict=True))
+        for style, row in values.items()
+    }
+
+
+TABLE_3_4 = ThesisTable(
+    number="3.4",
+    caption="Performance over 1000 episodes of the different driving styles obtained from scratch.",
+    row_header="Style",
+    columns=DRIVING_STYLE_COLUMNS,
+    rows=_style_rows(
+        {
+            "Comfort": (60, 0.5, 1.43, 23.9, -2.76, 2.46, 3.61, 0.01, 0.32),
+            "Standard": (59, 1.2, 1.82, 30.6, -4.48, 2.29, 8.22, 0.52, 0.74),
+            "Aggressive": (49, 29.2, 1.62, 32.8, -4.89, 2.15, 12.46, 1.68, 1.69),
+        }
+    ),
+)
+
+TABLE_3_5 = ThesisTable(
+    number="3.5",
+    caption=(
+        "Performance over 1000 episodes of the different driving styles obtained from curriculum learning."
+    ),
+    row_header="Style",
+    columns=DRIVING_STYLE_COLUMNS,
+    rows=_style_rows(
+        {
+            "Comfort": (60, 1.0, 1.43, 23.9, -2.88, 2.59, 6.22, 0.0, 0.45),
+            "Standard": (59, 1.2, 1.82, 30.6, -4.48, 2.29, 8.22, 0.52, 0.74),
+            "Aggressive": (55, 11.9, 1.92, 33.3, -4.76, 1.83, 13.15, 1.14, 0.96),
+        }
+    ),
+)
+
+TABLE_3_1 = ThesisTable(
+    number="3.1",
+    caption="Performance over 60-second episodes (totals; the thesis does not say over how many episodes).",
+    row_header="Model",
+    columns=(Column("collided_total", "Collisions", 0), Column("km_travelled_total", "Km travelled", 1)),
+    rows={
+        "High-level DM agent": {"collided_total": 0, "km_travelled_total": 99.0},
+        "Low-level agent [16]": {"collided_total": 2, "km_travelled_total": 105.7},
+    },
+)
+
+THESIS_TABLES: dict[str, ThesisTable] = {t.number: t for t in (TABLE_3_1, TABLE_3_4, TABLE_3_5)}
