@@ -1,1 +1,94 @@
-"""Low-speed parking on a pymunk rigid-body simulator (thesis ch. 4)."""
+"""Low-speed parking on a pymunk rigid-body simulator (thesis ch. 4.2-4.3).
+
+Importing the package registers the Gymnasium ids ``parking/Perpendicular-v0``, ``parking/Skewed-v0`` and
+``parking/Parallel-v0``. ``gymnasium.make(id)`` gives the thesis's evaluation conditions (final curriculum
+phase: NPVs present, collisions terminal); pass ``phase=1`` / ``phase=2`` or a ``config`` for training.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium as gym
+
+from parking.config import (
+    LAYOUT_NAMES,
+    THESIS_PHASES,
+    CurriculumPhase,
+    LayoutRules,
+    LidarConfig,
+    ObservationConfig,
+    ParkingEnvConfig,
+    RewardConfig,
+    SimConfig,
+    VehicleConfig,
+    default_rules,
+)
+from parking.errors import ParkingConfigError
+
+ENV_IDS: dict[str, str] = {
+    "perpendicular": "parking/Perpendicular-v0",
+    "skewed": "parking/Skewed-v0",
+    "parallel": "parking/Parallel-v0",
+}
+
+
+def _register() -> None:
+    for layout, env_id in ENV_IDS.items():
+        if env_id not in gym.registry:
+            # No max_episode_steps here: the env truncates itself at SimConfig.max_episode_steps (240).
+            gym.register(id=env_id, entry_point="parking.env:ParkingEnv", kwargs={"layout": layout})
+
+
+_register()
+
+
+def resolve_layout(layout_or_id: str) -> str:
+    """Layout name from a layout name or a registered env id; refuses unknown names."""
+    if layout_or_id in ENV_IDS:
+        return layout_or_id
+    for layout, env_id in ENV_IDS.items():
+        if layout_or_id in (env_id, f"parking:{env_id}"):
+            return layout
+    valid = ", ".join(list(ENV_IDS) + list(ENV_IDS.values()))
+    raise ParkingConfigError(f"unknown parking layout or env id {layout_or_id!r}; valid options: {valid}")
+
+
+def make_env(layout_or_id: str, **kwargs: Any) -> gym.Env:
+    """``gymnasium.make`` for a layout name or env id (kwargs as for :class:`parking.env.ParkingEnv`)."""
+    return gym.make(ENV_IDS[resolve_layout(layout_or_id)], **kwargs)
+
+
+def _build(env_id: str, kwargs: dict[str, Any]) -> gym.Env:
+    return gym.make(env_id, **kwargs)
+
+
+def env_fn(layout_or_id: str, **kwargs: Any) -> Callable[[], gym.Env]:
+    """A picklable env factory for ``SubprocVecEnv`` / ``DummyVecEnv``.
+
+    It lives in this package, so a worker process that unpickles it imports ``parking`` (and thereby
+    registers the ids) - a bare ``gym.make("parking/...")`` closure fails in a fresh forkserver worker.
+    """
+    return functools.partial(_build, ENV_IDS[resolve_layout(layout_or_id)], dict(kwargs))
+
+
+__all__ = [
+    "ENV_IDS",
+    "LAYOUT_NAMES",
+    "THESIS_PHASES",
+    "CurriculumPhase",
+    "LayoutRules",
+    "LidarConfig",
+    "ObservationConfig",
+    "ParkingConfigError",
+    "ParkingEnvConfig",
+    "RewardConfig",
+    "SimConfig",
+    "VehicleConfig",
+    "default_rules",
+    "env_fn",
+    "make_env",
+    "resolve_layout",
+]

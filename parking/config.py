@@ -1,0 +1,345 @@
+"""Typed configuration of the parking simulator and environments.
+
+Every default cites where it comes from: the thesis (section / table), a vehicle data sheet, the measured
+pymunk facts (``/work/shared/notes/pymunk-facts.md``), or "design choice" where the thesis gives no number
+and we had to pick one (the reason is then stated next to it).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+from parking.errors import ParkingConfigError
+
+LAYOUT_NAMES: tuple[str, ...] = ("perpendicular", "skewed", "parallel")
+OBSERVATION_MODES: tuple[str, ...] = ("thesis", "ego_frame")
+
+
+@dataclass(frozen=True)
+class VehicleConfig:
+    """Ego vehicle (and NPV box) geometry and longitudinal dynamics."""
+
+    length_m: float = 4.90  # §4.2.1: Audi e-tron, 4.90 x 1.93 x 1.62 m
+    width_m: float = 1.93  # §4.2.1
+    mass_kg: float = 2490.0  # §4.2.1
+    wheelbase_m: float = 2.928  # Audi e-tron 55 quattro data sheet (thesis gives none)
+    # Centre of gravity at the geometric centre (l_r = wheelbase / 2): e-tron axle load split is ~50:50.
+    rear_axle_to_cg_m: float = 1.464  # = wheelbase_m / 2, see above; l_r of Eq. (4.1)
+    max_steer_deg: float = 30.0  # §4.1: steering range [-pi/6, pi/6] rad
+    # 0-100 km/h in 6.6 s (e-tron 55 data sheet, without boost) -> 27.8 m/s / 6.6 s = 4.2 m/s^2.
+    max_accel_mps2: float = 4.2
+    max_brake_mps2: float = 8.0  # full braking ~0.8 g on dry asphalt (textbook value; thesis gives none)
+    rolling_resistance: float = 0.015  # rolling-resistance coefficient of car tyres on asphalt (0.010-0.015)
+    # Design choice: parking speeds stay far below 18 km/h, and pymunk-facts.md measured no tunnelling at
+    # <= 5 m/s with 20 Hz physics (first contact is found at most v*dt = 25 cm deep).
+    max_speed_mps: float = 5.0
+    max_reverse_speed_mps: float = 5.0  # same bound as forward, same reason
+
+    def validate(self) -> None:
+        """Refuse non-physical values."""
+        for name in ("length_m", "width_m", "mass_kg", "wheelbase_m", "rear_axle_to_cg_m", "max_speed_mps",
+                     "max_reverse_speed_mps", "max_accel_mps2", "max_brake_mps2"):
+            if not getattr(self, name) > 0:
+                raise ParkingConfigError(f"vehicle.{name} must be > 0, got {getattr(self, name)!r}")
+        if not 0 < self.max_steer_deg < 90:
+            raise ParkingConfigError(f"vehicle.max_steer_deg must be in (0, 90), got {self.max_steer_deg!r}")
+        if self.rear_axle_to_cg_m > self.wheelbase_m:
+            raise ParkingConfigError("vehicle.rear_axle_to_cg_m must not exceed vehicle.wheelbase_m")
+        if self.max_speed_mps > 5.0 or self.max_reverse_speed_mps > 5.0:
+            # Above this the 20 Hz contact detection is not verified (pymunk-facts.md): refuse rather than
+            # silently allow the car to tunnel through 1.93 m wide NPVs.
+            raise ParkingConfigError("vehicle speed caps above 5 m/s are not verified against tunnelling")
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Time stepping and physics."""
+
+    physics_hz: float = 20.0  # §4.2.2: "CARLA environment update rate of 20 Hz"
+    decision_period: int = 4  # §4.2.2: "network update rate of 5 Hz (decision period of 4)"
+    max_episode_steps: int = 240  # §4.2.1: timeout after 240 steps (decisions)
+    collision_slop_m: float = 0.01  # pymunk-facts.md: default 0.1 is for pixels; 0.01 -> 1.5 cm overlap
+    spawn_clearance_m: float = 0.3  # design choice: no spawn within 30 cm of a car or wall
+
+    @property
+    def dt(self) -> float:
+        """Physics tick [s]."""
+        return 1.0 / self.physics_hz
+
+    @property
+    def decision_dt(self) -> float:
+        """Time between two agent decisions [s]."""
+        return self.decision_period / self.physics_hz
+
+    def validate(self) -> None:
+        """Refuse values that break the no-tunnelling guarantee or the episode logic."""
+        if self.physics_hz < 20.0:
+            raise ParkingConfigError(f"sim.physics_hz must be >= 20 (tunnelling bound), got {self.physics_hz}")
+        if self.decision_period < 1 or self.max_episode_steps < 1:
+            raise ParkingConfigError("sim.decision_period and sim.max_episode_steps must be >= 1")
+        if not 0 < self.collision_slop_m < 0.1:
+            raise ParkingConfigError(f"sim.collision_slop_m must be in (0, 0.1) m, got {self.collision_slop_m}")
+        if self.spawn_clearance_m < 0:
+            raise ParkingConfigError("sim.spawn_clearance_m must be >= 0")
+
+
+@dataclass(frozen=True)
+class LidarConfig:
+    """360° planar lidar at the vehicle centre (§4.2.1: 'placed in the center of the vehicle')."""
+
+    n_rays: int = 61  # Table 4.12: 61 lidar values (use 36 = 10° resolution for the Unity study, §4.1)
+    range_m: float = 5.0  # §4.1: 5 m radius, kept for CARLA (the brief's 5 m range)
+
+    def validate(self) -> None:
+        """Refuse an empty or range-less lidar."""
+        if self.n_rays < 1:
+            raise ParkingConfigError(f"lidar.n_rays must be >= 1, got {self.n_rays}")
+        if not self.range_m > 0:
+            raise ParkingConfigError(f"lidar.range_m must be > 0, got {self.range_m}")
+
+
+@dataclass(frozen=True)
+class ObservationConfig:
+    """Observation vector (Table 4.12) and its alternative."""
+
+    # "thesis": Table 4.12 - lidar, target distance x/y, speed x/y, acceleration x/y (world frame), yaw rate.
+    # "ego_frame": the target pose in the ego frame (x, y, axis cos/sin) plus ego-frame speed/acceleration,
+    # which gives the agent its heading relative to the slot (the thesis vector has no heading at all).
+    mode: Literal["thesis", "ego_frame"] = "thesis"
+    n_stack: int = 5  # Table 4.12: 340 = 5 stacked inputs (§4.2.1: last four stacked on the current one)
+
+    def validate(self) -> None:
+        """Refuse an unknown mode."""
+        if self.mode not in OBSERVATION_MODES:
+            raise ParkingConfigError(
+                f"unknown observation mode {self.mode!r}; valid options: {', '.join(OBSERVATION_MODES)}"
+            )
+        if self.n_stack < 1:
+            raise ParkingConfigError(f"obs.n_stack must be >= 1, got {self.n_stack}")
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Reward function of Table 4.11 (+ the parallel-parking terms of §4.3.1)."""
+
+    distance_weight: float = 0.1  # Table 4.11: distance in [-0.1, 0], dense
+    heading_weight: float = 0.1  # Table 4.11: heading in [-0.1, 0], dense
+    goal_reward: float = 15.0  # Table 4.11: goal in [0, 15], sparse
+    alignment_reward: float = 10.0  # Table 4.11: alignment in [0, 10], sparse
+    # Design choice: Table 4.11 gives the range, not the shape. Linear from 10 at 0° to 0 at this error; 15°
+    # is just above the largest error at which the car still fits the slot (13.6°), so the whole range is used.
+    alignment_zero_error_deg: float = 15.0
+    # The distance term is -weight * min(d / scale, 1); None = the layout's diagonal (design choice: the
+    # largest possible distance maps to the bottom of the thesis range).
+    distance_scale_m: float | None = None
+    # Design choice: the EV-target angle is undefined on the target; below this distance the term is 0.
+    heading_min_distance_m: float = 0.5
+    # False = thesis (angle to the forward vector). True = angle to the nearer of forward/backward, so
+    # approaching the slot in reverse is not penalised (useful for parallel reverse parking).
+    heading_symmetric: bool = False
+    far_side_penalty: float = 1.0  # §4.3.1 "negative sparse contribution", sized like a collision, [-1, 0]
+    forward_pass_weight: float = 0.1  # §4.3.1 "positive, dense contribution", sized like the dense terms
+
+    def validate(self) -> None:
+        """Refuse negative magnitudes (signs are applied by the env)."""
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, float) and not isinstance(v, bool) and v < 0:
+                raise ParkingConfigError(f"reward.{f.name} must be >= 0, got {v}")
+        if self.alignment_zero_error_deg <= 0:
+            raise ParkingConfigError("reward.alignment_zero_error_deg must be > 0")
+
+
+@dataclass(frozen=True)
+class LayoutRules:
+    """Per-layout task rules (spawn, NPVs, success) of §4.2.1 and §4.3.1."""
+
+    npv_range: tuple[int, int] = (0, 20)  # §4.2.1: 0-20 NPVs per episode (phase 2 and 3)
+    # Slots the NPVs are drawn from: None = all non-target slots; k = the k slots nearest the target.
+    npv_pool_nearest: int | None = None
+    # Success = all four car corners inside the target slot grown by this margin on every side.
+    # Design choice: the thesis says "reaches the lot"; a 4.90 m car in a 5.00 m slot needs some slack.
+    slot_margin_m: float = 0.25
+    # Arrival counts as success only below this alignment error (None: any error the slot admits).
+    success_max_alignment_deg: float | None = None
+    # Whether an arrival at or above that error ends the episode (with goal reward 0) or play continues.
+    misaligned_arrival_terminates: bool = True
+    success_max_speed_mps: float | None = None  # thesis: no speed condition on arrival
+    heading_symmetric_slot: bool = True  # nose-in and tail-in both count; error in [0°, 90°]
+    lateral_spawn_noise_m: float = 5.0  # §4.3.1: "uniform noise within ± 5 meters" (skewed, parallel)
+    # Parallel only: a spawn side is drawn; this offset [m] from the target centre is the side's centre.
+    spawn_side_offset_m: float = 11.0  # design choice: puts the ±5 m zone [6, 16] m from the target centre
+    # Parallel only: crossing target_x + this (towards the far side) ends the episode (§4.3.1).
+    far_side_offset_m: float | None = None
+    # Parallel only: the forward-pass reward is paid for progress within this distance past the slot centre.
+    forward_pass_zone_m: float | None = None
+
+    def validate(self) -> None:
+        """Refuse inconsistent ranges."""
+        lo, hi = self.npv_range
+        if not 0 <= lo <= hi:
+            raise ParkingConfigError(f"rules.npv_range must satisfy 0 <= min <= max, got {self.npv_range}")
+        if self.npv_pool_nearest is not None and self.npv_pool_nearest < hi:
+            raise ParkingConfigError("rules.npv_pool_nearest must be >= the maximum NPV count")
+        if self.slot_margin_m < 0:
+            raise ParkingConfigError("rules.slot_margin_m must be >= 0")
+
+
+def default_rules(layout: str) -> LayoutRules:
+    """The thesis's rules for each layout."""
+    check_layout_name(layout)
+    if layout == "perpendicular":
+        return LayoutRules()  # §4.2.1
+    if layout == "skewed":
+        return LayoutRules(
+            npv_range=(0, 10),  # §4.3.1: "0 to 10 randomly selected NPVs"
+            npv_pool_nearest=10,  # §4.3.1: "placed in adjacent parking slots" -> the 10 nearest slots
+            success_max_alignment_deg=10.0,  # §4.3.1: goal nullified at >= 10°
+            misaligned_arrival_terminates=True,  # §4.3.1: episode ends on reaching the target
+        )
+    return LayoutRules(
+        npv_range=(0, 2),  # §4.3.1: "0 to 2 NPVs are placed in the adjacent slots"
+        npv_pool_nearest=2,  # the two neighbours of the central target
+        success_max_alignment_deg=6.0,  # §4.3.1: "stricter alignment error threshold of 6° upon arrival"
+        # §4.3.1 makes 6° a condition for success, so a misaligned arrival just continues the episode.
+        misaligned_arrival_terminates=False,
+        far_side_offset_m=9.0,  # design choice: 1.5 slot lengths = beyond the far neighbour's centre
+        forward_pass_zone_m=6.0,  # design choice: one slot length past the target centre
+    )
+
+
+@dataclass(frozen=True)
+class CurriculumPhase:
+    """One curriculum phase (§4.2.1)."""
+
+    name: str
+    npvs: bool  # whether NPVs are spawned (count from LayoutRules.npv_range, or npv_range below)
+    collision_penalty: float  # magnitude of the collision reward (applied as -penalty)
+    collision_terminal: bool
+    npv_range: tuple[int, int] | None = None  # override of the layout's NPV range
+
+
+THESIS_PHASES: tuple[CurriculumPhase, ...] = (
+    # §4.2.1 phase 1: "only EV, no NPV ... Collision is not penalized"
+    CurriculumPhase("no_npv_free_collisions", npvs=False, collision_penalty=0.0, collision_terminal=False),
+    # §4.2.1 phase 2: "NPVs chosen randomly between 0 and 20 ... collisions slightly penalized -0.1"
+    CurriculumPhase("npv_soft_collisions", npvs=True, collision_penalty=0.1, collision_terminal=False),
+    # §4.2.1 phase 3: "a collision (penalty weight -1) terminates the episode"
+    CurriculumPhase("npv_terminal_collisions", npvs=True, collision_penalty=1.0, collision_terminal=True),
+)
+
+
+@dataclass(frozen=True)
+class ParkingEnvConfig:
+    """Full configuration of one parking environment.
+
+    ``phase`` is 1-based; the default (last phase) is the thesis's evaluation condition: NPVs present and
+    collisions terminal.
+    """
+
+    layout: str = "perpendicular"
+    vehicle: VehicleConfig = field(default_factory=VehicleConfig)
+    sim: SimConfig = field(default_factory=SimConfig)
+    lidar: LidarConfig = field(default_factory=LidarConfig)
+    obs: ObservationConfig = field(default_factory=ObservationConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    rules: LayoutRules | None = None  # None = default_rules(layout)
+    phases: tuple[CurriculumPhase, ...] = THESIS_PHASES
+    phase: int = 3  # evaluation condition = final phase (§4.2.1 / Table 4.13)
+
+    def __post_init__(self) -> None:
+        check_layout_name(self.layout)
+        if self.rules is None:
+            object.__setattr__(self, "rules", default_rules(self.layout))
+        self.validate()
+
+    @property
+    def layout_rules(self) -> LayoutRules:
+        """The resolved rules (never None after construction)."""
+        assert self.rules is not None
+        return self.rules
+
+    @property
+    def current_phase(self) -> CurriculumPhase:
+        """The active curriculum phase object."""
+        return self.phases[self.phase - 1]
+
+    def validate(self) -> None:
+        """Validate every section; raises ParkingConfigError."""
+        self.vehicle.validate()
+        self.sim.validate()
+        self.lidar.validate()
+        self.obs.validate()
+        self.reward.validate()
+        self.layout_rules.validate()
+        if not self.phases:
+            raise ParkingConfigError("at least one curriculum phase is required")
+        check_phase(self.phase, len(self.phases))
+        for ph in self.phases:
+            if ph.collision_penalty < 0:
+                raise ParkingConfigError(f"phase {ph.name!r}: collision_penalty must be >= 0")
+
+    def replace(self, **changes: Any) -> ParkingEnvConfig:
+        """A copy with top-level fields replaced (rules are re-derived if the layout changes)."""
+        if "layout" in changes and "rules" not in changes:
+            changes["rules"] = None
+        return dataclasses.replace(self, **changes)
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> ParkingEnvConfig:
+        """A copy with dotted-path overrides, e.g. ``{"lidar.n_rays": 36, "obs.mode": "ego_frame"}``.
+
+        Unknown keys are refused with the list of valid ones, so a typo never silently does nothing.
+        """
+        top: dict[str, Any] = {}
+        nested: dict[str, dict[str, Any]] = {}
+        sections = {"vehicle", "sim", "lidar", "obs", "reward", "rules"}
+        for key, value in overrides.items():
+            if "." in key:
+                sec, sub = key.split(".", 1)
+                if sec not in sections:
+                    raise ParkingConfigError(
+                        f"unknown config section {sec!r}; valid options: {', '.join(sorted(sections))}"
+                    )
+                nested.setdefault(sec, {})[sub] = value
+            else:
+                top[key] = value
+        valid_top = {f.name for f in dataclasses.fields(self)}
+        for key in top:
+            if key not in valid_top:
+                raise ParkingConfigError(f"unknown config key {key!r}; valid options: {', '.join(sorted(valid_top))}")
+        cfg = self.replace(**top) if top else self
+        for sec, subs in nested.items():
+            obj = getattr(cfg, sec) if sec != "rules" else cfg.layout_rules
+            valid = {f.name for f in dataclasses.fields(obj)}
+            for k in subs:
+                if k not in valid:
+                    raise ParkingConfigError(
+                        f"unknown config key {sec}.{k!r}; valid options: {', '.join(sorted(valid))}"
+                    )
+            subs = {k: tuple(v) if isinstance(v, list) else v for k, v in subs.items()}
+            cfg = dataclasses.replace(cfg, **{sec: dataclasses.replace(obj, **subs)})
+        return cfg
+
+
+def check_layout_name(layout: str) -> None:
+    """Raise a ParkingConfigError naming the valid layouts if ``layout`` is not one of them."""
+    if layout not in LAYOUT_NAMES:
+        raise ParkingConfigError(f"unknown parking layout {layout!r}; valid options: {', '.join(LAYOUT_NAMES)}")
+
+
+def check_phase(phase: int, n_phases: int) -> None:
+    """Raise a ParkingConfigError unless ``1 <= phase <= n_phases``."""
+    if isinstance(phase, bool) or not isinstance(phase, int) or not 1 <= phase <= n_phases:
+        valid = ", ".join(str(i) for i in range(1, n_phases + 1))
+        raise ParkingConfigError(f"unknown curriculum phase {phase!r}; valid options: {valid}")
+
+
+def max_yaw_rate(vehicle: VehicleConfig) -> float:
+    """Largest yaw rate the bicycle model can reach [rad/s] (used to normalise the observation)."""
+    beta = math.atan(vehicle.rear_axle_to_cg_m / vehicle.wheelbase_m * math.tan(math.radians(vehicle.max_steer_deg)))
+    v = max(vehicle.max_speed_mps, vehicle.max_reverse_speed_mps)
+    return v / vehicle.rear_axle_to_cg_m * math.sin(beta)

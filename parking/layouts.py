@@ -1,0 +1,257 @@
+"""Parking-lot geometries (§4.2.1, §4.3.1) and per-episode scenarios drawn from a seed.
+
+Coordinates: metres, x to the right, y up, origin at the lower-left inner corner of the walls. A slot's
+``yaw`` is the heading of a car driving nose-in (from the slot's opening towards its back).
+
+Geometry decisions where the thesis gives only totals:
+
+* perpendicular (§4.2.1: 50 x 50 m, 60 comb slots of 5 x 2.5 m, walls around): 4 rows of 15 slots - one
+  row against the south wall, a back-to-back double row in the middle, one row against the north wall -
+  leaving two 15 m aisles joined by 6.25 m passages at both ends of the middle island.
+* skewed (§4.3.1: same area and slot size, slots inclined 60°): the same 4 x 15 rows with each 5 x 2.5 m
+  slot rotated to 60° from the aisle (pitch 2.5 / sin 60° = 2.89 m, row depth 5.58 m), all slots leaning
+  towards +x (one-way aisles) so the middle double row forms a herringbone.
+* parallel (§4.3.1: 38 x 16 m, 3 slots, both-sided access): 3 slots of 6.0 x 2.5 m along the north wall,
+  centred, the central one the target. 6.0 m (1.22 car lengths; with centred NPVs the gap between their
+  bumpers is 7.1 m = 1.45 car lengths) is a design choice - the thesis gives no parallel slot size.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from parking.config import LAYOUT_NAMES, LayoutRules, VehicleConfig, check_layout_name, default_rules
+from parking.errors import ParkingConfigError
+from parking.geometry import points_in_rect, polygons_overlap, rect_corners
+
+SLOT_LENGTH_M = 5.0  # §4.2.1: slots of 5 x 2.5 m
+SLOT_WIDTH_M = 2.5  # §4.2.1
+LOT_SIZE_M = 50.0  # §4.2.1: 50 x 50 m area
+N_SLOTS_COMB = 60  # §4.2.1 / §4.3.1: 60 slots (perpendicular and skewed)
+SKEW_DEG = 60.0  # §4.3.1: "inclined by 60°"
+PARALLEL_SIZE_M = (38.0, 16.0)  # §4.3.1: 38 x 16 m
+PARALLEL_SLOT_LENGTH_M = 6.0  # design choice, see module docstring
+WALL_THICKNESS_M = 0.5  # design choice (a 2D guard rail, §4.3.1; only its inner face is ever touched)
+PARALLEL_SPAWN_LANE_Y_M = 10.5  # design choice: 3 m below the slot row, so any heading fits (half-diag 2.63)
+
+
+@dataclass(frozen=True)
+class Slot:
+    """One parking slot: an oriented rectangle."""
+
+    index: int
+    cx: float
+    cy: float
+    yaw: float
+    length: float
+    width: float
+
+    @property
+    def corners(self) -> np.ndarray:
+        """Corners (4, 2)."""
+        return rect_corners(self.cx, self.cy, self.yaw, self.length, self.width)
+
+
+@dataclass(frozen=True)
+class LayoutGeometry:
+    """Static geometry of one layout (the same for every episode)."""
+
+    name: str
+    width_m: float
+    height_m: float
+    walls: np.ndarray  # (W, 4, 2) wall boxes
+    slots: tuple[Slot, ...]
+    # Rectangles (x0, y0, x1, y1) the ego centre may be spawned in (perpendicular), or the aisle
+    # centre lines y (skewed); see spawn functions.
+    drivable: tuple[tuple[float, float, float, float], ...]
+
+    @property
+    def diagonal_m(self) -> float:
+        """Length of the area's diagonal (largest ego-target distance)."""
+        return math.hypot(self.width_m, self.height_m)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything that varies between episodes: target, parked cars, ego start pose."""
+
+    layout: str
+    target_index: int
+    npv_slots: tuple[int, ...]
+    ego_pose: tuple[float, float, float]  # x [m], y [m], yaw [rad]
+    spawn_side: int = 0  # parallel: -1 = started left of the target (drives towards +x), +1 = right
+
+
+def _walls(width: float, height: float) -> np.ndarray:
+    t = WALL_THICKNESS_M
+    boxes = [
+        (-t, -t, width + t, 0.0),  # south
+        (-t, height, width + t, height + t),  # north
+        (-t, 0.0, 0.0, height),  # west
+        (width, 0.0, width + t, height),  # east
+    ]
+    return np.array([[(x0, y1), (x0, y0), (x1, y0), (x1, y1)] for x0, y0, x1, y1 in boxes], dtype=np.float64)
+
+
+def _comb_geometry(name: str, inclination_deg: float) -> LayoutGeometry:
+    """4 rows x 15 slots in the 50 x 50 m lot, slots at ``inclination_deg`` to the aisles."""
+    size = LOT_SIZE_M
+    n_per_row = N_SLOTS_COMB // 4
+    inc = math.radians(inclination_deg)
+    depth = SLOT_LENGTH_M * math.sin(inc) + SLOT_WIDTH_M * abs(math.cos(inc))  # row depth across the aisle
+    pitch = SLOT_WIDTH_M / math.sin(inc)  # slot spacing along the row
+    mid = 0.5 * size
+    # (row centre y, nose-in heading): south wall row, middle double row, north wall row.
+    down, up = -inc, inc  # headings leaning to +x; for 90° these are -90° / +90°
+    rows = ((0.5 * depth, down), (mid - 0.5 * depth, up), (mid + 0.5 * depth, down), (size - 0.5 * depth, up))
+    slots = []
+    for cy, yaw in rows:
+        for i in range(n_per_row):
+            cx = mid + (i - 0.5 * (n_per_row - 1)) * pitch
+            slots.append(Slot(len(slots), cx, cy, yaw, SLOT_LENGTH_M, SLOT_WIDTH_M))
+    row_half = 0.5 * (n_per_row - 1) * pitch + 0.5 * (SLOT_LENGTH_M * abs(math.cos(inc)) + SLOT_WIDTH_M * math.sin(inc))
+    x_lo, x_hi = mid - row_half, mid + row_half
+    drivable = [(0.0, depth, size, mid - depth), (0.0, mid + depth, size, size - depth)]
+    if x_lo > 5.0:  # passages around the middle island (perpendicular only: skewed rows nearly fill the width)
+        drivable += [(0.0, mid - depth, x_lo, mid + depth), (x_hi, mid - depth, size, mid + depth)]
+    return LayoutGeometry(name, size, size, _walls(size, size), tuple(slots), tuple(drivable))
+
+
+def _parallel_geometry() -> LayoutGeometry:
+    w, h = PARALLEL_SIZE_M
+    cy = h - 0.5 * SLOT_WIDTH_M
+    slots = tuple(
+        Slot(i, 0.5 * w + (i - 1) * PARALLEL_SLOT_LENGTH_M, cy, 0.0, PARALLEL_SLOT_LENGTH_M, SLOT_WIDTH_M)
+        for i in range(3)
+    )
+    drivable = ((0.0, 0.0, w, h - SLOT_WIDTH_M),)
+    return LayoutGeometry("parallel", w, h, _walls(w, h), slots, drivable)
+
+
+@functools.cache
+def build_geometry(layout: str) -> LayoutGeometry:
+    """The static geometry of a layout (cached: it never changes)."""
+    check_layout_name(layout)
+    if layout == "perpendicular":
+        return _comb_geometry("perpendicular", 90.0)
+    if layout == "skewed":
+        return _comb_geometry("skewed", SKEW_DEG)
+    return _parallel_geometry()
+
+
+def npv_corners(geom: LayoutGeometry, npv_slots: tuple[int, ...], vehicle: VehicleConfig) -> np.ndarray:
+    """Footprints (N, 4, 2) of car-sized NPV boxes centred in the given slots."""
+    if not npv_slots:
+        return np.zeros((0, 4, 2))
+    return np.stack([
+        rect_corners(geom.slots[i].cx, geom.slots[i].cy, geom.slots[i].yaw, vehicle.length_m, vehicle.width_m)
+        for i in npv_slots
+    ])
+
+
+def ego_in_slot(x: float, y: float, yaw: float, slot: Slot, vehicle: VehicleConfig, margin: float) -> bool:
+    """Whether all four ego corners lie inside ``slot`` grown by ``margin`` on every side."""
+    corners = rect_corners(x, y, yaw, vehicle.length_m, vehicle.width_m)
+    return points_in_rect(corners, slot.cx, slot.cy, slot.yaw, slot.length + 2 * margin, slot.width + 2 * margin)
+
+
+def _pose_ok(geom: LayoutGeometry, obstacles: np.ndarray, target: Slot, pose: tuple[float, float, float],
+             vehicle: VehicleConfig, clearance: float, margin: float) -> bool:
+    x, y, yaw = pose
+    if not (0.0 < x < geom.width_m and 0.0 < y < geom.height_m):
+        return False
+    ego = rect_corners(x, y, yaw, vehicle.length_m + 2 * clearance, vehicle.width_m + 2 * clearance)
+    if polygons_overlap(ego, obstacles).any():
+        return False
+    return not ego_in_slot(x, y, yaw, target, vehicle, margin)
+
+
+_MAX_SPAWN_TRIES = 1000
+
+
+def _spawn(geom: LayoutGeometry, rng: np.random.Generator, target: Slot, obstacles: np.ndarray,
+           vehicle: VehicleConfig, rules: LayoutRules, clearance: float) -> tuple[tuple[float, float, float], int]:
+    """Ego start pose per §4.2.1 (perpendicular) and §4.3.1 (skewed, parallel), rejection-sampled."""
+    noise = rules.lateral_spawn_noise_m
+    side = 0
+    if geom.name == "parallel":
+        side = -1 if rng.random() < 0.5 else 1  # §4.3.1: "randomized between the left and right side"
+    for _ in range(_MAX_SPAWN_TRIES):
+        yaw = float(rng.uniform(-math.pi, math.pi))  # random heading (§4.2.1, §4.3.1: 0°-360°)
+        if geom.name == "perpendicular":
+            # §4.2.1: "starting point and orientation chosen randomly within the drivable area"
+            areas = np.array([(x1 - x0) * (y1 - y0) for x0, y0, x1, y1 in geom.drivable])
+            k = int(rng.choice(len(areas), p=areas / areas.sum()))
+            x0, y0, x1, y1 = geom.drivable[k]
+            x, y = float(rng.uniform(x0, x1)), float(rng.uniform(y0, y1))
+        elif geom.name == "skewed":
+            # §4.3.1: on the nearest drivable area aligned with the target slot's axis, ±5 m lateral noise.
+            ux, uy = math.cos(target.yaw), math.sin(target.yaw)
+            aisle_y = min(((r[1] + r[3]) / 2 for r in geom.drivable), key=lambda a: abs(a - target.cy))
+            t = (target.cy - aisle_y) / uy  # walk back out of the slot along its axis to the aisle centre line
+            x = target.cx - t * ux + float(rng.uniform(-noise, noise))
+            y = aisle_y
+        else:
+            # §4.3.1: left or right side of the area, ±5 m lateral shift, random rotation.
+            x = target.cx + side * rules.spawn_side_offset_m + float(rng.uniform(-noise, noise))
+            y = PARALLEL_SPAWN_LANE_Y_M
+        pose = (x, y, yaw)
+        if _pose_ok(geom, obstacles, target, pose, vehicle, clearance, rules.slot_margin_m):
+            return pose, side
+    raise RuntimeError(f"no collision-free ego spawn found in {_MAX_SPAWN_TRIES} tries ({geom.name})")
+
+
+def sample_scenario(layout: str, rng: np.random.Generator, n_npvs: int, vehicle: VehicleConfig | None = None,
+                    rules: LayoutRules | None = None, clearance: float = 0.3,
+                    target_index: int | None = None) -> Scenario:
+    """Draw target, NPV slots and a collision-free ego pose (§4.2.1, §4.3.1).
+
+    ``n_npvs`` is clipped to the NPV pool; ``target_index`` fixes the target (parallel: always the centre).
+    """
+    geom = build_geometry(layout)
+    vehicle = vehicle or VehicleConfig()
+    rules = rules or default_rules(layout)
+    n_slots = len(geom.slots)
+    if target_index is None:
+        target_index = 1 if layout == "parallel" else int(rng.integers(n_slots))  # §4.3.1: central target
+    if not 0 <= target_index < n_slots:
+        raise ParkingConfigError(f"target_index must be in [0, {n_slots - 1}], got {target_index}")
+    target = geom.slots[target_index]
+    others = [s for s in geom.slots if s.index != target_index]
+    if rules.npv_pool_nearest is not None:
+        others.sort(key=lambda s: (s.cx - target.cx) ** 2 + (s.cy - target.cy) ** 2)
+        others = others[: rules.npv_pool_nearest]
+    n = min(max(int(n_npvs), 0), len(others))
+    chosen = rng.choice(len(others), size=n, replace=False) if n else np.zeros(0, dtype=int)
+    npv_slots = tuple(sorted(others[int(i)].index for i in chosen))
+    obstacles = np.concatenate([geom.walls, npv_corners(geom, npv_slots, vehicle)], axis=0)
+    pose, side = _spawn(geom, rng, target, obstacles, vehicle, rules, clearance)
+    return Scenario(layout, target_index, npv_slots, pose, side)
+
+
+def make_scenario(layout: str, seed: int, n_npvs: int | None = None, vehicle: VehicleConfig | None = None,
+                  rules: LayoutRules | None = None) -> Scenario:
+    """A scenario as a pure function of ``seed`` (``n_npvs`` None = drawn from the layout's NPV range)."""
+    rules = rules or default_rules(layout)
+    rng = np.random.default_rng(seed)
+    if n_npvs is None:
+        lo, hi = rules.npv_range
+        n_npvs = int(rng.integers(lo, hi + 1))
+    return sample_scenario(layout, rng, n_npvs, vehicle, rules)
+
+
+__all__ = [
+    "LAYOUT_NAMES",
+    "LayoutGeometry",
+    "Scenario",
+    "Slot",
+    "build_geometry",
+    "ego_in_slot",
+    "make_scenario",
+    "npv_corners",
+    "sample_scenario",
+]

@@ -1,0 +1,192 @@
+"""pymunk rigid-body simulator of the ego car among walls and parked cars.
+
+The ego moves by the kinematic bicycle model of thesis Eq. (4.1) (reference point = centre of gravity):
+
+    x' = V cos(psi + beta),  y' = V sin(psi + beta),  V' = u1,  psi' = V / l_r * sin(beta),
+    beta = atan(l_r / (l_f + l_r) * tan(delta)),
+
+with the acceleration u1 from throttle / brake / reverse gear and rolling resistance. The car is a pymunk
+*dynamic* body (a kinematic one gets no contact response and drives through walls, pymunk-facts.md): each
+tick its velocity is set from the model, the space is stepped, and when a contact happened the solver's
+resulting speed along the model's direction of travel is copied back into V, so the car stops at an
+obstacle instead of sinking into it. Pose is always read back from the body.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pymunk
+
+try:  # pymunk's cffi layer: the public property setters cost ~4 µs each through a typing mixin.
+    from pymunk._chipmunk import lib as _cp
+
+    _FAST = all(hasattr(_cp, f) for f in ("cpBodySetVelocity", "cpBodySetAngularVelocity", "cpSpaceStep",
+                                          "cpBodyGetPosition", "cpBodyGetAngle", "cpBodyGetVelocity",
+                                          "cpBodyGetAngularVelocity"))
+except ImportError:  # pragma: no cover - other pymunk builds
+    _cp = None
+    _FAST = False
+
+from parking.config import SimConfig, VehicleConfig
+
+EGO_COLLISION_TYPE = 1
+OBSTACLE_COLLISION_TYPE = 2
+_G = 9.81  # gravity [m/s^2], for rolling resistance
+
+
+class ParkingSim:
+    """One ego car in a static world; stepping at ``SimConfig.physics_hz``."""
+
+    def __init__(self, vehicle: VehicleConfig, sim: SimConfig, walls: np.ndarray, fast: bool = True) -> None:
+        self.vehicle = vehicle
+        self.dt = sim.dt
+        self._space = pymunk.Space()
+        self._space.collision_slop = sim.collision_slop_m  # metres, not pixels (pymunk-facts.md)
+        self._space.iterations = 10
+        for poly in walls:
+            shape = pymunk.Poly(self._space.static_body, [tuple(p) for p in poly])
+            self._prep_obstacle(shape)
+            self._space.add(shape)
+        self._npv: list[tuple[pymunk.Body, pymunk.Shape]] = []
+        hl, hw = 0.5 * vehicle.length_m, 0.5 * vehicle.width_m
+        moment = pymunk.moment_for_box(vehicle.mass_kg, (vehicle.length_m, vehicle.width_m))
+        self.body = pymunk.Body(vehicle.mass_kg, moment)
+        self._ego_shape = pymunk.Poly(self.body, [(hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw)])
+        self._ego_shape.collision_type = EGO_COLLISION_TYPE
+        self._ego_shape.friction = 0.0
+        self._ego_shape.elasticity = 0.0
+        self._space.add(self.body, self._ego_shape)
+        self._space.on_collision(EGO_COLLISION_TYPE, OBSTACLE_COLLISION_TYPE, pre_solve=self._on_contact)
+        self._contact = False
+        # Fast path: call Chipmunk directly for the per-tick velocity set / step / pose read. Safe because the
+        # only callback (pre_solve) never adds or removes objects, which is what Space.step guards against.
+        self._fast = bool(fast and _FAST and hasattr(self.body, "_body") and hasattr(self._space, "_space"))
+        if self._fast:
+            self._space.step(1e-9)  # runs pymunk's one-off body checks; moves nothing measurable
+            self._cbody = self.body._body
+            self._cspace = self._space._space
+        # Constants of the hot loop.
+        self._lr = vehicle.rear_axle_to_cg_m
+        self._lr_over_l = vehicle.rear_axle_to_cg_m / vehicle.wheelbase_m
+        self._max_steer = math.radians(vehicle.max_steer_deg)
+        self._a_max = vehicle.max_accel_mps2
+        self._b_max = vehicle.max_brake_mps2
+        self._roll = vehicle.rolling_resistance * _G
+        self._v_max = vehicle.max_speed_mps
+        self._v_rev = vehicle.max_reverse_speed_mps
+        self.speed = 0.0  # V of Eq. (4.1), signed (negative = backwards) [m/s]
+        self.steer = 0.0  # front wheel angle delta [rad]
+
+    @staticmethod
+    def _prep_obstacle(shape: pymunk.Shape) -> None:
+        shape.collision_type = OBSTACLE_COLLISION_TYPE
+        shape.friction = 0.0
+        shape.elasticity = 0.0
+
+    def _on_contact(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+        self._contact = True
+
+    def set_npvs(self, polygons: np.ndarray) -> None:
+        """Replace the parked cars by static boxes with the given corners (N, 4, 2)."""
+        for body, shape in self._npv:
+            self._space.remove(shape, body)
+        self._npv = []
+        for poly in polygons:
+            body = pymunk.Body(body_type=pymunk.Body.STATIC)
+            shape = pymunk.Poly(body, [tuple(p) for p in poly])
+            self._prep_obstacle(shape)
+            self._space.add(body, shape)
+            self._npv.append((body, shape))
+
+    def place_ego(self, x: float, y: float, yaw: float, speed: float = 0.0) -> None:
+        """Teleport the ego (at rest unless ``speed`` is given) and reindex it for queries."""
+        self.body.position = (x, y)
+        self.body.angle = yaw
+        self.body.velocity = (speed * math.cos(yaw), speed * math.sin(yaw))
+        self.body.angular_velocity = 0.0
+        self.speed = float(speed)
+        self.steer = 0.0
+        self._space.reindex_shapes_for_body(self.body)
+        self._contact = False
+
+    def tick(self, throttle: float, steer: float, brake: float, reverse: bool) -> bool:
+        """Advance one physics tick; returns whether the ego touched a wall or NPV during it.
+
+        ``throttle``, ``brake`` in [0, 1]; ``steer`` in [-1, 1] (fraction of the max wheel angle);
+        ``reverse`` selects the gear the throttle pushes in.
+        """
+        dt = self.dt
+        v = self.speed
+        # Longitudinal: drive force in the selected gear, then brake + rolling resistance towards rest.
+        v += (-throttle if reverse else throttle) * self._a_max * dt
+        decel = (brake * self._b_max + self._roll) * dt
+        if v > decel:
+            v -= decel
+        elif v < -decel:
+            v += decel
+        else:
+            v = 0.0
+        if v > self._v_max:
+            v = self._v_max
+        elif v < -self._v_rev:
+            v = -self._v_rev
+        delta = steer * self._max_steer
+        self.steer = delta
+        beta = math.atan(self._lr_over_l * math.tan(delta))
+        w = v / self._lr * math.sin(beta)
+        self._contact = False
+        if self._fast:
+            cb = self._cbody
+            heading = _cp.cpBodyGetAngle(cb) + beta
+            cx, cy = math.cos(heading), math.sin(heading)
+            _cp.cpBodySetVelocity(cb, (v * cx, v * cy))
+            _cp.cpBodySetAngularVelocity(cb, w)
+            _cp.cpSpaceStep(self._cspace, dt)
+            if self._contact:
+                bv = _cp.cpBodyGetVelocity(cb)
+                v = bv.x * cx + bv.y * cy
+        else:
+            body = self.body
+            heading = body.angle + beta
+            cx, cy = math.cos(heading), math.sin(heading)
+            body.velocity = (v * cx, v * cy)
+            body.angular_velocity = w
+            self._space.step(dt)
+            if self._contact:
+                # The solver changed the velocity: carry its speed along the direction of travel into V.
+                bv = body.velocity
+                v = bv.x * cx + bv.y * cy
+        self.speed = v
+        return self._contact
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        """(x, y, yaw) of the body's centre [m, m, rad]."""
+        if self._fast:
+            p = _cp.cpBodyGetPosition(self._cbody)
+            return p.x, p.y, _cp.cpBodyGetAngle(self._cbody)
+        p = self.body.position
+        return p.x, p.y, self.body.angle
+
+    @property
+    def velocity(self) -> tuple[float, float]:
+        """World-frame velocity of the body's centre [m/s]."""
+        if self._fast:
+            v = _cp.cpBodyGetVelocity(self._cbody)
+            return v.x, v.y
+        v = self.body.velocity
+        return v.x, v.y
+
+    @property
+    def yaw_rate(self) -> float:
+        """Angular velocity of the body [rad/s]."""
+        if self._fast:
+            return _cp.cpBodyGetAngularVelocity(self._cbody)
+        return self.body.angular_velocity
+
+    def query_overlaps(self) -> bool:
+        """Whether the ego shape currently overlaps any obstacle (pymunk shape query)."""
+        return any(hit.shape is not None and hit.shape.collision_type == OBSTACLE_COLLISION_TYPE
+                   for hit in self._space.shape_query(self._ego_shape))
