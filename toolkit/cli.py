@@ -1,0 +1,162 @@
+"""``toolkit``: train, evaluate and tabulate the thesis's experiments from the command line.
+
+Bad input (unknown style, missing or corrupt model, impossible number, unwritable output) prints one line
+``toolkit: error: ...`` and exits with code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from toolkit.errors import ToolkitError
+
+EXIT_BAD_INPUT = 2
+
+
+def _add_common(p: argparse.ArgumentParser, *, default_n_envs: int = 4) -> None:
+    """Options named the same across the training subcommands."""
+    p.add_argument("--model", type=Path, metavar="PATH", help="evaluate this trained SB3 model; no training")
+    p.add_argument("--from-model", type=Path, metavar="PATH",
+                   help="initialise from this trained model and fine-tune (curriculum)")
+    p.add_argument("--timesteps", type=int, metavar="N", help="training env steps per seed")
+    p.add_argument("--seed", type=int, nargs="+", default=[0], metavar="N",
+                   help="training seed(s); several seeds train several agents and report the spread (default: 0)")
+    p.add_argument("--n-envs", type=int, default=default_n_envs, metavar="N",
+                   help=f"parallel env processes for training and evaluation (default: {default_n_envs})")
+    p.add_argument("--eval-episodes", type=int, metavar="N", help="evaluation episodes per trained agent")
+    p.add_argument("--out", type=Path, metavar="DIR", help="run folder (default: results/<experiment>/<name>)")
+    p.add_argument("--resume", action="store_true", help="continue training from the newest checkpoint in --out")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars (for logs)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="toolkit", description="Robust DRL decision making for automated driving.")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    hw = sub.add_parser(
+        "highway", help="train/evaluate a highway driving-style agent on SUMO (thesis ch. 3)",
+        description="Train (or load with --model) a PPO agent of a driving style on the SUMO highway, "
+        "evaluate it and write per-episode and aggregated tables (Table 3.4) under the run folder.",
+    )
+    hw.add_argument("--style", default="standard", help="comfort, standard or aggressive (Table 3.3; default standard)")
+    hw.add_argument("--actions", default="maneuver", choices=["maneuver", "low-level"],
+                    help="maneuver-level (Discrete 3) or low-level (Discrete 5) actions (default maneuver)")
+    hw.add_argument("--config", type=Path, metavar="JSON", help="env config overrides as a JSON file")
+    _add_common(hw)
+
+    try:
+        from parking.cli import add_parking_parser
+    except ImportError:
+        add_parking_parser = None
+    if add_parking_parser is not None:
+        add_parking_parser(sub, _add_common)
+
+    ex = sub.add_parser("export", help="export a run's per-episode table as CSV or parquet")
+    ex.add_argument("run", type=Path, metavar="RUN", help="run folder (or one of its seed/chunk folders)")
+    ex.add_argument("--format", default="csv", help="csv or parquet (default csv)")
+    ex.add_argument("--out", type=Path, metavar="PATH", help="output file (default RUN/export/episodes.<format>)")
+
+    tb = sub.add_parser("table", help="print a run's aggregated table beside the thesis's numbers (markdown)")
+    tb.add_argument("runs", type=Path, nargs="+", metavar="RUN", help="one or more run folders")
+    tb.add_argument("--thesis-table", default="3.4", help="3.4 (from scratch) or 3.5 (curriculum)")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return _dispatch(args)
+    except ToolkitError as exc:
+        print(f"toolkit: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("toolkit: interrupted; rerun the same command (with --resume for training) to continue",
+              file=sys.stderr)
+        return 130
+
+
+def _dispatch(args: argparse.Namespace) -> int:
+    if args.command == "highway":
+        return _highway(args)
+    if args.command == "parking":
+        from parking.cli import run_parking
+
+        return run_parking(args)
+    if args.command == "export":
+        from toolkit.evaluation import export_run
+
+        path = export_run(_export_source(args.run), args.format, out=args.out)
+        print(path)
+        return 0
+    if args.command == "table":
+        return _table(args)
+    raise ToolkitError(f"unknown command {args.command!r}")
+
+
+def _highway(args: argparse.Namespace) -> int:
+    from toolkit.experiments.highway import EVAL_EPISODES, HighwayRun, run_highway
+
+    overrides = _read_json(args.config) if args.config else {}
+    run = HighwayRun(
+        style=args.style, actions=args.actions, timesteps=args.timesteps, seeds=tuple(args.seed),
+        n_envs=args.n_envs, eval_episodes=EVAL_EPISODES if args.eval_episodes is None else args.eval_episodes,
+        model=args.model, from_model=args.from_model, out=args.out, resume=args.resume,
+        progress=not args.no_progress, env_overrides=overrides,
+    )
+    table = run_highway(run)
+    print(f"run folder: {run.out_dir}")
+    print((run.out_dir / "table.md").read_text())
+    del table
+    return 0
+
+
+def _table(args: argparse.Namespace) -> int:
+    import pandas as pd
+
+    from toolkit.evaluation import THESIS_TABLES, render_comparison
+
+    if args.thesis_table not in THESIS_TABLES:
+        raise ToolkitError(f"unknown thesis table {args.thesis_table!r}; choose one of {', '.join(THESIS_TABLES)}")
+    frames = []
+    for run in args.runs:
+        path = run / "aggregated.csv"
+        if not path.is_file():
+            raise ToolkitError(f"no aggregated table in {run} (run the experiment first)")
+        frames.append(pd.read_csv(path))
+    print(render_comparison(pd.concat(frames, ignore_index=True), THESIS_TABLES[args.thesis_table]))
+    return 0
+
+
+def _export_source(run: Path) -> Path:
+    """A run folder's chunks are merged first, so ``export`` takes the whole run."""
+    if (run / "episodes.csv").is_file() or not run.is_dir():
+        return run
+    from toolkit.experiments.highway import collect_episodes
+
+    merged = run / "episodes.csv"
+    df = collect_episodes(run)
+    df.to_csv(merged, index=False)
+    return run
+
+
+def _read_json(path: Path) -> dict:
+    if not path.is_file():
+        raise ToolkitError(f"config file not found: {path}")
+    try:
+        value = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise ToolkitError(f"config file {path} is not valid JSON: {exc}") from None
+    if not isinstance(value, dict):
+        raise ToolkitError(f"config file {path} must hold a JSON object of config keys")
+    return value
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Experiment recipes: what the CLI subcommands run."""

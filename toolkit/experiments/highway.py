@@ -1,0 +1,266 @@
+"""The thesis's highway experiments (ch. 3): train or load a style's agent, evaluate it, tabulate.
+
+A run folder holds one experiment (a style, an action space, a recipe) over one or more training seeds::
+
+    <out>/run.json                   command, commit, seeds, steps, wall times, machine
+    <out>/aggregated.csv, table.md   Table 3.4-style means with 95% CIs, beside the thesis's numbers
+    <out>/seed<k>/model.zip          the trained policy (plus checkpoints/, tb/, training_episodes.csv)
+    <out>/seed<k>/eval/chunk<j>/episodes.csv   per-episode rows, 100 seeds per chunk, appended live
+
+Evaluation chunks are fixed seed ranges, so an interrupted evaluation resumes where it stopped whatever
+the number of worker processes, and chunks run in parallel processes (one libsumo each).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from toolkit.errors import ToolkitError
+from toolkit.evaluation import (
+    HIGHWAY_REWARD_COMPONENTS,
+    TABLE_3_4,
+    TABLE_3_5,
+    HighwayEpisodeMetrics,
+    aggregate,
+    read_episodes,
+    record_episodes,
+    render_comparison,
+    sb3_policy,
+)
+from toolkit.highway import ENV_ID, HighwayConfig
+from toolkit.highway.config import ACTION_SPACES, style_weights
+from toolkit.runinfo import write_metadata
+from toolkit.training import PPOConfig, train
+from toolkit.training.trainer import load_model
+
+logger = logging.getLogger(__name__)
+
+SCRATCH_TIMESTEPS = 200_000  # §3.2: "about 200k training updates"
+FINETUNE_TIMESTEPS = 100_000  # §3.2.2: curriculum for half the steps
+EVAL_EPISODES = 1000  # Tables 3.4/3.5: 1000 episodes
+EVAL_BASE_SEED = 1_000_000  # evaluation seeds never overlap training's
+EVAL_CHUNK = 100
+TABLE_COLUMNS = (
+    "episode_length_s", "collided_pct", "km_travelled", "avg_speed_mps", "avg_decel_mps2", "avg_accel_mps2",
+    "decision_changes", "left_lane_changes", "right_lane_changes",
+)
+
+
+@dataclass(frozen=True)
+class HighwayRun:
+    """What ``toolkit highway`` does; every field is a CLI option of the same name."""
+
+    style: str = "standard"
+    actions: str = "maneuver"
+    timesteps: int | None = None  # None: 200k from scratch, 100k when fine-tuning (--from-model)
+    seeds: tuple[int, ...] = (0,)
+    n_envs: int = 4
+    eval_episodes: int = EVAL_EPISODES
+    eval_seed: int = EVAL_BASE_SEED
+    model: Path | None = None
+    from_model: Path | None = None
+    out: Path | None = None
+    resume: bool = False
+    progress: bool = True
+    env_overrides: dict[str, Any] = field(default_factory=dict)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+
+    def __post_init__(self) -> None:
+        style_weights(self.style)
+        if self.actions not in ACTION_SPACES:
+            raise ToolkitError(f"unknown action space {self.actions!r}; choose one of {', '.join(ACTION_SPACES)}")
+        if self.timesteps is not None and self.timesteps <= 0:
+            raise ToolkitError(f"--timesteps must be positive, got {self.timesteps}")
+        if self.n_envs < 1:
+            raise ToolkitError(f"--n-envs must be at least 1, got {self.n_envs}")
+        if self.eval_episodes < 0:
+            raise ToolkitError(f"--eval-episodes must be >= 0, got {self.eval_episodes}")
+        if not self.seeds or any(s < 0 for s in self.seeds) or len(set(self.seeds)) != len(self.seeds):
+            raise ToolkitError(f"--seed needs distinct non-negative integers, got {list(self.seeds)}")
+        if self.model is not None and self.from_model is not None:
+            raise ToolkitError("--model (evaluate a trained model) and --from-model (fine-tune) exclude each other")
+        HighwayConfig.from_dict(self.env_kwargs)  # refuse a bad env config before any work starts
+
+    @property
+    def recipe(self) -> str:
+        return "loaded" if self.model else "curriculum" if self.from_model else "scratch"
+
+    @property
+    def total_timesteps(self) -> int:
+        return self.timesteps or (FINETUNE_TIMESTEPS if self.from_model else SCRATCH_TIMESTEPS)
+
+    @property
+    def env_kwargs(self) -> dict[str, Any]:
+        return {**self.env_overrides, "style": self.style, "actions": self.actions}
+
+    @property
+    def out_dir(self) -> Path:
+        if self.out is not None:
+            return self.out
+        suffix = {"scratch": "", "curriculum": "-curriculum", "loaded": "-loaded"}[self.recipe]
+        return Path("results") / "highway" / f"{self.style}-{self.actions}{suffix}"
+
+
+def run_highway(run: HighwayRun) -> pd.DataFrame:
+    """Train (or load) one agent per seed, evaluate each, and write the aggregated table."""
+    out = run.out_dir
+    _check_writable(out)
+    for path in (run.model, run.from_model):
+        if path is not None:
+            load_model(path)  # a missing or corrupt file fails now, not after training
+    t0 = time.perf_counter()
+    trainings = {}
+    for seed in run.seeds:
+        trainings[seed] = _train_seed(run, seed, out / f"seed{seed}")
+    t_eval = time.perf_counter()
+    _evaluate(run, {seed: Path(t["model"]) for seed, t in trainings.items()}, out)
+    eval_wall = time.perf_counter() - t_eval
+    episodes = collect_episodes(out)
+    table = aggregate(episodes, by=["style"], metrics=_table_metrics(episodes), seed_column="training_seed")
+    table.to_csv(out / "aggregated.csv", index=False)
+    thesis_table = TABLE_3_5 if run.recipe == "curriculum" else TABLE_3_4
+    level = "seeds" if len(run.seeds) > 1 else "episodes"  # one seed: the CI over its episodes
+    (out / "table.md").write_text(render_comparison(table, thesis_table, level=level) + "\n")
+    write_metadata(
+        out / "run.json",
+        experiment="highway",
+        style=run.style,
+        actions=run.actions,
+        recipe=run.recipe,
+        from_model=str(run.from_model) if run.from_model else None,
+        model=str(run.model) if run.model else None,
+        training_seeds=list(run.seeds),
+        timesteps_per_seed=None if run.model else run.total_timesteps,
+        n_envs=run.n_envs,
+        ppo=run.ppo.to_dict(),
+        env_overrides=run.env_overrides,
+        training=trainings,
+        eval_episodes_per_seed=run.eval_episodes,
+        eval_seeds=[run.eval_seed, run.eval_seed + run.eval_episodes - 1],
+        eval_wall_time_s=round(eval_wall, 1),
+        total_wall_time_s=round(time.perf_counter() - t0, 1),
+    )
+    return table
+
+
+def _train_seed(run: HighwayRun, seed: int, seed_dir: Path) -> dict[str, Any]:
+    if run.model is not None:
+        return {"model": str(run.model), "timesteps": None, "wall_time_s": 0.0}
+    done_file = seed_dir / "train.json"
+    if done_file.is_file() and not run.resume:
+        done = json.loads(done_file.read_text())
+        if done.get("timesteps") == run.total_timesteps and Path(done["model"]).is_file():
+            logger.info("seed %d already trained for %d steps: reusing %s", seed, run.total_timesteps, done["model"])
+            return done
+    result = train(
+        ENV_ID, run.env_kwargs, seed_dir, run.total_timesteps, seed=seed, n_envs=run.n_envs, ppo=run.ppo,
+        from_model=run.from_model, resume=run.resume, progress_bar=run.progress,
+        reward_components=HIGHWAY_REWARD_COMPONENTS,
+    )
+    info = {
+        "model": str(result.model_path),
+        "timesteps": result.timesteps,
+        "wall_time_s": round(result.wall_time_s, 1),
+        "rollout_time_s": round(result.rollout_time_s, 1),
+        "update_time_s": round(result.update_time_s, 1),
+        "resumed_from": result.resumed_from,
+        "steps_to_collision_free": steps_to_collision_free(seed_dir / "training_episodes.csv"),
+    }
+    done_file.write_text(json.dumps(info, indent=2) + "\n")
+    return info
+
+
+def _evaluate(run: HighwayRun, models: dict[int, Path], out: Path) -> None:
+    jobs = [
+        (run, seed, model, start)
+        for seed, model in models.items()
+        for start in range(0, run.eval_episodes, EVAL_CHUNK)
+    ]
+    if not jobs:
+        return
+    workers = min(run.n_envs, len(jobs))
+    if workers == 1:
+        for job in jobs:
+            _evaluate_chunk(*job)
+        return
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        for done in _progress(pool.map(_evaluate_chunk, *zip(*jobs, strict=True)), len(jobs), run.progress):
+            del done
+
+
+def _evaluate_chunk(run: HighwayRun, seed: int, model_path: Path, start: int) -> int:
+    """Record episodes ``start .. start+99`` of one model (a worker process: its own libsumo)."""
+    import gymnasium as gym
+    import torch
+
+    torch.set_num_threads(1)
+    model = load_model(model_path)
+    n = min(EVAL_CHUNK, run.eval_episodes - start)
+    chunk_dir = run.out_dir / f"seed{seed}" / "eval" / f"chunk{start // EVAL_CHUNK:03d}"
+    env = gym.make(ENV_ID, **run.env_kwargs)
+    try:
+        rows = record_episodes(
+            env, sb3_policy(model, deterministic=True), HighwayEpisodeMetrics(), n,
+            base_seed=run.eval_seed + start, run_dir=chunk_dir,
+            constants={"style": run.style, "actions": run.actions, "recipe": run.recipe,
+                       "training_seed": seed, "model_id": str(model_path)},
+        )
+        return sum(1 for _ in rows)
+    finally:
+        env.close()
+
+
+def collect_episodes(out: Path) -> pd.DataFrame:
+    """Every per-episode row of a run folder (all seeds, all chunks)."""
+    chunks = sorted(out.glob("seed*/eval/chunk*"))
+    if not chunks:
+        raise ToolkitError(f"no evaluated episodes under {out}")
+    return pd.concat([read_episodes(c) for c in chunks], ignore_index=True)
+
+
+def steps_to_collision_free(training_csv: Path, window: int = 20) -> int | None:
+    """First timestep at which the last ``window`` training episodes all ended without a collision.
+
+    Table 3.1 compares how many steps each action space needs to reach collision-free episodes; the thesis
+    reads it off the episode-length curve (60 s = no collision). None if it never happens.
+    """
+    if not training_csv.is_file():
+        return None
+    log = pd.read_csv(training_csv)
+    if len(log) < window:
+        return None
+    clean = log["collided"].rolling(window).sum() == 0
+    hits = log.loc[clean, "timesteps"]
+    return int(hits.iloc[0]) if len(hits) else None
+
+
+def _table_metrics(episodes: pd.DataFrame) -> list[str]:
+    extra = ("rightmost_lane_share", "return", *(f"reward_{c}" for c in HIGHWAY_REWARD_COMPONENTS))
+    return [c for c in ("collided", *TABLE_COLUMNS, *extra) if c in episodes.columns and c != "collided_pct"]
+
+
+def _check_writable(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise ToolkitError(f"output directory {out} is not writable: {exc.strerror or exc}") from None
+
+
+def _progress(iterable, total: int, enabled: bool):
+    if not enabled:
+        return iterable
+    from tqdm import tqdm
+
+    return tqdm(iterable, total=total, desc="evaluating", unit="chunk")
+

@@ -1,0 +1,58 @@
+"""Run metadata written beside every result: command, commit, seeds, steps, wall time, machine."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import platform
+import subprocess
+import sys
+from datetime import datetime, timezone
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+PACKAGES = ("torch", "stable-baselines3", "gymnasium", "libsumo", "eclipse-sumo", "pymunk", "numpy", "pandas")
+
+
+def git_commit() -> str:
+    root = Path(__file__).resolve().parents[1]
+    try:
+        commit = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"], cwd=root, capture_output=True, text=True
+        ).stdout.strip()
+        return commit + ("-dirty" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def machine() -> dict[str, Any]:
+    versions = {}
+    for name in PACKAGES:
+        with contextlib.suppress(metadata.PackageNotFoundError):
+            versions[name] = metadata.version(name)
+    return {
+        "host": platform.node(),
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "cpu_count": os.cpu_count(),
+        "python": platform.python_version(),
+        "packages": versions,
+    }
+
+
+def write_metadata(path: Path, **fields: Any) -> None:
+    """Write ``run.json``; the command line and environment facts are added to ``fields``."""
+    info = {
+        "command": " ".join(["toolkit", *sys.argv[1:]]) if Path(sys.argv[0]).name == "toolkit" else " ".join(sys.argv),
+        "git_commit": git_commit(),
+        "finished_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        **fields,
+        "machine": machine(),
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(info, indent=2, default=str) + "\n")

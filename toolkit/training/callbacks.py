@@ -1,0 +1,62 @@
+"""Training-time logging: each reward component and the episode metrics, to TensorBoard and a CSV."""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
+
+
+class EpisodeStatsCallback(BaseCallback):
+    """Sums ``info["reward_components"]`` per env and logs one row per finished training episode.
+
+    The CSV (``training_episodes.csv``: timesteps, episode length, collision, each component's sum) is
+    what the Fig. 3.5-style training curves are drawn from; it is appended to, so a resumed run extends it.
+    """
+
+    def __init__(self, csv_path: Path, components: Sequence[str], time_key: str = "time") -> None:
+        super().__init__()
+        self.csv_path = csv_path
+        self.components = tuple(components)
+        self.time_key = time_key
+        self._sums: np.ndarray | None = None
+        self._file = None
+        self._writer = None
+
+    def _on_training_start(self) -> None:
+        self._sums = np.zeros((self.training_env.num_envs, len(self.components)))
+        new = not self.csv_path.exists()
+        self._file = self.csv_path.open("a", newline="")
+        self._writer = csv.writer(self._file)
+        if new:
+            rewards = [f"reward_{c}" for c in self.components]
+            self._writer.writerow(["timesteps", "episode_length", "collided", *rewards])
+
+    def _on_step(self) -> bool:
+        assert self._sums is not None and self._writer is not None and self._file is not None
+        for i, (info, done) in enumerate(zip(self.locals["infos"], self.locals["dones"], strict=True)):
+            comps = info.get("reward_components")
+            if comps:
+                self._sums[i] += [comps[c] for c in self.components]
+            if done:
+                length = float(info.get(self.time_key, 0.0))
+                collided = bool(info.get("collision", False))
+                self.logger.record_mean("episode/length", length)
+                self.logger.record_mean("episode/collision_rate", float(collided))
+                for name, value in zip(self.components, self._sums[i], strict=True):
+                    self.logger.record_mean(f"reward/{name}", float(value))
+                self._writer.writerow([self.num_timesteps, length, int(collided), *map(float, self._sums[i])])
+                self._sums[i] = 0.0
+        return True
+
+    def _on_rollout_end(self) -> None:
+        if self._file is not None:
+            self._file.flush()
+
+    def _on_training_end(self) -> None:
+        if self._file is not None:
+            self._file.close()
+            self._file = None

@@ -1,0 +1,47 @@
+"""PPO hyperparameters; defaults are the thesis's highway settings (§3.2)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any
+
+from toolkit.errors import ToolkitError
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    rollout_steps: int = 4096  # §3.2: a policy update every 4096 steps (split over the parallel envs)
+    batch_size: int = 128  # §3.2
+    gamma: float = 0.997  # §3.2
+    ent_coef: float = 0.1  # §3.2
+    net_arch: tuple[int, ...] = (64, 64)  # §3.2: highway-env's default 2-layer MLP, 64 units
+    learning_rate: float = 3e-4  # SB3 default (the thesis does not change it)
+    n_epochs: int = 10  # SB3 default
+    gae_lambda: float = 0.95  # SB3 default
+    clip_range: float = 0.2  # SB3 default
+
+    def __post_init__(self) -> None:
+        for name in ("rollout_steps", "batch_size", "n_epochs"):
+            if getattr(self, name) <= 0:
+                raise ToolkitError(f"{name} must be positive, got {getattr(self, name)}")
+        if not 0 < self.gamma <= 1:
+            raise ToolkitError(f"gamma must be in (0, 1], got {self.gamma}")
+
+    def sb3_kwargs(self, n_envs: int) -> dict[str, Any]:
+        """SB3's ``n_steps`` is per env: the thesis's 4096 is the rollout over all of them."""
+        if self.rollout_steps % n_envs:
+            raise ToolkitError(f"rollout_steps {self.rollout_steps} is not divisible by n_envs {n_envs}")
+        return {
+            "n_steps": self.rollout_steps // n_envs,
+            "batch_size": self.batch_size,
+            "gamma": self.gamma,
+            "ent_coef": self.ent_coef,
+            "learning_rate": self.learning_rate,
+            "n_epochs": self.n_epochs,
+            "gae_lambda": self.gae_lambda,
+            "clip_range": self.clip_range,
+            "policy_kwargs": {"net_arch": list(self.net_arch)},
+        }
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)

@@ -1,0 +1,157 @@
+"""Train (or fine-tune, or resume) an SB3 PPO agent on a registered env, one subprocess per env."""
+
+from __future__ import annotations
+
+import importlib
+import re
+import time
+import zipfile
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import torch
+from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env import SubprocVecEnv, VecEnv
+
+from toolkit.errors import ToolkitError
+from toolkit.training.callbacks import EpisodeStatsCallback
+from toolkit.training.config import PPOConfig
+
+MODEL_FILE = "model.zip"
+CHECKPOINT_DIR = "checkpoints"
+ENV_PACKAGES = {"toolkit": "toolkit.highway", "parking": "parking"}  # env id namespace -> registering module
+_CHECKPOINT = re.compile(r"ppo_(\d+)_steps\.zip$")
+
+
+@dataclass(frozen=True)
+class TrainingResult:
+    model_path: Path
+    timesteps: int
+    wall_time_s: float
+    rollout_time_s: float  # time spent collecting experience (env steps + policy inference)
+    update_time_s: float  # time spent in PPO's gradient updates
+    resumed_from: int = 0  # timesteps already done by the checkpoint this run resumed from
+
+
+class _PhaseTimer(BaseCallback):
+    """Splits wall time into rollout and update phases (the issue asks which one sets the pace)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.rollout = 0.0
+        self._t0 = 0.0
+
+    def _on_rollout_start(self) -> None:
+        self._t0 = time.perf_counter()
+
+    def _on_rollout_end(self) -> None:
+        self.rollout += time.perf_counter() - self._t0
+
+    def _on_step(self) -> bool:
+        return True
+
+
+def make_vec_env(env_id: str, env_kwargs: dict[str, Any], n_envs: int, seed: int) -> VecEnv:
+    """``n_envs`` copies of the env, each in its own process (libsumo allows one simulation per process)."""
+    if n_envs < 1:
+        raise ToolkitError(f"n_envs must be at least 1, got {n_envs}")
+
+    def build() -> gym.Env:
+        importlib.import_module(ENV_PACKAGES.get(env_id.split("/")[0], "toolkit.highway"))  # registers the id
+        return Monitor(gym.make(env_id, **env_kwargs))
+
+    venv = SubprocVecEnv([build] * n_envs)
+    venv.seed(seed)
+    return venv
+
+
+def load_model(path: str | Path, env: VecEnv | None = None) -> PPO:
+    """Load an SB3 PPO zip, turning a missing or corrupt file into one clear error."""
+    path = Path(path)
+    if not path.is_file():
+        raise ToolkitError(f"model file not found: {path}")
+    if not zipfile.is_zipfile(path):
+        raise ToolkitError(f"model file is corrupt (not an SB3 zip archive): {path}")
+    try:
+        return PPO.load(path, env=env, device="cpu")
+    except ValueError as exc:  # SB3 refuses an env whose spaces differ from the model's
+        raise ToolkitError(f"model {path} does not fit this environment: {exc}") from None
+    except Exception as exc:
+        raise ToolkitError(f"model file is corrupt: {path} ({type(exc).__name__}: {exc})") from None
+
+
+def latest_checkpoint(out_dir: Path) -> tuple[Path, int] | None:
+    found = [
+        (p, int(m.group(1))) for p in (out_dir / CHECKPOINT_DIR).glob("ppo_*_steps.zip")
+        if (m := _CHECKPOINT.search(p.name))
+    ]
+    return max(found, key=lambda x: x[1]) if found else None
+
+
+def train(
+    env_id: str,
+    env_kwargs: dict[str, Any],
+    out_dir: Path,
+    timesteps: int,
+    *,
+    seed: int = 0,
+    n_envs: int = 2,
+    ppo: PPOConfig | None = None,
+    from_model: Path | None = None,
+    resume: bool = False,
+    checkpoint_every: int = 20_000,
+    progress_bar: bool = True,
+    reward_components: Sequence[str] = (),
+    extra_callbacks: Sequence[BaseCallback] = (),
+) -> TrainingResult:
+    """Train PPO for ``timesteps`` env steps into ``out_dir`` (model.zip, checkpoints/, tb/, CSV log).
+
+    ``from_model`` initialises the network from a trained model (the thesis's curriculum, §3.2.2);
+    ``resume`` continues from the newest checkpoint in ``out_dir`` up to ``timesteps`` in total.
+    """
+    if timesteps <= 0:
+        raise ToolkitError(f"timesteps must be positive, got {timesteps}")
+    ppo = ppo or PPOConfig()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(1)  # small MLPs: threads only contend with the env processes on few cores
+    resumed_from = 0
+    venv = make_vec_env(env_id, env_kwargs, n_envs, seed)
+    try:
+        checkpoint = latest_checkpoint(out_dir) if resume else None
+        if checkpoint is not None:
+            model = load_model(checkpoint[0], env=venv)
+            resumed_from = model.num_timesteps
+        elif from_model is not None:
+            model = load_model(from_model, env=venv)
+            model.set_random_seed(seed)
+        else:
+            model = PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0, **ppo.sb3_kwargs(n_envs))
+        model.tensorboard_log = str(out_dir / "tb")
+        remaining = timesteps - resumed_from
+        timer = _PhaseTimer()
+        callbacks = CallbackList([
+            timer,
+            EpisodeStatsCallback(out_dir / "training_episodes.csv", reward_components),
+            CheckpointCallback(max(checkpoint_every // n_envs, 1), str(out_dir / CHECKPOINT_DIR), name_prefix="ppo"),
+            *extra_callbacks,
+        ])
+        t0 = time.perf_counter()
+        if remaining > 0:
+            model.learn(
+                remaining, callback=callbacks, progress_bar=progress_bar, reset_num_timesteps=checkpoint is None,
+                tb_log_name="ppo",
+            )
+        wall = time.perf_counter() - t0
+        model_path = out_dir / MODEL_FILE
+        model.save(model_path)
+        return TrainingResult(
+            model_path=model_path, timesteps=int(model.num_timesteps), wall_time_s=wall,
+            rollout_time_s=timer.rollout, update_time_s=wall - timer.rollout, resumed_from=resumed_from,
+        )
+    finally:
+        venv.close()
