@@ -11,9 +11,12 @@ Geometry decisions where the thesis gives only totals:
 * skewed (§4.3.1: same area and slot size, slots inclined 60°): the same 4 x 15 rows with each 5 x 2.5 m
   slot rotated to 60° from the aisle (pitch 2.5 / sin 60° = 2.89 m, row depth 5.58 m), all slots leaning
   towards +x (one-way aisles) so the middle double row forms a herringbone.
-* parallel (§4.3.1: 38 x 16 m, 3 slots, both-sided access): 3 slots of 6.0 x 2.5 m along the north wall,
-  centred, the central one the target. 6.0 m (1.22 car lengths; with centred NPVs the gap between their
-  bumpers is 7.1 m = 1.45 car lengths) is a design choice - the thesis gives no parallel slot size.
+* parallel (§4.3.1: 38 x 16 m, 3 slots, both-sided access): 3 slots of 6.0 x 2.5 m in a row along the
+  north side, centred, the central one the target, with a 1 m kerb strip between the slots and the guard
+  rail. 6.0 m (1.22 car lengths; with centred NPVs the gap between their bumpers is 7.1 m = 1.45 car
+  lengths) is a design choice - the thesis gives no parallel slot size. The kerb strip (also a design
+  choice) lets a car overhang the slot line like a real kerb does; with the rail right on the slot line a
+  car could not even be 10° askew inside the slot, and the 6° success rule of §4.3.1 would be moot.
 """
 
 from __future__ import annotations
@@ -36,7 +39,8 @@ SKEW_DEG = 60.0  # §4.3.1: "inclined by 60°"
 PARALLEL_SIZE_M = (38.0, 16.0)  # §4.3.1: 38 x 16 m
 PARALLEL_SLOT_LENGTH_M = 6.0  # design choice, see module docstring
 WALL_THICKNESS_M = 0.5  # design choice (a 2D guard rail, §4.3.1; only its inner face is ever touched)
-PARALLEL_SPAWN_LANE_Y_M = 10.5  # design choice: 3 m below the slot row, so any heading fits (half-diag 2.63)
+PARALLEL_KERB_M = 1.0  # design choice, see module docstring
+PARALLEL_SPAWN_LANE_Y_M = 9.5  # design choice: 3 m below the slot row, so any heading fits (half-diag 2.63)
 
 
 @dataclass(frozen=True)
@@ -123,12 +127,12 @@ def _comb_geometry(name: str, inclination_deg: float) -> LayoutGeometry:
 
 def _parallel_geometry() -> LayoutGeometry:
     w, h = PARALLEL_SIZE_M
-    cy = h - 0.5 * SLOT_WIDTH_M
+    cy = h - PARALLEL_KERB_M - 0.5 * SLOT_WIDTH_M
     slots = tuple(
         Slot(i, 0.5 * w + (i - 1) * PARALLEL_SLOT_LENGTH_M, cy, 0.0, PARALLEL_SLOT_LENGTH_M, SLOT_WIDTH_M)
         for i in range(3)
     )
-    drivable = ((0.0, 0.0, w, h - SLOT_WIDTH_M),)
+    drivable = ((0.0, 0.0, w, h - PARALLEL_KERB_M - SLOT_WIDTH_M),)
     return LayoutGeometry("parallel", w, h, _walls(w, h), slots, drivable)
 
 

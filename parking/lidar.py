@@ -83,11 +83,12 @@ class Lidar:
         #   t = (a x e) / (d x e),   u = (a x d) / (d x e) = -(d x a) / (d x e).
         rows = p * dx - q * dy  # (2S, N): d x e, then d x a_world
         rows[n_seg:] -= dx * y - dy * x  # d x (a_world - s)
-        denom = rows[:n_seg] + 1e-300  # parallel rays: finite huge t instead of a division warning
-        inv = 1.0 / denom
+        cross = rows[:n_seg]
+        inv = 1.0 / (cross + 1e-300)  # no division warning for rays parallel to a segment ...
         t = ((ax - x) * ey - (ay - y) * ex) * inv
         neg_u = rows[n_seg:] * inv
-        t = np.where((t >= 0.0) & (neg_u <= 0.0) & (neg_u >= -1.0), t, r)
+        # ... which are then dropped explicitly (a collinear ray would otherwise "hit" at t = 0).
+        t = np.where((t >= 0.0) & (neg_u <= 0.0) & (neg_u >= -1.0) & (cross != 0.0), t, r)
         out = t.min(axis=0)
         np.minimum(out, r, out=out)
         return out

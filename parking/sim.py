@@ -50,23 +50,13 @@ class ParkingSim:
             self._prep_obstacle(shape)
             self._space.add(shape)
         self._npv: list[tuple[pymunk.Body, pymunk.Shape]] = []
-        hl, hw = 0.5 * vehicle.length_m, 0.5 * vehicle.width_m
-        moment = pymunk.moment_for_box(vehicle.mass_kg, (vehicle.length_m, vehicle.width_m))
-        self.body = pymunk.Body(vehicle.mass_kg, moment)
-        self._ego_shape = pymunk.Poly(self.body, [(hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw)])
-        self._ego_shape.collision_type = EGO_COLLISION_TYPE
-        self._ego_shape.friction = 0.0
-        self._ego_shape.elasticity = 0.0
-        self._space.add(self.body, self._ego_shape)
         self._space.on_collision(EGO_COLLISION_TYPE, OBSTACLE_COLLISION_TYPE, pre_solve=self._on_contact)
         self._contact = False
         # Fast path: call Chipmunk directly for the per-tick velocity set / step / pose read. Safe because the
         # only callback (pre_solve) never adds or removes objects, which is what Space.step guards against.
-        self._fast = bool(fast and _FAST and hasattr(self.body, "_body") and hasattr(self._space, "_space"))
-        if self._fast:
-            self._space.step(1e-9)  # runs pymunk's one-off body checks; moves nothing measurable
-            self._cbody = self.body._body
-            self._cspace = self._space._space
+        self._fast = bool(fast and _FAST)
+        self.body: pymunk.Body | None = None
+        self._make_ego(-100.0, -100.0, 0.0)  # parked outside the walls until the first place_ego
         # Constants of the hot loop.
         self._lr = vehicle.rear_axle_to_cg_m
         self._lr_over_l = vehicle.rear_axle_to_cg_m / vehicle.wheelbase_m
@@ -100,15 +90,34 @@ class ParkingSim:
             self._space.add(body, shape)
             self._npv.append((body, shape))
 
+    def _make_ego(self, x: float, y: float, yaw: float) -> None:
+        """(Re)create the ego body. A fresh body carries no solver state: Chipmunk keeps the position-correction
+        velocity of the last contact in the body and applies it on the next step, so a teleported old body
+        would get a kick."""
+        v = self.vehicle
+        if self.body is not None:
+            self._space.remove(self._ego_shape, self.body)
+        hl, hw = 0.5 * v.length_m, 0.5 * v.width_m
+        body = pymunk.Body(v.mass_kg, pymunk.moment_for_box(v.mass_kg, (v.length_m, v.width_m)))
+        body.position = (x, y)
+        body.angle = yaw
+        shape = pymunk.Poly(body, [(hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw)])
+        shape.collision_type = EGO_COLLISION_TYPE
+        shape.friction = 0.0
+        shape.elasticity = 0.0
+        self._space.add(body, shape)
+        self._space.step(0.0)  # runs pymunk's one-off checks of the new body; Chipmunk ignores a zero step
+        self.body, self._ego_shape = body, shape
+        if self._fast:
+            self._cbody = body._body
+            self._cspace = self._space._space
+
     def place_ego(self, x: float, y: float, yaw: float, speed: float = 0.0) -> None:
-        """Teleport the ego (at rest unless ``speed`` is given) and reindex it for queries."""
-        self.body.position = (x, y)
-        self.body.angle = yaw
+        """Put a fresh ego at (x, y, yaw), moving at ``speed`` along its heading (default: at rest)."""
+        self._make_ego(x, y, yaw)
         self.body.velocity = (speed * math.cos(yaw), speed * math.sin(yaw))
-        self.body.angular_velocity = 0.0
         self.speed = float(speed)
         self.steer = 0.0
-        self._space.reindex_shapes_for_body(self.body)
         self._contact = False
 
     def tick(self, throttle: float, steer: float, brake: float, reverse: bool) -> bool:
