@@ -155,7 +155,7 @@ class ParkingEnv(gym.Env):
 
         npvs = npv_corners(self.geometry, sc.npv_slots, cfg.vehicle)
         self.npv_polygons = npvs
-        self.sim.set_npvs(npvs)
+        self.sim.set_npvs(npvs, keys=sc.npv_slots)
         self.lidar.set_polygons(np.concatenate([self.geometry.walls, npvs], axis=0))
         x, y, yaw = sc.ego_pose
         self.sim.place_ego(x, y, yaw, float(options.get("ego_speed", 0.0)))

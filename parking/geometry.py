@@ -40,9 +40,10 @@ def polygons_overlap(poly: np.ndarray, others: np.ndarray) -> np.ndarray:
     if others.shape[0] == 0:
         return np.zeros(0, dtype=bool)
     # Axes: normals of the polygon's edges (shared by all M) and of each quad's edges.
-    e_p = np.roll(poly, -1, axis=0) - poly  # (K, 2)
+    k = poly.shape[0]
+    e_p = poly[[*range(1, k), 0]] - poly  # (K, 2) edge vectors
     ax_p = np.stack([-e_p[:, 1], e_p[:, 0]], axis=1)  # (K, 2)
-    e_o = np.roll(others, -1, axis=1) - others  # (M, 4, 2)
+    e_o = others[:, [1, 2, 3, 0]] - others  # (M, 4, 2)
     ax_o = np.stack([-e_o[..., 1], e_o[..., 0]], axis=2)  # (M, 4, 2)
     axes = np.concatenate([np.broadcast_to(ax_p, (others.shape[0],) + ax_p.shape), ax_o], axis=1)  # (M, A, 2)
     proj_p = np.einsum("mad,kd->mak", axes, poly)  # (M, A, K)

@@ -147,14 +147,19 @@ def build_geometry(layout: str) -> LayoutGeometry:
     return _parallel_geometry()
 
 
+@functools.cache
+def _npv_table(layout: str, length: float, width: float) -> np.ndarray:
+    geom = build_geometry(layout)
+    table = np.stack([rect_corners(s.cx, s.cy, s.yaw, length, width) for s in geom.slots])
+    table.setflags(write=False)
+    return table
+
+
 def npv_corners(geom: LayoutGeometry, npv_slots: tuple[int, ...], vehicle: VehicleConfig) -> np.ndarray:
     """Footprints (N, 4, 2) of car-sized NPV boxes centred in the given slots."""
     if not npv_slots:
         return np.zeros((0, 4, 2))
-    return np.stack([
-        rect_corners(geom.slots[i].cx, geom.slots[i].cy, geom.slots[i].yaw, vehicle.length_m, vehicle.width_m)
-        for i in npv_slots
-    ])
+    return _npv_table(geom.name, vehicle.length_m, vehicle.width_m)[list(npv_slots)]
 
 
 def ego_in_slot(x: float, y: float, yaw: float, slot: Slot, vehicle: VehicleConfig, margin: float) -> bool:
@@ -177,6 +182,12 @@ def _pose_ok(geom: LayoutGeometry, obstacles: np.ndarray, target: Slot, pose: tu
 _MAX_SPAWN_TRIES = 1000
 
 
+@functools.cache
+def _area_weights(layout: str) -> np.ndarray:
+    areas = np.array([(x1 - x0) * (y1 - y0) for x0, y0, x1, y1 in build_geometry(layout).drivable])
+    return areas / areas.sum()
+
+
 def _spawn(geom: LayoutGeometry, rng: np.random.Generator, target: Slot, obstacles: np.ndarray,
            vehicle: VehicleConfig, rules: LayoutRules, clearance: float) -> tuple[tuple[float, float, float], int]:
     """Ego start pose per §4.2.1 (perpendicular) and §4.3.1 (skewed, parallel), rejection-sampled."""
@@ -188,8 +199,7 @@ def _spawn(geom: LayoutGeometry, rng: np.random.Generator, target: Slot, obstacl
         yaw = float(rng.uniform(-math.pi, math.pi))  # random heading (§4.2.1, §4.3.1: 0°-360°)
         if geom.name == "perpendicular":
             # §4.2.1: "starting point and orientation chosen randomly within the drivable area"
-            areas = np.array([(x1 - x0) * (y1 - y0) for x0, y0, x1, y1 in geom.drivable])
-            k = int(rng.choice(len(areas), p=areas / areas.sum()))
+            k = int(rng.choice(len(geom.drivable), p=_area_weights(geom.name)))
             x0, y0, x1, y1 = geom.drivable[k]
             x, y = float(rng.uniform(x0, x1)), float(rng.uniform(y0, y1))
         elif geom.name == "skewed":
