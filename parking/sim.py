@@ -156,10 +156,13 @@ class ParkingSim:
         self.steer = delta
         beta = math.atan(self._lr_over_l * math.tan(delta))
         w = v / self._lr * math.sin(beta)
+        # Chipmunk moves the body along a straight line per tick (p += v dt, angle += w dt). Pointing that line
+        # at the mid-tick heading makes it the chord of the model's circular arc: the path keeps the exact
+        # turning radius instead of spiralling outwards like a plain Euler step (5 cm per 20 m at full lock).
         self._contact = False
         if self._fast:
             cb = self._cbody
-            heading = _cp.cpBodyGetAngle(cb) + beta
+            heading = _cp.cpBodyGetAngle(cb) + beta + 0.5 * w * dt  # mid-tick heading, see below
             cx, cy = math.cos(heading), math.sin(heading)
             _cp.cpBodySetVelocity(cb, (v * cx, v * cy))
             _cp.cpBodySetAngularVelocity(cb, w)
@@ -169,7 +172,7 @@ class ParkingSim:
                 v = bv.x * cx + bv.y * cy
         else:
             body = self.body
-            heading = body.angle + beta
+            heading = body.angle + beta + 0.5 * w * dt
             cx, cy = math.cos(heading), math.sin(heading)
             body.velocity = (v * cx, v * cy)
             body.angular_velocity = w

@@ -1,0 +1,71 @@
+"""Simulator: the pymunk body follows the kinematic bicycle model (Eq. 4.1); fast and public paths agree."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from parking.config import SimConfig, VehicleConfig
+from parking.layouts import build_geometry
+from parking.sim import ParkingSim
+
+
+def _sim(fast: bool = True) -> ParkingSim:
+    return ParkingSim(VehicleConfig(), SimConfig(), build_geometry("perpendicular").walls, fast=fast)
+
+
+def test_full_lock_circle_has_the_bicycle_model_radius() -> None:
+    v = VehicleConfig()
+    sim = _sim()
+    sim.place_ego(25.0, 25.0, 0.0, speed=2.0)
+    beta = math.atan(v.rear_axle_to_cg_m / v.wheelbase_m * math.tan(math.radians(v.max_steer_deg)))
+    radius = v.rear_axle_to_cg_m / math.sin(beta)  # CG turning radius of Eq. (4.1)
+    pts = []
+    for _ in range(200):
+        sim.tick(0.0, 1.0, 0.0, False)
+        sim.speed = 2.0  # hold the speed: isolate the lateral kinematics
+        pts.append(sim.pose[:2])
+    pts = np.array(pts)
+    # Fit a circle through the CG path: all points at the same distance from the centre.
+    cx, cy = 25.0 - radius * math.sin(beta), 25.0 + radius * math.cos(beta)  # centre left of the CG velocity
+    r = np.hypot(pts[:, 0] - cx, pts[:, 1] - cy)
+    assert r == pytest.approx(np.full_like(r, radius), abs=1e-3)  # 1 mm after 20 m at full lock
+    assert 5.0 < radius < 6.5  # e-tron-like turning circle (~11.5 m diameter)
+
+
+def test_longitudinal_dynamics_caps_and_braking() -> None:
+    v = VehicleConfig()
+    sim = _sim()
+    sim.place_ego(5.0, 12.5, 0.0)
+    for _ in range(40):  # 1.2 s to top speed, ~16 m: stays clear of the east wall
+        sim.tick(1.0, 0.0, 0.0, False)
+    assert sim.speed == pytest.approx(v.max_speed_mps)  # capped (no-tunnelling bound)
+    ticks = 0
+    while sim.speed > 0:
+        sim.tick(0.0, 0.0, 1.0, False)
+        ticks += 1
+    # 5 m/s at 8 + 0.15 m/s^2 -> 0.61 s = 13 ticks at 20 Hz; never rolls backwards under the brake.
+    assert ticks == math.ceil(v.max_speed_mps / (v.max_brake_mps2 + 9.81 * v.rolling_resistance) / 0.05)
+    for _ in range(5):
+        sim.tick(0.0, 0.0, 1.0, True)
+    assert sim.speed == 0.0
+    for _ in range(40):
+        sim.tick(1.0, 0.0, 0.0, True)
+    assert sim.speed == pytest.approx(-v.max_reverse_speed_mps)
+
+
+def test_fast_path_equals_public_pymunk_api() -> None:
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (300, 4))
+    poses = []
+    for fast in (True, False):
+        sim = _sim(fast)
+        sim.place_ego(10.0, 12.5, 0.3)
+        out = []
+        for a in actions:  # includes wall contacts: starts 10 m from the west wall
+            sim.tick(max(a[0], 0.0), a[1], max(a[2], 0.0) * 0.2, a[3] > 0.5)
+            out.append((*sim.pose, sim.speed))
+        poses.append(np.array(out))
+    assert np.array_equal(poses[0], poses[1])
