@@ -186,7 +186,7 @@ def test_same_seed_same_trajectory_other_seed_differs(make_highway):
                 break
         return np.array(out)
 
-    a, b, c = trajectory(11), trajectory(11), trajectory(12)
+    a, c, b = trajectory(11), trajectory(12), trajectory(11)  # another episode in between changes nothing
     assert a.shape == b.shape and np.array_equal(a, b)
     assert a.shape != c.shape or not np.array_equal(a, c)
 

@@ -61,6 +61,12 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--format", default="csv", help="csv or parquet (default csv)")
     ex.add_argument("--out", type=Path, metavar="PATH", help="output file (default RUN/export/episodes.<format>)")
 
+    rp = sub.add_parser("report", help="assemble the thesis tables and figures from finished run folders")
+    rp.add_argument("experiment", choices=["highway"], help="which chapter's runs to assemble")
+    rp.add_argument("--results", type=Path, default=Path("results/highway"), metavar="DIR",
+                    help="folder holding the run folders (default results/highway)")
+    rp.add_argument("--out", type=Path, metavar="DIR", help="where to write (default <results>/report)")
+
     tb = sub.add_parser("table", help="print a run's aggregated table beside the thesis's numbers (markdown)")
     tb.add_argument("runs", type=Path, nargs="+", metavar="RUN", help="one or more run folders")
     tb.add_argument("--thesis-table", default="3.4", help="3.4 (from scratch) or 3.5 (curriculum)")
@@ -97,6 +103,12 @@ def _dispatch(args: argparse.Namespace) -> int:
         return 0
     if args.command == "table":
         return _table(args)
+    if args.command == "report":
+        from toolkit.experiments.highway_report import build_highway_report
+
+        for path in build_highway_report(args.results, args.out or args.results / "report"):
+            print(path)
+        return 0
     raise ToolkitError(f"unknown command {args.command!r}")
 
 

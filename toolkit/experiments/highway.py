@@ -157,7 +157,7 @@ def _train_seed(run: HighwayRun, seed: int, seed_dir: Path) -> dict[str, Any]:
     done_file = seed_dir / "train.json"
     if done_file.is_file() and not run.resume:
         done = json.loads(done_file.read_text())
-        if done.get("timesteps") == run.total_timesteps and Path(done["model"]).is_file():
+        if done.get("requested_timesteps") == run.total_timesteps and Path(done["model"]).is_file():
             logger.info("seed %d already trained for %d steps: reusing %s", seed, run.total_timesteps, done["model"])
             return done
     result = train(
@@ -167,7 +167,8 @@ def _train_seed(run: HighwayRun, seed: int, seed_dir: Path) -> dict[str, Any]:
     )
     info = {
         "model": str(result.model_path),
-        "timesteps": result.timesteps,
+        "requested_timesteps": run.total_timesteps,
+        "timesteps": result.timesteps,  # PPO trains whole rollouts, so this can exceed the request
         "wall_time_s": round(result.wall_time_s, 1),
         "rollout_time_s": round(result.rollout_time_s, 1),
         "update_time_s": round(result.update_time_s, 1),

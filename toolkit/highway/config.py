@@ -41,7 +41,11 @@ def style_weights(style: str) -> RewardWeights:
 @dataclass(frozen=True)
 class TrafficConfig:
     npv_count: tuple[int, int] = (15, 20)  # §3.1.1: 15–20 NPVs drawn per episode
-    lane_speeds: tuple[float, ...] = (20.0, 25.0, 30.0)  # Table 3.2 speed levels, SUMO lane 0 (right) first
+    # NPV desired speed per lane, SUMO lane 0 (right) first [m/s]. §3.1 says only "slower on the right lane,
+    # faster on the left"; Table 3.2's [20, 25, 30] are highway-env's target-speed levels of the ego. We set
+    # the right lane to the thesis's comfort agent's speed (Table 3.4: 23.9 m/s, it keeps right) and 4 m/s
+    # steps, so the 30–36 m/s high-speed band (§3.1.4) is only reached by passing traffic.
+    lane_speeds: tuple[float, ...] = (23.0, 27.0, 31.0)
     speed_factor_std: float = 0.05  # per-vehicle spread of the desired speed around its lane's level
     # Placement window around the ego [m]; with 15-20 NPVs it gives §3.1.1's "7 to 8 vehicles ahead of the
     # EV in a 0–100 m range": 8.1 at t = 0 over seeds 0-99 (checked by tests/test_highway_traffic.py).
@@ -62,6 +66,9 @@ class EgoConfig:
     acc_speed_gain: float = 0.7
     cruise_gain: float = 0.5  # [1/s] speed-error gain of cruise control
     lane_change_duration: float = 3.0  # [s] SUMO --lanechange.duration (notes: 3 s at ~1.07 m/s lateral)
+    # [s] lane-change assist: accept a gap to the new leader/follower of at least standstill_gap + this·v.
+    # Our choice (the thesis does not give one): half the ACC headway, MOBIL's safety criterion in time-gap form.
+    lane_change_headway: float = 0.75
     rightmost_wait: float = 1.0  # [s] §3.1.3: change right, wait one second, repeat
     overtake_trigger_distance: float = 100.0  # [m] a leader this close counts as "ahead" (§3.1.2 x range)
     low_level_speeds: tuple[float, ...] = (20.0, 24.0, 28.0, 32.0, 36.0)  # Table 3.2: Cont(20, 36)

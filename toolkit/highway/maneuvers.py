@@ -1,5 +1,10 @@
 """Behavior executor: turns the decision maker's action into TraCI speed and lane commands (§3.1.3).
 
+The maneuvers model ADAS (§3.1.3): ACC keeps the time headway behind the lane's leader (with no leader it
+is cruise control at max speed); the lane changes of overtake and rightmost are started only when the
+target lane's gaps are acceptable, and while the ego crosses over the ACC also minds the target lane's
+leader. The low-level actions have none of this: they are the unassisted baseline and can collide.
+
 The agent decides at 1 Hz; the executor runs the chosen behavior every simulation step (5 Hz) until a
 different action is chosen, like the thesis's loop of Fig. 3.3. Speeds are commanded with
 ``setSpeed(v + a·dt)`` under speed mode 0, so the acceleration is exactly the bounded command and SUMO adds
@@ -58,6 +63,7 @@ class BehaviorExecutor:
         self.min_gap = libsumo.vehicle.getMinGap(EGO_ID)
         self.action = 0
         self.lane_change_until = -1.0
+        self.lane_change_target = -1
         self.rightmost_ready_at = 0.0
         levels = self.ego.low_level_speeds
         self.target_speed_index = min(range(len(levels)), key=lambda i: abs(levels[i] - speed))
@@ -76,27 +82,32 @@ class BehaviorExecutor:
             self._command_speed(speed, self.ego.cruise_gain * (target - speed))
             return
         leader = fast.vehicle_getLeader(EGO_ID, self.ego.overtake_trigger_distance)
-        if self.action == Maneuver.OVERTAKE:
-            if leader[0] and lane < self.config.lanes - 1 and not self._changing(now):
+        accel = self._acc(speed, leader)
+        if self._changing(now):
+            if lane != self.lane_change_target:  # until the centre crosses over, mind the target lane's leader
+                target_leader = self._nearest(self._neighbours(left=self.lane_change_target > lane))
+                accel = min(accel, self._acc(speed, target_leader))
+        elif self.action == Maneuver.OVERTAKE:
+            if leader[0] and lane < self.config.lanes - 1:
                 self._change_lane(lane + 1, now, check=True)
-            self._command_speed(speed, self._cruise(speed))
-            return
-        if (
+        elif (
             self.action == Maneuver.RIGHTMOST
             and lane > 0
-            and not self._changing(now)
             and now >= self.rightmost_ready_at
             and self._change_lane(lane - 1, now, check=True)
         ):
             self.rightmost_ready_at = self.lane_change_until + self.ego.rightmost_wait
-        self._command_speed(speed, self._acc(speed, leader))
+        self._command_speed(speed, accel)
 
     # --- longitudinal control -------------------------------------------------------------------
     def _cruise(self, speed: float) -> float:
         return self.ego.cruise_gain * (self.ego.max_speed - speed)
 
     def _acc(self, speed: float, leader: tuple[str, float]) -> float:
-        """Constant-time-gap ACC: follow a leader at the safe headway, otherwise cruise at max speed."""
+        """Constant-time-gap ACC: follow a leader at the safe headway, otherwise cruise at max speed.
+
+        Overtake uses it too: with no vehicle ahead it is the thesis's cruise control at max speed.
+        """
         accel = self._cruise(speed)
         if leader[0]:
             gap = leader[1] + self.min_gap  # SUMO's gap excludes the ego's minGap
@@ -115,22 +126,40 @@ class BehaviorExecutor:
         return now < self.lane_change_until
 
     def _change_lane(self, target: int, now: float, check: bool) -> bool:
-        """Start a lane change; with ``check`` only if no vehicle is alongside in the target lane."""
+        """Start a lane change; with ``check`` only if the target lane's gaps are acceptable."""
         if not 0 <= target < self.config.lanes:
             return False
-        if check and self._blocked(target > libsumo.vehicle.getLaneIndex(EGO_ID)):
+        if check and not self._gap_acceptable(left=target > libsumo.vehicle.getLaneIndex(EGO_ID)):
             return False
         libsumo.vehicle.changeLane(EGO_ID, target, self.ego.lane_change_duration)
         self.lane_change_until = now + self.ego.lane_change_duration
+        self.lane_change_target = target
         return True
 
-    def _blocked(self, left: bool) -> bool:
-        """Blind-spot check: a vehicle overlapping the ego lengthwise in the target lane."""
-        leaders = libsumo.vehicle.getLeftLeaders(EGO_ID) if left else libsumo.vehicle.getRightLeaders(EGO_ID)
-        followers = (
-            libsumo.vehicle.getLeftFollowers(EGO_ID) if left else libsumo.vehicle.getRightFollowers(EGO_ID)
-        )
-        return any(gap + self.min_gap < 0 for _, gap in (*leaders, *followers))
+    @staticmethod
+    def _neighbours(left: bool, followers: bool = False) -> tuple[tuple[str, float], ...]:
+        veh = libsumo.vehicle
+        if followers:
+            return veh.getLeftFollowers(EGO_ID) if left else veh.getRightFollowers(EGO_ID)
+        return veh.getLeftLeaders(EGO_ID) if left else veh.getRightLeaders(EGO_ID)
+
+    @staticmethod
+    def _nearest(vehicles: tuple[tuple[str, float], ...]) -> tuple[str, float]:
+        return min(vehicles, key=lambda v: v[1]) if vehicles else ("", -1.0)
+
+    def _gap_acceptance(self, gap: float, speed: float) -> bool:
+        return gap >= self.ego.standstill_gap + self.ego.lane_change_headway * speed
+
+    def _gap_acceptable(self, left: bool) -> bool:
+        """Lane-change assist: bumper gaps to the new leader and follower of at least s0 + T_lc·v."""
+        speed = libsumo.vehicle.getSpeed(EGO_ID)
+        for _, gap in self._neighbours(left):
+            if not self._gap_acceptance(gap + self.min_gap, speed):
+                return False
+        for vid, gap in self._neighbours(left, followers=True):
+            if not self._gap_acceptance(gap + libsumo.vehicle.getMinGap(vid), libsumo.vehicle.getSpeed(vid)):
+                return False
+        return True
 
     def _set_low_level(self, action: LowLevelAction, now: float) -> None:
         if action == LowLevelAction.FASTER:

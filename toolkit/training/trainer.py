@@ -149,6 +149,7 @@ def train(
         wall = time.perf_counter() - t0
         model_path = out_dir / MODEL_FILE
         model.save(model_path)
+        model.save(out_dir / CHECKPOINT_DIR / f"ppo_{model.num_timesteps}_steps.zip")  # a longer --resume goes on
         return TrainingResult(
             model_path=model_path, timesteps=int(model.num_timesteps), wall_time_s=wall,
             rollout_time_s=timer.rollout, update_time_s=wall - timer.rollout, resumed_from=resumed_from,

@@ -1,0 +1,86 @@
+"""The toolkit command line: a smoke training run end to end, resume, and bad inputs (exit code 2)."""
+
+import json
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+
+from toolkit.cli import main
+from toolkit.training.trainer import load_model
+
+
+def toolkit(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "toolkit.cli", *args], capture_output=True, text=True, cwd=cwd)
+
+
+def test_smoke_training_gives_a_loadable_model_and_tables(tmp_path):
+    out = tmp_path / "run"
+    code = main(["highway", "--timesteps", "4096", "--n-envs", "2", "--eval-episodes", "4", "--out", str(out),
+                 "--no-progress"])
+    assert code == 0
+    model = load_model(out / "seed0" / "model.zip")
+    assert model.num_timesteps == 4096  # one rollout of the thesis's 4096 steps
+    episodes = pd.concat([pd.read_csv(p) for p in out.glob("seed0/eval/chunk*/episodes.csv")])
+    assert sorted(episodes["seed"]) == [1_000_000, 1_000_001, 1_000_002, 1_000_003]
+    aggregated = pd.read_csv(out / "aggregated.csv")
+    assert {"avg_speed_mps", "collided_pct", "km_travelled"} <= set(aggregated["metric"])
+    assert "Standard" in (out / "table.md").read_text()
+    meta = json.loads((out / "run.json").read_text())
+    assert meta["timesteps_per_seed"] == 4096 and meta["training_seeds"] == [0] and meta["git_commit"]
+
+    # resume: a longer target continues from the newest checkpoint instead of starting over
+    code = main(["highway", "--timesteps", "8192", "--n-envs", "2", "--eval-episodes", "4", "--out", str(out),
+                 "--resume", "--no-progress"])
+    assert code == 0
+    train = json.loads((out / "seed0" / "train.json").read_text())
+    assert train["resumed_from"] == 4096 and train["timesteps"] == 8192
+    episodes = pd.concat([pd.read_csv(p) for p in out.glob("seed0/eval/chunk*/episodes.csv")])
+    assert len(episodes) == 4  # already-recorded evaluation episodes are not repeated
+
+    export = toolkit("export", str(out), "--format", "parquet")
+    assert export.returncode == 0, export.stderr
+    assert len(pd.read_parquet(export.stdout.strip())) == 4
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["highway", "--style", "reckless"], "unknown style 'reckless'"),
+        (["highway", "--model", "does/not/exist.zip"], "model file not found"),
+        (["highway", "--timesteps", "0"], "--timesteps must be positive"),
+        (["highway", "--timesteps", "-5"], "--timesteps must be positive"),
+        (["highway", "--n-envs", "0"], "--n-envs must be at least 1"),
+        (["export", "nowhere", "--format", "xlsx"], "unknown export format"),
+        (["table", "nowhere"], "no aggregated table"),
+    ],
+)
+def test_bad_input_is_one_clear_line_and_exit_code_2(args, message):
+    result = toolkit(*args)
+    assert result.returncode == 2
+    assert message in result.stderr
+    assert "Traceback" not in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_corrupt_model_and_unwritable_output_are_refused(tmp_path):
+    corrupt = tmp_path / "model.zip"
+    corrupt.write_bytes(b"not a zip at all")
+    result = toolkit("highway", "--model", str(corrupt), "--out", str(tmp_path / "r"))
+    assert result.returncode == 2 and "corrupt" in result.stderr and "Traceback" not in result.stderr
+
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    result = toolkit("highway", "--out", str(blocker / "run"))
+    assert result.returncode == 2 and "not writable" in result.stderr
+
+    bad_json = tmp_path / "cfg.json"
+    bad_json.write_text("{lanes: 3")
+    result = toolkit("highway", "--config", str(bad_json), "--out", str(tmp_path / "r2"))
+    assert result.returncode == 2 and "not valid JSON" in result.stderr
+
+    unknown_key = tmp_path / "cfg2.json"
+    unknown_key.write_text('{"lanez": 3}')
+    result = toolkit("highway", "--config", str(unknown_key), "--out", str(tmp_path / "r3"))
+    assert result.returncode == 2 and "unknown config key 'lanez'" in result.stderr

@@ -1,0 +1,128 @@
+"""Assemble the chapter-3 reproduction from run folders: Tables 3.1, 3.4, 3.5 and the Fig. 3.5 curves.
+
+Run folders are the ones ``toolkit highway`` writes by default under ``results/highway``:
+``<style>-maneuver`` (from scratch), ``<style>-maneuver-curriculum`` (fine-tuned from standard) and
+``standard-low-level`` (the low-level action space of Table 3.1).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pandas as pd
+
+from toolkit.errors import ToolkitError
+from toolkit.evaluation import TABLE_3_1, TABLE_3_4, TABLE_3_5, render_comparison
+from toolkit.experiments.highway import collect_episodes
+from toolkit.highway.config import STYLES
+
+CURVE_BIN = 8192  # [steps] training episodes are averaged in bins of two thesis rollouts
+
+
+def build_highway_report(results: Path, out: Path) -> list[Path]:
+    """Write every table and figure the present run folders allow; returns the files written."""
+    if not results.is_dir():
+        raise ToolkitError(f"no results folder {results}")
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    scratch = _aggregated(results, [f"{s}-maneuver" for s in STYLES])
+    if scratch is not None:
+        written.append(_write(out / "table_3_4.md", render_comparison(scratch, TABLE_3_4)))
+        from toolkit.evaluation.plots import plot_metric_bars
+
+        written.append(plot_metric_bars(scratch, out / "table_3_4_bars.png", thesis=TABLE_3_4))
+    curriculum = _aggregated(results, ["comfort-maneuver-curriculum", "aggressive-maneuver-curriculum"])
+    if curriculum is not None:
+        standard = _aggregated(results, ["standard-maneuver"])
+        both = pd.concat([curriculum, standard]) if standard is not None else curriculum
+        written.append(_write(out / "table_3_5.md", render_comparison(both, TABLE_3_5)))
+    table_3_1 = _table_3_1(results)
+    if table_3_1:
+        written.append(_write(out / "table_3_1.md", table_3_1))
+    curves = training_curves(results, [f"{s}-maneuver" for s in STYLES])
+    if curves is not None:
+        from toolkit.evaluation.plots import plot_training_curves
+
+        curves.to_csv(out / "training_curves.csv", index=False)
+        columns = ["episode_length_norm", "reward_high_speed", "reward_right_lane", "reward_collision"]
+        written.append(plot_training_curves(curves, out / "fig_3_5_training_curves.png", columns=columns))
+    if not written:
+        raise ToolkitError(f"no finished highway runs under {results}")
+    return written
+
+
+def _aggregated(results: Path, names: list[str]) -> pd.DataFrame | None:
+    frames = [pd.read_csv(p) for n in names if (p := results / n / "aggregated.csv").is_file()]
+    return pd.concat(frames, ignore_index=True) if frames else None
+
+
+def training_curves(results: Path, names: list[str]) -> pd.DataFrame | None:
+    """Training episodes of every seed, averaged per style in bins of ``CURVE_BIN`` steps (Fig. 3.5)."""
+    frames = []
+    for name in names:
+        for log in sorted((results / name).glob("seed*/training_episodes.csv")):
+            df = pd.read_csv(log)
+            df["style"] = name.split("-")[0]
+            frames.append(df)
+    if not frames:
+        return None
+    df = pd.concat(frames, ignore_index=True)
+    df["timesteps"] = (df["timesteps"] // CURVE_BIN + 1) * CURVE_BIN
+    df["episode_length_norm"] = df["episode_length"] / 60.0  # Fig. 3.5a: normalised to 60 s
+    numeric = ["episode_length_norm", "collided", *[c for c in df.columns if c.startswith("reward_")]]
+    return df.groupby(["style", "timesteps"], sort=False, as_index=False)[numeric].mean()
+
+
+def _table_3_1(results: Path) -> str | None:
+    """Maneuver-level vs low-level standard agents: collisions, km and steps to collision-free training."""
+    rows = []
+    for label, name in (("High-level DM agent", "standard-maneuver"), ("Low-level agent", "standard-low-level")):
+        run = results / name
+        if not (run / "aggregated.csv").is_file():
+            continue
+        episodes = collect_episodes(run)
+        per_seed = episodes.groupby("training_seed").agg(
+            episodes=("seed", "size"), collisions=("collided", "sum"), km=("km_travelled", "sum")
+        )
+        steps = []
+        for seed in per_seed.index:
+            train = run / f"seed{seed}" / "train.json"
+            info = json.loads(train.read_text()) if train.is_file() else {}
+            steps.append(info.get("steps_to_collision_free"))
+        reached = [s for s in steps if s is not None]
+        trained = json.loads((run / "run.json").read_text()).get("timesteps_per_seed")
+        rows.append(
+            f"| {label} | {len(per_seed)} | {int(per_seed['episodes'].iloc[0])} | "
+            f"{per_seed['collisions'].mean():.1f} | {per_seed['km'].mean():.1f} | "
+            f"{per_seed['km'].mean() / per_seed['episodes'].mean():.2f} | "
+            + (f"{sum(reached) / len(reached):,.0f} ({len(reached)}/{len(steps)} seeds)" if reached else "not reached")
+            + f" | {trained:,} |"
+        )
+    if not rows:
+        return None
+    thesis = TABLE_3_1.rows
+    return "\n".join([
+        f"Table 3.1: {TABLE_3_1.caption}",
+        "",
+        "Ours: per training seed, totals over its evaluation episodes (60 s each), then the mean over seeds. "
+        "Steps to collision-free: first training step after which 20 consecutive training episodes ended "
+        "without a collision (thesis: 70k high-level vs 1.75M low-level).",
+        "",
+        "| Model | seeds | episodes/seed | collisions | km travelled | km/episode | steps to collision-free | "
+        "trained steps |",
+        "|---|---|---|---|---|---|---|---|",
+        *rows,
+        "",
+        "| Thesis | collisions | km travelled | steps to collision-free |",
+        "|---|---|---|---|",
+        f"| High-level DM agent | {thesis['High-level DM agent']['collided_total']:.0f} | "
+        f"{thesis['High-level DM agent']['km_travelled_total']} | 70k |",
+        f"| Low-level agent [16] | {thesis['Low-level agent [16]']['collided_total']:.0f} | "
+        f"{thesis['Low-level agent [16]']['km_travelled_total']} | 1.75M |",
+    ])
+
+
+def _write(path: Path, text: str) -> Path:
+    path.write_text(text + "\n")
+    return path
