@@ -20,9 +20,10 @@ EXIT_BAD_INPUT = 2
 
 def _add_common(p: argparse.ArgumentParser, *, default_n_envs: int = 4) -> None:
     """Options named the same across the training subcommands."""
-    p.add_argument("--model", type=Path, metavar="PATH", help="evaluate this trained SB3 model; no training")
+    p.add_argument("--model", type=Path, metavar="PATH",
+                   help="evaluate this trained SB3 model, no training ('{seed}' in PATH: one model per --seed)")
     p.add_argument("--from-model", type=Path, metavar="PATH",
-                   help="initialise from this trained model and fine-tune (curriculum)")
+                   help="initialise from this trained model and fine-tune (curriculum); '{seed}' as for --model")
     p.add_argument("--timesteps", type=int, metavar="N", help="training env steps per seed")
     p.add_argument("--seed", type=int, nargs="+", default=[0], metavar="N",
                    help="training seed(s); several seeds train several agents and report the spread (default: 0)")

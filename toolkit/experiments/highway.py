@@ -89,6 +89,13 @@ class HighwayRun:
             raise ToolkitError("--model (evaluate a trained model) and --from-model (fine-tune) exclude each other")
         HighwayConfig.from_dict(self.env_kwargs)  # refuse a bad env config before any work starts
 
+    def model_for(self, seed: int) -> Path | None:
+        """``--model``/``--from-model`` may hold ``{seed}``: each training seed gets its own file."""
+        return Path(str(self.model).format(seed=seed)) if self.model else None
+
+    def from_model_for(self, seed: int) -> Path | None:
+        return Path(str(self.from_model).format(seed=seed)) if self.from_model else None
+
     @property
     def recipe(self) -> str:
         return "loaded" if self.model else "curriculum" if self.from_model else "scratch"
@@ -113,9 +120,10 @@ def run_highway(run: HighwayRun) -> pd.DataFrame:
     """Train (or load) one agent per seed, evaluate each, and write the aggregated table."""
     out = run.out_dir
     _check_writable(out)
-    for path in (run.model, run.from_model):
-        if path is not None:
-            load_model(path)  # a missing or corrupt file fails now, not after training
+    for seed in run.seeds:
+        for path in (run.model_for(seed), run.from_model_for(seed)):
+            if path is not None:
+                load_model(path)  # a missing or corrupt file fails now, not after training
     t0 = time.perf_counter()
     trainings = {}
     for seed in run.seeds:
@@ -153,7 +161,7 @@ def run_highway(run: HighwayRun) -> pd.DataFrame:
 
 def _train_seed(run: HighwayRun, seed: int, seed_dir: Path) -> dict[str, Any]:
     if run.model is not None:
-        return {"model": str(run.model), "timesteps": None, "wall_time_s": 0.0}
+        return {"model": str(run.model_for(seed)), "timesteps": None, "wall_time_s": 0.0}
     done_file = seed_dir / "train.json"
     if done_file.is_file() and not run.resume:
         done = json.loads(done_file.read_text())
@@ -162,7 +170,7 @@ def _train_seed(run: HighwayRun, seed: int, seed_dir: Path) -> dict[str, Any]:
             return done
     result = train(
         ENV_ID, run.env_kwargs, seed_dir, run.total_timesteps, seed=seed, n_envs=run.n_envs, ppo=run.ppo,
-        from_model=run.from_model, resume=run.resume, progress_bar=run.progress,
+        from_model=run.from_model_for(seed), resume=run.resume, progress_bar=run.progress,
         reward_components=HIGHWAY_REWARD_COMPONENTS,
     )
     info = {
@@ -173,6 +181,7 @@ def _train_seed(run: HighwayRun, seed: int, seed_dir: Path) -> dict[str, Any]:
         "rollout_time_s": round(result.rollout_time_s, 1),
         "update_time_s": round(result.update_time_s, 1),
         "resumed_from": result.resumed_from,
+        "from_model": str(run.from_model_for(seed)) if run.from_model else None,
         "steps_to_collision_free": steps_to_collision_free(seed_dir / "training_episodes.csv"),
     }
     done_file.write_text(json.dumps(info, indent=2) + "\n")

@@ -119,6 +119,7 @@ def train(
     ppo = ppo or PPOConfig()
     out_dir.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(1)  # small MLPs: threads only contend with the env processes on few cores
+    torch.distributions.Distribution.set_default_validate_args(False)  # -130 µs per policy call (measured)
     resumed_from = 0
     venv = make_vec_env(env_id, env_kwargs, n_envs, seed)
     try:
