@@ -2,6 +2,7 @@
 
 import json
 import subprocess
+import zipfile
 import sys
 
 import pandas as pd
@@ -56,31 +57,42 @@ def test_smoke_training_gives_a_loadable_model_and_tables(tmp_path):
         (["table", "nowhere"], "no aggregated table"),
     ],
 )
-def test_bad_input_is_one_clear_line_and_exit_code_2(args, message):
-    result = toolkit(*args)
+def test_bad_input_is_one_clear_line_and_exit_code_2(args, message, capsys):
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert message in err
+    assert err.startswith("toolkit: error: ") and len(err.strip().splitlines()) == 1
+
+
+def test_bad_input_exits_2_without_traceback_from_the_shell():
+    result = toolkit("highway", "--style", "reckless")
     assert result.returncode == 2
-    assert message in result.stderr
-    assert "Traceback" not in result.stderr
-    assert len(result.stderr.strip().splitlines()) == 1
+    assert result.stderr.strip() == (
+        "toolkit: error: unknown style 'reckless'; choose one of comfort, standard, aggressive"
+    )
 
 
-def test_corrupt_model_and_unwritable_output_are_refused(tmp_path):
+def test_corrupt_model_and_unwritable_output_are_refused(tmp_path, capsys):
+    def refused(*args):
+        assert main(list(args)) == 2
+        return capsys.readouterr().err
+
     corrupt = tmp_path / "model.zip"
     corrupt.write_bytes(b"not a zip at all")
-    result = toolkit("highway", "--model", str(corrupt), "--out", str(tmp_path / "r"))
-    assert result.returncode == 2 and "corrupt" in result.stderr and "Traceback" not in result.stderr
+    assert "corrupt" in refused("highway", "--model", str(corrupt), "--out", str(tmp_path / "r"))
+    truncated = tmp_path / "truncated.zip"
+    with zipfile.ZipFile(truncated, "w") as z:
+        z.writestr("data", "{}")
+    assert "corrupt" in refused("highway", "--model", str(truncated), "--out", str(tmp_path / "r"))
 
     blocker = tmp_path / "file"
     blocker.write_text("")
-    result = toolkit("highway", "--out", str(blocker / "run"))
-    assert result.returncode == 2 and "not writable" in result.stderr
+    assert "not writable" in refused("highway", "--out", str(blocker / "run"))
 
     bad_json = tmp_path / "cfg.json"
     bad_json.write_text("{lanes: 3")
-    result = toolkit("highway", "--config", str(bad_json), "--out", str(tmp_path / "r2"))
-    assert result.returncode == 2 and "not valid JSON" in result.stderr
+    assert "not valid JSON" in refused("highway", "--config", str(bad_json), "--out", str(tmp_path / "r2"))
 
     unknown_key = tmp_path / "cfg2.json"
     unknown_key.write_text('{"lanez": 3}')
-    result = toolkit("highway", "--config", str(unknown_key), "--out", str(tmp_path / "r3"))
-    assert result.returncode == 2 and "unknown config key 'lanez'" in result.stderr
+    assert "unknown config key 'lanez'" in refused("highway", "--config", str(unknown_key))

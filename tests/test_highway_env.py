@@ -11,6 +11,7 @@ from stable_baselines3.common.vec_env import SubprocVecEnv
 from toolkit.errors import ToolkitError
 from toolkit.highway import ENV_ID, HighwayConfig, LowLevelAction, Maneuver
 from toolkit.highway.env import LANE_WIDTH, HighwayEnv
+from toolkit.highway.render import save_video
 from toolkit.highway.simulation import EGO_ID
 
 STRAIGHT_S = 100.0  # loop coordinate on the lower straight (s in [-400, 400] m runs along +x at y = -400)
@@ -214,13 +215,20 @@ def test_subproc_vec_env_steps_independently():
         venv.close()
 
 
-def test_render_gives_an_rgb_image(make_highway):
+def test_render_gives_an_rgb_image_and_an_episode_gif(make_highway, tmp_path):
     env = make_highway(render_mode="rgb_array")
     env.reset(seed=0)
-    env.step(0)
-    frame = env.render()
+    frames = []
+    for _ in range(3):
+        env.step(Maneuver.KEEP_LANE)
+        frames.append(env.render())
+    frame = frames[0]
     assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
     assert frame.std() > 5  # not blank
+    assert not np.array_equal(frames[0], frames[-1])  # the scene moves
+    gif = tmp_path / "episode.gif"
+    save_video(frames, str(gif))
+    assert gif.stat().st_size > 1000
 
 
 @pytest.mark.parametrize(

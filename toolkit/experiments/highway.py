@@ -119,11 +119,11 @@ class HighwayRun:
 def run_highway(run: HighwayRun) -> pd.DataFrame:
     """Train (or load) one agent per seed, evaluate each, and write the aggregated table."""
     out = run.out_dir
-    _check_writable(out)
     for seed in run.seeds:
         for path in (run.model_for(seed), run.from_model_for(seed)):
             if path is not None:
                 load_model(path)  # a missing or corrupt file fails now, not after training
+    _check_writable(out)
     t0 = time.perf_counter()
     trainings = {}
     for seed in run.seeds:

@@ -62,6 +62,7 @@ def save_video(frames: list[np.ndarray], path: str, fps: int = 5) -> None:
     """Write frames as a GIF (or MP4 when imageio-ffmpeg is installed and the path ends in .mp4)."""
     import imageio.v2 as imageio
 
-    imageio.mimsave(path, frames, duration=1.0 / fps) if path.endswith(".gif") else imageio.mimsave(
-        path, frames, fps=fps
-    )
+    if path.endswith(".gif"):
+        imageio.mimsave(path, frames, duration=1000.0 / fps)  # Pillow's GIF writer takes milliseconds
+    else:
+        imageio.mimsave(path, frames, fps=fps)

@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# Reproduce thesis chapter 3 (Tables 3.1, 3.4, 3.5, Fig. 3.5) on this toolkit's SUMO highway.
+# Each command is resumable: a rerun reuses finished trainings and recorded evaluation episodes.
+# Extra arguments (e.g. --n-envs 8 --no-progress) are passed to every training command.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+seeds=(0 1 2)
+for style in standard comfort aggressive; do          # Table 3.4: from scratch, 200k steps each
+    toolkit highway --style "$style" --seed "${seeds[@]}" "$@"
+done
+for style in comfort aggressive; do                   # Table 3.5: fine-tuned from standard, 100k steps
+    toolkit highway --style "$style" --seed "${seeds[@]}" \
+        --from-model 'results/highway/standard-maneuver/seed{seed}/model.zip' "$@"
+done
+toolkit highway --style standard --actions low-level --seed 0 "$@"   # Table 3.1: low-level baseline
+toolkit report highway                                              # tables and figures in results/highway/report
