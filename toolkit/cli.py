@@ -33,6 +33,9 @@ def _add_common(p: argparse.ArgumentParser, *, default_n_envs: int = 4) -> None:
     p.add_argument("--out", type=Path, metavar="DIR", help="run folder (default: results/<experiment>/<name>)")
     p.add_argument("--resume", action="store_true", help="continue training from the newest checkpoint in --out")
     p.add_argument("--no-progress", action="store_true", help="no progress bars (for logs)")
+    p.add_argument("--ray", action="store_true",
+                   help="run seeds and evaluation chunks as Ray tasks (cluster in RAY_ADDRESS, else local); "
+                   "the run folder must be on storage all nodes share")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -121,7 +124,7 @@ def _highway(args: argparse.Namespace) -> int:
         style=args.style, actions=args.actions, timesteps=args.timesteps, seeds=tuple(args.seed),
         n_envs=args.n_envs, eval_episodes=EVAL_EPISODES if args.eval_episodes is None else args.eval_episodes,
         model=args.model, from_model=args.from_model, out=args.out, resume=args.resume,
-        progress=not args.no_progress, env_overrides=overrides,
+        progress=not args.no_progress, env_overrides=overrides, ray=args.ray,
     )
     table = run_highway(run)
     print(f"run folder: {run.out_dir}")

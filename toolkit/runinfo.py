@@ -49,7 +49,7 @@ def write_metadata(path: Path, **fields: Any) -> None:
     """Write ``run.json``; the command line and environment facts are added to ``fields``."""
     info = {
         "command": " ".join(["toolkit", *sys.argv[1:]]) if Path(sys.argv[0]).name == "toolkit" else " ".join(sys.argv),
-        "git_commit": git_commit(),
+        "git_commit": fields.pop("git_commit", None) or git_commit(),
         "finished_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         **fields,
         "machine": machine(),

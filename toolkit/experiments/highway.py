@@ -16,8 +16,7 @@ from __future__ import annotations
 import json
 import logging
 import time
-from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -37,7 +36,8 @@ from toolkit.evaluation import (
 )
 from toolkit.highway import ENV_ID, HighwayConfig
 from toolkit.highway.config import ACTION_SPACES, style_weights
-from toolkit.runinfo import write_metadata
+from toolkit.parallel import run_jobs
+from toolkit.runinfo import git_commit, write_metadata
 from toolkit.training import PPOConfig, train
 from toolkit.training.trainer import load_model
 
@@ -70,6 +70,7 @@ class HighwayRun:
     out: Path | None = None
     resume: bool = False
     progress: bool = True
+    ray: bool = False  # seeds and evaluation chunks as Ray tasks (toolkit.parallel)
     env_overrides: dict[str, Any] = field(default_factory=dict)
     ppo: PPOConfig = field(default_factory=PPOConfig)
 
@@ -118,6 +119,9 @@ class HighwayRun:
 
 def run_highway(run: HighwayRun) -> pd.DataFrame:
     """Train (or load) one agent per seed, evaluate each, and write the aggregated table."""
+    commit = git_commit()  # the code that runs, even if the tree changes before the run ends
+    if run.ray:  # Ray workers need not share the driver's working directory
+        run = replace(run, out=run.out_dir.absolute())
     out = run.out_dir
     for seed in run.seeds:
         for path in (run.model_for(seed), run.from_model_for(seed)):
@@ -125,9 +129,11 @@ def run_highway(run: HighwayRun) -> pd.DataFrame:
                 load_model(path)  # a missing or corrupt file fails now, not after training
     _check_writable(out)
     t0 = time.perf_counter()
-    trainings = {}
-    for seed in run.seeds:
-        trainings[seed] = _train_seed(run, seed, out / f"seed{seed}")
+    results = run_jobs(
+        _train_seed, [(run, seed, out / f"seed{seed}") for seed in run.seeds],
+        workers=1, use_ray=run.ray, cpus_per_job=run.n_envs,  # locally one seed at a time: it uses n_envs cores
+    )
+    trainings = dict(zip(run.seeds, results, strict=True))
     t_eval = time.perf_counter()
     _evaluate(run, {seed: Path(t["model"]) for seed, t in trainings.items()}, out)
     eval_wall = time.perf_counter() - t_eval
@@ -139,6 +145,7 @@ def run_highway(run: HighwayRun) -> pd.DataFrame:
     (out / "table.md").write_text(render_comparison(table, thesis_table, level=level) + "\n")
     write_metadata(
         out / "run.json",
+        git_commit=commit,
         experiment="highway",
         style=run.style,
         actions=run.actions,
@@ -194,16 +201,8 @@ def _evaluate(run: HighwayRun, models: dict[int, Path], out: Path) -> None:
         for seed, model in models.items()
         for start in range(0, run.eval_episodes, EVAL_CHUNK)
     ]
-    if not jobs:
-        return
-    workers = min(run.n_envs, len(jobs))
-    if workers == 1:
-        for job in jobs:
-            _evaluate_chunk(*job)
-        return
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        for done in _progress(pool.map(_evaluate_chunk, *zip(*jobs, strict=True)), len(jobs), run.progress):
-            del done
+    run_jobs(_evaluate_chunk, jobs, workers=run.n_envs, use_ray=run.ray,
+             progress="evaluating" if run.progress else None)
 
 
 def _evaluate_chunk(run: HighwayRun, seed: int, model_path: Path, start: int) -> int:
@@ -265,12 +264,4 @@ def _check_writable(out: Path) -> None:
         probe.unlink()
     except OSError as exc:
         raise ToolkitError(f"output directory {out} is not writable: {exc.strerror or exc}") from None
-
-
-def _progress(iterable, total: int, enabled: bool):
-    if not enabled:
-        return iterable
-    from tqdm import tqdm
-
-    return tqdm(iterable, total=total, desc="evaluating", unit="chunk")
 
