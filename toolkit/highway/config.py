@@ -66,9 +66,12 @@ class EgoConfig:
     acc_speed_gain: float = 0.7
     cruise_gain: float = 0.5  # [1/s] speed-error gain of cruise control
     lane_change_duration: float = 3.0  # [s] SUMO --lanechange.duration (notes: 3 s at ~1.07 m/s lateral)
-    # [s] lane-change assist: accept a gap to the new leader/follower of at least standstill_gap + this·v.
-    # Our choice (the thesis does not give one): half the ACC headway, MOBIL's safety criterion in time-gap form.
-    lane_change_headway: float = 0.75
+    # [s] lane-change assist: accept a gap to the new leader/follower of at least standstill_gap + this·v
+    # (MOBIL's safety criterion in time-gap form). The thesis gives none; 0 checks the blind spot only (no
+    # vehicle alongside), as highway-env's unchecked lane changes leave risk the agent must learn to avoid:
+    # measured over 60 random-maneuver episodes, 0.0 -> 10% collisions, 0.3 -> 0%, and a standard agent
+    # trained at 0.75 never collided (so the styles' collision weights had nothing to shape).
+    lane_change_headway: float = 0.0
     rightmost_wait: float = 1.0  # [s] §3.1.3: change right, wait one second, repeat
     overtake_trigger_distance: float = 100.0  # [m] a leader this close counts as "ahead" (§3.1.2 x range)
     low_level_speeds: tuple[float, ...] = (20.0, 24.0, 28.0, 32.0, 36.0)  # Table 3.2: Cont(20, 36)
