@@ -20,7 +20,7 @@ import numpy as np
 import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
-from stable_baselines3.common.vec_env import SubprocVecEnv, VecMonitor
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
 import parking
 
@@ -86,8 +86,9 @@ class _Clock(BaseCallback):
         return not self._stopped
 
 
-def _venv(layout: str, phase: int, obs_mode: str, n_envs: int, seed: int) -> VecMonitor:
-    venv = SubprocVecEnv([parking.env_fn(layout, phase=phase, observation_mode=obs_mode) for _ in range(n_envs)])
+def _venv(layout: str, phase: int, obs_mode: str, n_envs: int, seed: int, vec: str = "subproc") -> VecMonitor:
+    cls = SubprocVecEnv if vec == "subproc" else DummyVecEnv
+    venv = cls([parking.env_fn(layout, phase=phase, observation_mode=obs_mode) for _ in range(n_envs)])
     venv.seed(seed)
     return VecMonitor(venv)
 
@@ -101,14 +102,15 @@ def timing(nets: list[tuple[int, ...]], args: argparse.Namespace) -> list[dict[s
     """Two PPO iterations per network: seconds per env step spent in rollouts and in updates."""
     out = []
     for net in nets:
-        venv = _venv(args.layout, args.phase, args.obs, args.n_envs, args.seed)
+        venv = _venv(args.layout, args.phase, args.obs, args.n_envs, args.seed, args.vec)
         model = _ppo(venv, net, args.n_steps, args.batch, args.epochs, args.seed)
         clock = _Clock()
         total = 2 * args.n_steps * args.n_envs
         model.learn(total_timesteps=total, callback=clock)
         venv.close()
         steps = model.num_timesteps
-        res = {"net": "x".join(map(str, net)), "steps": steps, "rollout_us_per_step": 1e6 * clock.rollout_s / steps,
+        res = {"net": "x".join(map(str, net)), "vec": args.vec, "n_envs": args.n_envs, "steps": steps,
+               "rollout_us_per_step": 1e6 * clock.rollout_s / steps,
                "update_us_per_step": 1e6 * clock.update_s / steps,
                "steps_per_s": steps / (clock.rollout_s + clock.update_s)}
         print(json.dumps(res), flush=True)
@@ -123,6 +125,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--phase", type=int, default=1)
     ap.add_argument("--obs", default="thesis", choices=("thesis", "ego_frame"))
     ap.add_argument("--n-envs", type=int, default=2)
+    ap.add_argument("--vec", default="subproc", choices=("subproc", "dummy"), help="VecEnv class")
     ap.add_argument("--n-steps", type=int, default=1024, help="rollout length per env")
     ap.add_argument("--batch", type=int, default=256)
     ap.add_argument("--epochs", type=int, default=10)
@@ -137,11 +140,12 @@ def main(argv: list[str] | None = None) -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     if args.timing:
         res = timing([tuple(int(v) for v in n.split(",")) for n in args.nets], args)
-        (args.out / "ppo_timing.json").write_text(json.dumps({"args": vars(args) | {"out": str(args.out)},
-                                                               "results": res}, indent=2))
+        meta = vars(args) | {"out": str(args.out)}
+        path = args.out / f"ppo_timing_{args.vec}{args.n_envs}.json"
+        path.write_text(json.dumps({"args": meta, "results": res}, indent=2))
         return
     net = tuple(int(v) for v in args.net.split(","))
-    venv = _venv(args.layout, args.phase, args.obs, args.n_envs, args.seed)
+    venv = _venv(args.layout, args.phase, args.obs, args.n_envs, args.seed, args.vec)
     model = _ppo(venv, net, args.n_steps, args.batch, args.epochs, args.seed)
     stem = f"sanity_{args.layout}_phase{args.phase}_{args.obs}_{'x'.join(map(str, net))}"
     clock = _Clock(budget_s=60.0 * args.minutes, csv_path=args.out / f"{stem}.csv")
