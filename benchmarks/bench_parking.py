@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import time
 from pathlib import Path
@@ -66,7 +67,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     args = ap.parse_args(argv)
 
     results: dict[str, Any] = {"python": platform.python_version(), "machine": platform.processor() or
-                               platform.machine(), "phase": args.phase, "envs": {}}
+                               platform.machine(), "cpus": os.cpu_count(), "phase": args.phase,
+                               "load_avg_1min_before": os.getloadavg()[0], "envs": {}}
     hw_env, hw_name = make_highway()
     hw_rate = None
     if hw_env is not None:
@@ -80,6 +82,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                                    "ratio_to_highway_env": rate / hw_rate if hw_rate else None}
         env.close()
 
+    results["load_avg_1min_after"] = os.getloadavg()[0]
+    print(f"load average (1 min) before/after: {results['load_avg_1min_before']:.1f} / "
+          f"{results['load_avg_1min_after']:.1f} on {os.cpu_count()} CPUs (other jobs share them)")
     print(f"{'env':34s} {'steps/s':>10s} {'steps':>8s} {'episodes':>9s} {'x highway-env':>14s}")
     for name, r in results["envs"].items():
         ratio = r.get("ratio_to_highway_env")
