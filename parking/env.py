@@ -54,6 +54,9 @@ class ParkingEnv(gym.Env):
         if not isinstance(cfg, ParkingEnvConfig):
             raise ParkingConfigError(f"config must be a ParkingEnvConfig, got {type(cfg).__name__}")
         if layout is not None and layout != cfg.layout:
+            if config is not None:  # e.g. gym.make("parking/Perpendicular-v0", config=<skewed config>)
+                raise ParkingConfigError(f"layout {layout!r} conflicts with config.layout {cfg.layout!r}; "
+                                         "make the env id of the config's layout or drop one of them")
             cfg = cfg.replace(layout=layout)
         extra: dict[str, Any] = dict(overrides or {})
         if phase is not None:

@@ -220,6 +220,8 @@ def test_bad_layout_and_config_are_refused_with_the_valid_options() -> None:
         ParkingEnv(overrides={"vehicle.max_speed_mps": 12.0})
     with pytest.raises(ValueError, match="perpendicular"):
         parking.make_env("garage")
+    with pytest.raises(ValueError, match="conflicts with config.layout"):
+        gym.make("parking/Perpendicular-v0", config=parking.ParkingEnvConfig(layout="skewed"))
     env = ParkingEnv()
     with pytest.raises(ValueError, match="valid options: 1, 2, 3"):
         env.set_phase(0)
