@@ -72,6 +72,10 @@ class EgoConfig:
     # measured over 60 random-maneuver episodes, 0.0 -> 10% collisions, 0.3 -> 0%, and a standard agent
     # trained at 0.75 never collided (so the styles' collision weights had nothing to shape).
     lane_change_headway: float = 0.0
+    # [m/s²] optional: the new leader must be followable braking at most this (MOBIL's b_safe = 4,
+    # Kesting et al. 2007). Off by default, like highway-env's unchecked lane changes: with it, 60 random-
+    # maneuver episodes had 0% collisions (10% without), so no driving style would face any risk.
+    lane_change_safe_decel: float | None = None
     rightmost_wait: float = 1.0  # [s] §3.1.3: change right, wait one second, repeat
     overtake_trigger_distance: float = 100.0  # [m] a leader this close counts as "ahead" (§3.1.2 x range)
     low_level_speeds: tuple[float, ...] = (20.0, 24.0, 28.0, 32.0, 36.0)  # Table 3.2: Cont(20, 36)

@@ -151,10 +151,16 @@ class BehaviorExecutor:
         return gap >= self.ego.standstill_gap + self.ego.lane_change_headway * speed
 
     def _gap_acceptable(self, left: bool) -> bool:
-        """Lane-change assist: bumper gaps to the new leader and follower of at least s0 + T_lc·v."""
+        """Lane-change assist: nobody alongside, bumper gaps of at least s0 + T_lc·v and, if configured, a new
+        leader the ego can still follow braking at most ``lane_change_safe_decel`` (MOBIL's safety criterion)."""
         speed = libsumo.vehicle.getSpeed(EGO_ID)
-        for _, gap in self._neighbours(left):
-            if not self._gap_acceptance(gap + self.min_gap, speed):
+        b_safe = self.ego.lane_change_safe_decel
+        for vid, gap in self._neighbours(left):
+            bumper = gap + self.min_gap
+            if not self._gap_acceptance(bumper, speed):
+                return False
+            closing = speed - libsumo.vehicle.getSpeed(vid)
+            if b_safe and closing > 0 and bumper - self.ego.standstill_gap < closing * closing / (2 * b_safe):
                 return False
         for vid, gap in self._neighbours(left, followers=True):
             if not self._gap_acceptance(gap + libsumo.vehicle.getMinGap(vid), libsumo.vehicle.getSpeed(vid)):
