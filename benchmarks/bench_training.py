@@ -57,7 +57,8 @@ def main() -> None:
     result = {"toolkit": ours, "highway_env": peer, "ratio": ours["steps_per_s"] / peer["steps_per_s"],
               "n_envs": args.n_envs, "machine": machine()}
     for name, r in (("toolkit/Highway-v0", ours), ("highway-env", peer)):
-        print(f"{name:20s}: {r['steps_per_s']:7.0f} steps/s -> 200k steps in {200_000 / r['steps_per_s'] / 60:5.1f} min")
+        minutes = 200_000 / r["steps_per_s"] / 60
+        print(f"{name:20s}: {r['steps_per_s']:7.0f} steps/s -> 200k steps in {minutes:5.1f} min")
     print(f"rollout {ours['rollout_s']:.1f} s, update {ours['update_s']:.1f} s ({args.n_envs} env processes)")
     print(f"ratio: {result['ratio']:.1f}x")
     if args.json:

@@ -2,8 +2,8 @@
 
 import json
 import subprocess
-import zipfile
 import sys
+import zipfile
 
 import pandas as pd
 import pytest
@@ -96,3 +96,31 @@ def test_corrupt_model_and_unwritable_output_are_refused(tmp_path, capsys):
     unknown_key = tmp_path / "cfg2.json"
     unknown_key.write_text('{"lanez": 3}')
     assert "unknown config key 'lanez'" in refused("highway", "--config", str(unknown_key))
+
+
+def test_parking_smoke_run_curriculum_state_and_table(tmp_path):
+    out = tmp_path / "parking"
+    code = main(["parking", "--timesteps", "8192", "--net", "32,32", "--n-envs", "4", "--eval-episodes", "2",
+                 "--eval-layouts", "all", "--out", str(out), "--no-progress"])
+    assert code == 0
+    assert load_model(out / "seed0" / "model.zip").num_timesteps == 8192
+    assert json.loads((out / "seed0" / "curriculum.json").read_text())["phase"] == 1  # starts in phase 1
+    log = pd.read_csv(out / "seed0" / "training_episodes.csv")
+    assert {"success", "collided", "reward_goal"} <= set(log.columns) and len(log) > 0
+    table = (out / "table.md").read_text()
+    for layout in ("perpendicular", "skewed", "parallel"):
+        assert f"| {layout} |" in table
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["parking", "--layout", "garage"], "unknown layout 'garage'"),
+        (["parking", "--eval-layouts", "roof"], "unknown layout 'roof'"),
+        (["parking", "--net", "512,x"], "--net takes comma-separated"),
+        (["parking", "--timesteps", "0"], "--timesteps must be positive"),
+    ],
+)
+def test_parking_bad_input_is_refused(args, message, capsys):
+    assert main(args) == 2
+    assert message in capsys.readouterr().err

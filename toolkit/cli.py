@@ -53,12 +53,21 @@ def build_parser() -> argparse.ArgumentParser:
     hw.add_argument("--config", type=Path, metavar="JSON", help="env config overrides as a JSON file")
     _add_common(hw)
 
-    try:
-        from parking.cli import add_parking_parser
-    except ImportError:
-        add_parking_parser = None
-    if add_parking_parser is not None:
-        add_parking_parser(sub, _add_common)
+    pk = sub.add_parser(
+        "parking", help="train/evaluate a parking agent on the pymunk simulator (thesis ch. 4.2-4.3)",
+        description="Train a PPO agent (MLP 2x512) on a parking layout with the curriculum of §4.2.1 (or "
+        "fine-tune another layout's agent with --from-model, or load one with --model), evaluate it and "
+        "write per-episode and success-rate tables (Table 4.13) under the run folder.",
+    )
+    pk.add_argument("--layout", default="perpendicular",
+                    help="perpendicular, skewed or parallel (default perpendicular)")
+    pk.add_argument("--eval-layouts", nargs="+", metavar="LAYOUT",
+                    help="layouts to evaluate on (default: the training layout; 'all' for Table 4.13's baseline row)")
+    pk.add_argument("--observation", default="thesis", choices=["thesis", "ego_frame"],
+                    help="Table 4.12's world-frame observation, or the target pose in the ego frame")
+    pk.add_argument("--no-curriculum", action="store_true", help="train in the final phase from the start")
+    pk.add_argument("--net", default="512,512", metavar="W,W", help="MLP hidden sizes (default 512,512, §4.2.1)")
+    _add_common(pk, default_n_envs=8)
 
     ex = sub.add_parser("export", help="export a run's per-episode table as CSV or parquet")
     ex.add_argument("run", type=Path, metavar="RUN", help="run folder (or one of its seed/chunk folders)")
@@ -96,9 +105,7 @@ def _dispatch(args: argparse.Namespace) -> int:
     if args.command == "highway":
         return _highway(args)
     if args.command == "parking":
-        from parking.cli import run_parking
-
-        return run_parking(args)
+        return _parking(args)
     if args.command == "export":
         from toolkit.evaluation import export_run
 
@@ -130,6 +137,31 @@ def _highway(args: argparse.Namespace) -> int:
     print(f"run folder: {run.out_dir}")
     print((run.out_dir / "table.md").read_text())
     del table
+    return 0
+
+
+def _parking(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from toolkit.experiments.parking import EVAL_EPISODES, LAYOUTS, THESIS_PPO, ParkingRun, run_parking
+
+    try:
+        net = tuple(int(w) for w in args.net.split(","))
+    except ValueError:
+        raise ToolkitError(f"--net takes comma-separated layer widths like 512,512, got {args.net!r}") from None
+    if not net or min(net) < 1:
+        raise ToolkitError(f"--net layer widths must be positive, got {args.net!r}")
+    eval_layouts = tuple(LAYOUTS if args.eval_layouts == ["all"] else args.eval_layouts or ())
+    run = ParkingRun(
+        layout=args.layout, timesteps=args.timesteps, seeds=tuple(args.seed), n_envs=args.n_envs,
+        eval_episodes=EVAL_EPISODES if args.eval_episodes is None else args.eval_episodes,
+        eval_layouts=eval_layouts, model=args.model, from_model=args.from_model, out=args.out,
+        resume=args.resume, progress=not args.no_progress, ray=args.ray, curriculum=not args.no_curriculum,
+        observation_mode=args.observation, ppo=replace(THESIS_PPO, net_arch=net),
+    )
+    run_parking(run)
+    print(f"run folder: {run.out_dir}")
+    print((run.out_dir / "table.md").read_text())
     return 0
 
 

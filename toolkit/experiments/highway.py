@@ -127,7 +127,7 @@ def run_highway(run: HighwayRun) -> pd.DataFrame:
         for path in (run.model_for(seed), run.from_model_for(seed)):
             if path is not None:
                 load_model(path)  # a missing or corrupt file fails now, not after training
-    _check_writable(out)
+    check_writable(out)
     t0 = time.perf_counter()
     results = run_jobs(
         _train_seed, [(run, seed, out / f"seed{seed}") for seed in run.seeds],
@@ -256,7 +256,7 @@ def _table_metrics(episodes: pd.DataFrame) -> list[str]:
     return [c for c in ("collided", *TABLE_COLUMNS, *extra) if c in episodes.columns and c != "collided_pct"]
 
 
-def _check_writable(out: Path) -> None:
+def check_writable(out: Path) -> None:
     try:
         out.mkdir(parents=True, exist_ok=True)
         probe = out / ".write-test"

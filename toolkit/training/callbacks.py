@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import csv
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -17,11 +17,19 @@ class EpisodeStatsCallback(BaseCallback):
     what the Fig. 3.5-style training curves are drawn from; it is appended to, so a resumed run extends it.
     """
 
-    def __init__(self, csv_path: Path, components: Sequence[str], time_key: str = "time") -> None:
+    def __init__(
+        self,
+        csv_path: Path,
+        components: Sequence[str],
+        time_key: str = "time",
+        flags: Mapping[str, str] | None = None,
+    ) -> None:
+        """``flags`` maps a CSV column to the bool ``info`` key read at an episode's end."""
         super().__init__()
         self.csv_path = csv_path
         self.components = tuple(components)
         self.time_key = time_key
+        self.flags = dict(flags or {"collided": "collision"})
         self._sums: np.ndarray | None = None
         self._file = None
         self._writer = None
@@ -33,7 +41,7 @@ class EpisodeStatsCallback(BaseCallback):
         self._writer = csv.writer(self._file)
         if new:
             rewards = [f"reward_{c}" for c in self.components]
-            self._writer.writerow(["timesteps", "episode_length", "collided", *rewards])
+            self._writer.writerow(["timesteps", "episode_length", *self.flags, *rewards])
 
     def _on_step(self) -> bool:
         assert self._sums is not None and self._writer is not None and self._file is not None
@@ -43,12 +51,13 @@ class EpisodeStatsCallback(BaseCallback):
                 self._sums[i] += [comps[c] for c in self.components]
             if done:
                 length = float(info.get(self.time_key, 0.0))
-                collided = bool(info.get("collision", False))
+                flags = [int(bool(info.get(key, False))) for key in self.flags.values()]
                 self.logger.record_mean("episode/length", length)
-                self.logger.record_mean("episode/collision_rate", float(collided))
+                for column, value in zip(self.flags, flags, strict=True):
+                    self.logger.record_mean(f"episode/{column}_rate", float(value))
                 for name, value in zip(self.components, self._sums[i], strict=True):
                     self.logger.record_mean(f"reward/{name}", float(value))
-                self._writer.writerow([self.num_timesteps, length, int(collided), *map(float, self._sums[i])])
+                self._writer.writerow([self.num_timesteps, length, *flags, *map(float, self._sums[i])])
                 self._sums[i] = 0.0
         return True
 

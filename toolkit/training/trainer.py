@@ -16,7 +16,7 @@ import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
 from stable_baselines3.common.monitor import Monitor
-from stable_baselines3.common.vec_env import SubprocVecEnv, VecEnv
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
 from toolkit.errors import ToolkitError
 from toolkit.training.callbacks import EpisodeStatsCallback
@@ -56,8 +56,14 @@ class _PhaseTimer(BaseCallback):
         return True
 
 
-def make_vec_env(env_id: str, env_kwargs: dict[str, Any], n_envs: int, seed: int) -> VecEnv:
-    """``n_envs`` copies of the env, each in its own process (libsumo allows one simulation per process)."""
+def make_vec_env(
+    env_id: str, env_kwargs: dict[str, Any], n_envs: int, seed: int, in_process: bool = False
+) -> VecEnv:
+    """``n_envs`` copies of the env, each in its own process (libsumo allows one simulation per process).
+
+    ``in_process`` keeps them in this process (DummyVecEnv): for light simulators (pymunk parking, ~0.1 ms a
+    step) the pipe round-trips of subprocesses cost more than the step itself.
+    """
     if n_envs < 1:
         raise ToolkitError(f"n_envs must be at least 1, got {n_envs}")
 
@@ -65,7 +71,7 @@ def make_vec_env(env_id: str, env_kwargs: dict[str, Any], n_envs: int, seed: int
         importlib.import_module(ENV_PACKAGES.get(env_id.split("/")[0], "toolkit.highway"))  # registers the id
         return Monitor(gym.make(env_id, **env_kwargs))
 
-    venv = SubprocVecEnv([build] * n_envs)
+    venv = DummyVecEnv([build] * n_envs) if in_process else SubprocVecEnv([build] * n_envs)
     venv.seed(seed)
     return venv
 
@@ -108,11 +114,14 @@ def train(
     progress_bar: bool = True,
     reward_components: Sequence[str] = (),
     extra_callbacks: Sequence[BaseCallback] = (),
+    in_process: bool = False,
+    episode_log: EpisodeStatsCallback | None = None,
 ) -> TrainingResult:
     """Train PPO for ``timesteps`` env steps into ``out_dir`` (model.zip, checkpoints/, tb/, CSV log).
 
     ``from_model`` initialises the network from a trained model (the thesis's curriculum, §3.2.2);
     ``resume`` continues from the newest checkpoint in ``out_dir`` up to ``timesteps`` in total.
+    ``episode_log`` replaces the default per-episode CSV/TensorBoard logger (highway info keys).
     """
     if timesteps <= 0:
         raise ToolkitError(f"timesteps must be positive, got {timesteps}")
@@ -121,7 +130,7 @@ def train(
     torch.set_num_threads(1)  # small MLPs: threads only contend with the env processes on few cores
     torch.distributions.Distribution.set_default_validate_args(False)  # -130 µs per policy call (measured)
     resumed_from = 0
-    venv = make_vec_env(env_id, env_kwargs, n_envs, seed)
+    venv = make_vec_env(env_id, env_kwargs, n_envs, seed, in_process=in_process)
     try:
         checkpoint = latest_checkpoint(out_dir) if resume else None
         if checkpoint is not None:
@@ -137,7 +146,7 @@ def train(
         timer = _PhaseTimer()
         callbacks = CallbackList([
             timer,
-            EpisodeStatsCallback(out_dir / "training_episodes.csv", reward_components),
+            episode_log or EpisodeStatsCallback(out_dir / "training_episodes.csv", reward_components),
             CheckpointCallback(max(checkpoint_every // n_envs, 1), str(out_dir / CHECKPOINT_DIR), name_prefix="ppo"),
             *extra_callbacks,
         ])

@@ -1,0 +1,254 @@
+"""The thesis's parking experiments (ch. 4.2–4.3): curriculum training on a layout, evaluation on layouts.
+
+Same run-folder layout as the highway experiments (``toolkit.experiments.highway``)::
+
+    <out>/run.json, aggregated.csv, table.md      Table 4.13-style success rates with 95% CIs
+    <out>/seed<k>/model.zip, checkpoints/, tb/, training_episodes.csv, curriculum.json
+    <out>/seed<k>/eval/<layout>/chunk<j>/episodes.csv
+
+Training from scratch runs the curriculum of §4.2.1 (phase switches on a success rate over a window,
+saved in ``curriculum.json`` so ``--resume`` continues in the right phase); ``--from-model`` fine-tunes
+another layout's agent in the final phase (the ODD-expansion recipe of §4.3.1).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+import parking
+from parking.curriculum import Curriculum, CurriculumCallback
+from parking.env import REWARD_COMPONENTS
+from parking.metrics import ParkingEpisodeMetrics
+from toolkit.errors import ToolkitError
+from toolkit.evaluation import aggregate, read_episodes, record_episodes, sb3_policy
+from toolkit.experiments.highway import EVAL_CHUNK, check_writable
+from toolkit.parallel import run_jobs
+from toolkit.runinfo import git_commit, write_metadata
+from toolkit.training import PPOConfig, train
+from toolkit.training.callbacks import EpisodeStatsCallback
+from toolkit.training.trainer import load_model
+
+LAYOUTS = ("perpendicular", "skewed", "parallel")
+DEFAULT_TIMESTEPS = 10_000_000  # issue target: >= 97% on perpendicular within 10M steps (thesis: ~60M)
+FINETUNE_TIMESTEPS = 10_000_000  # §4.3.2: ~10M steps for skewed (parallel needed ~40M)
+EVAL_EPISODES = 1000  # Table 4.13: 1,000 evaluation episodes
+EVAL_BASE_SEED = 1_000_000
+# §4.2.1: MLP 2×512. The rest are SB3's PPO defaults (the thesis gives none for parking), with a rollout of
+# 8192 steps = 1024 per env for the default 8 in-process envs.
+THESIS_PPO = PPOConfig(rollout_steps=8192, batch_size=256, gamma=0.99, ent_coef=0.0, net_arch=(512, 512))
+# Table 4.13 (thesis): success rate [%] of the perpendicular baseline on each layout, and of the
+# fine-tuned skewed and parallel agents.
+THESIS_TABLE_4_13 = {
+    "perpendicular": {"baseline": 97.0, "fine-tuned": None},
+    "skewed": {"baseline": 63.0, "fine-tuned": 99.0},
+    "parallel": {"baseline": 2.0, "fine-tuned": 95.0},
+}
+
+
+@dataclass(frozen=True)
+class ParkingRun:
+    """What ``toolkit parking`` does; fields are the CLI options of the same name."""
+
+    layout: str = "perpendicular"
+    timesteps: int | None = None
+    seeds: tuple[int, ...] = (0,)
+    n_envs: int = 8
+    eval_episodes: int = EVAL_EPISODES
+    eval_seed: int = EVAL_BASE_SEED
+    eval_layouts: tuple[str, ...] = ()  # () = the training layout only
+    model: Path | None = None
+    from_model: Path | None = None
+    out: Path | None = None
+    resume: bool = False
+    progress: bool = True
+    ray: bool = False
+    curriculum: bool = True
+    observation_mode: str = "thesis"
+    ppo: PPOConfig = field(default_factory=lambda: THESIS_PPO)
+
+    def __post_init__(self) -> None:
+        for layout in (self.layout, *self.eval_layouts):
+            if layout not in LAYOUTS:
+                raise ToolkitError(f"unknown layout {layout!r}; choose one of {', '.join(LAYOUTS)}")
+        if self.observation_mode not in ("thesis", "ego_frame"):
+            raise ToolkitError(f"unknown observation {self.observation_mode!r}; choose thesis or ego_frame")
+        if self.timesteps is not None and self.timesteps <= 0:
+            raise ToolkitError(f"--timesteps must be positive, got {self.timesteps}")
+        if self.n_envs < 1:
+            raise ToolkitError(f"--n-envs must be at least 1, got {self.n_envs}")
+        if self.eval_episodes < 0:
+            raise ToolkitError(f"--eval-episodes must be >= 0, got {self.eval_episodes}")
+        if not self.seeds or any(s < 0 for s in self.seeds) or len(set(self.seeds)) != len(self.seeds):
+            raise ToolkitError(f"--seed needs distinct non-negative integers, got {list(self.seeds)}")
+        if self.model is not None and self.from_model is not None:
+            raise ToolkitError("--model (evaluate a trained model) and --from-model (fine-tune) exclude each other")
+
+    @property
+    def recipe(self) -> str:
+        return "loaded" if self.model else "fine-tuned" if self.from_model else "curriculum"
+
+    @property
+    def total_timesteps(self) -> int:
+        return self.timesteps or (FINETUNE_TIMESTEPS if self.from_model else DEFAULT_TIMESTEPS)
+
+    @property
+    def env_id(self) -> str:
+        return f"parking/{self.layout.capitalize()}-v0"
+
+    @property
+    def out_dir(self) -> Path:
+        if self.out is not None:
+            return self.out
+        suffix = {"curriculum": "", "fine-tuned": "-finetuned", "loaded": "-loaded"}[self.recipe]
+        return Path("results") / "parking" / f"{self.layout}{suffix}"
+
+    def path_for(self, path: Path | None, seed: int) -> Path | None:
+        return Path(str(path).format(seed=seed)) if path else None
+
+
+def run_parking(run: ParkingRun) -> pd.DataFrame:
+    """Train (or load) one agent per seed, evaluate it on the evaluation layouts, write the tables."""
+    commit = git_commit()
+    if run.ray:
+        run = replace(run, out=run.out_dir.absolute())
+    for seed in run.seeds:
+        for path in (run.path_for(run.model, seed), run.path_for(run.from_model, seed)):
+            if path is not None:
+                load_model(path)
+    out = run.out_dir
+    check_writable(out)
+    t0 = time.perf_counter()
+    results = run_jobs(_train_seed, [(run, seed) for seed in run.seeds], workers=1, use_ray=run.ray,
+                       cpus_per_job=2)
+    trainings = dict(zip(run.seeds, results, strict=True))
+    layouts = run.eval_layouts or (run.layout,)
+    jobs = [
+        (run, seed, Path(info["model"]), layout, start)
+        for seed, info in trainings.items()
+        for layout in layouts
+        for start in range(0, run.eval_episodes, EVAL_CHUNK)
+    ]
+    t_eval = time.perf_counter()
+    run_jobs(_evaluate_chunk, jobs, workers=2, use_ray=run.ray, progress="evaluating" if run.progress else None)
+    eval_wall = time.perf_counter() - t_eval
+    episodes = collect_parking_episodes(out)
+    metrics = [c for c in ("success", "collision", "timeout", "episode_length_s", "final_alignment_error_deg",
+                           "gear_changes", "path_length_m", "min_lidar_distance_m", "return") if c in episodes]
+    table = aggregate(episodes, by=["layout_eval"], metrics=metrics, seed_column="training_seed")
+    table.to_csv(out / "aggregated.csv", index=False)
+    (out / "table.md").write_text(render_table_4_13(table, run) + "\n")
+    write_metadata(
+        out / "run.json", git_commit=commit, experiment="parking", layout=run.layout, recipe=run.recipe,
+        observation=run.observation_mode, training_seeds=list(run.seeds),
+        timesteps_per_seed=None if run.model else run.total_timesteps, n_envs=run.n_envs, ppo=run.ppo.to_dict(),
+        training=trainings, eval_layouts=list(layouts), eval_episodes_per_seed_and_layout=run.eval_episodes,
+        eval_wall_time_s=round(eval_wall, 1), total_wall_time_s=round(time.perf_counter() - t0, 1),
+    )
+    return table
+
+
+def _train_seed(run: ParkingRun, seed: int) -> dict[str, Any]:
+    if run.model is not None:
+        return {"model": str(run.path_for(run.model, seed))}
+    seed_dir = run.out_dir / f"seed{seed}"
+    seed_dir.mkdir(parents=True, exist_ok=True)
+    done_file = seed_dir / "train.json"
+    if done_file.is_file() and not run.resume:
+        done = json.loads(done_file.read_text())
+        if done.get("requested_timesteps") == run.total_timesteps and Path(done["model"]).is_file():
+            return done
+    use_curriculum = run.curriculum and run.from_model is None
+    state_file = seed_dir / "curriculum.json"
+    start_phase = 1 if use_curriculum else 3
+    if use_curriculum and run.resume and state_file.is_file():
+        start_phase = json.loads(state_file.read_text())["phase"]
+    curriculum = Curriculum(phase=start_phase)
+    callbacks = [CurriculumLog(curriculum, state_file)] if use_curriculum else []
+    env_kwargs = {"phase": start_phase, "observation_mode": run.observation_mode}
+    result = train(
+        run.env_id, env_kwargs, seed_dir, run.total_timesteps, seed=seed, n_envs=run.n_envs, ppo=run.ppo,
+        from_model=run.path_for(run.from_model, seed), resume=run.resume, progress_bar=run.progress,
+        extra_callbacks=callbacks, in_process=True,
+        episode_log=EpisodeStatsCallback(
+            seed_dir / "training_episodes.csv", REWARD_COMPONENTS, time_key="episode_length_s",
+            flags={"success": "is_success", "collided": "collision"},
+        ),
+    )
+    info = {
+        "model": str(result.model_path), "requested_timesteps": run.total_timesteps,
+        "timesteps": result.timesteps, "wall_time_s": round(result.wall_time_s, 1),
+        "rollout_time_s": round(result.rollout_time_s, 1), "update_time_s": round(result.update_time_s, 1),
+        "resumed_from": result.resumed_from,
+        "phase_switches": [vars(s) for s in curriculum.history], "final_phase": curriculum.phase,
+    }
+    done_file.write_text(json.dumps(info, indent=2) + "\n")
+    return info
+
+
+class CurriculumLog(CurriculumCallback):
+    """The parking curriculum callback, also saving its phase and switches (for ``--resume``, Fig. 4.14)."""
+
+    def __init__(self, curriculum: Curriculum, state_file: Path) -> None:
+        super().__init__(curriculum, verbose=0)
+        self.state_file = state_file
+
+    def _on_step(self) -> bool:
+        switches = len(self.curriculum.history)
+        keep_going = super()._on_step()
+        if len(self.curriculum.history) != switches or not self.state_file.exists():
+            state = {"phase": self.curriculum.phase, "switches": [vars(s) for s in self.curriculum.history]}
+            self.state_file.write_text(json.dumps(state, indent=2) + "\n")
+        return keep_going
+
+
+def _evaluate_chunk(run: ParkingRun, seed: int, model_path: Path, layout: str, start: int) -> int:
+    import gymnasium as gym
+    import torch
+
+    torch.set_num_threads(1)
+    model = load_model(model_path)
+    n = min(EVAL_CHUNK, run.eval_episodes - start)
+    chunk_dir = run.out_dir / f"seed{seed}" / "eval" / layout / f"chunk{start // EVAL_CHUNK:03d}"
+    env = gym.make(parking.ENV_IDS[layout], observation_mode=run.observation_mode)  # phase 3: the thesis's test
+    try:
+        rows = record_episodes(
+            env, sb3_policy(model, deterministic=True), ParkingEpisodeMetrics(), n,
+            base_seed=run.eval_seed + start, run_dir=chunk_dir,
+            constants={"layout_trained": run.layout, "layout_eval": layout, "recipe": run.recipe,
+                       "training_seed": seed, "model_id": str(model_path)},
+        )
+        return sum(1 for _ in rows)
+    finally:
+        env.close()
+
+
+def collect_parking_episodes(out: Path) -> pd.DataFrame:
+    chunks = sorted(out.glob("seed*/eval/*/chunk*"))
+    if not chunks:
+        raise ToolkitError(f"no evaluated episodes under {out}")
+    return pd.concat([read_episodes(c) for c in chunks], ignore_index=True)
+
+
+def render_table_4_13(table: pd.DataFrame, run: ParkingRun) -> str:
+    """Our success rate per evaluation layout next to Table 4.13's baseline and fine-tuned columns."""
+    level = "seeds" if len(run.seeds) > 1 else "episodes"
+    rows = table[(table["metric"] == "success_pct") & (table["level"] == level)]
+    lines = [
+        f"Table 4.13 (thesis) beside ours: agent trained on {run.layout} ({run.recipe}), "
+        f"{run.eval_episodes} evaluation episodes per layout and seed; 95% CI over {level}.",
+        "",
+        "| Environment | ours: success [%] | thesis baseline [%] | thesis fine-tuned [%] |",
+        "|---|---|---|---|",
+    ]
+    for _, r in rows.iterrows():
+        thesis = THESIS_TABLE_4_13[r["layout_eval"]]
+        tuned = "—" if thesis["fine-tuned"] is None else f"{thesis['fine-tuned']:.0f}"
+        lines.append(f"| {r['layout_eval']} | {r['mean']:.1f} [{r['ci_low']:.1f}, {r['ci_high']:.1f}] | "
+                     f"{thesis['baseline']:.0f} | {tuned} |")
+    return "\n".join(lines)
