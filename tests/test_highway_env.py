@@ -248,3 +248,17 @@ def test_bad_config_is_refused_with_a_clear_message(kwargs, message):
 def test_config_from_dict_builds_nested_values():
     cfg = HighwayConfig.from_dict({"style": "comfort", "traffic": {"npv_count": [5, 6]}})
     assert cfg.reward_weights.collision == 30.0 and cfg.traffic.npv_count == (5, 6)
+
+
+@pytest.mark.parametrize("safe_decel, starts_change", [(None, True), (4.0, False)])
+def test_optional_mobil_safety_refuses_a_gap_the_ego_could_not_brake_for(safe_decel, starts_change):
+    # a slow car 30 m ahead in the target lane: following it from 30 m/s needs 15²/(2·4) = 28 m + 5 m
+    env = HighwayEnv(config={"ego": {"lane_change_safe_decel": safe_decel}})
+    npvs = [{"offset": 60.0, "lane": 0, "speed": 15.0}, {"offset": 30.0, "lane": 1, "speed": 15.0}]
+    try:
+        env.reset(seed=8, options={"ego_s": STRAIGHT_S, "ego_lane": 0, "ego_speed": 30.0, "npvs": npvs})
+        libsumo.vehicle.setLaneChangeMode("npv1", 0)
+        env.step(Maneuver.OVERTAKE)
+        assert env.executor.lane_change_target == (1 if starts_change else -1)
+    finally:
+        env.close()
