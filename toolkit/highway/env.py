@@ -81,7 +81,6 @@ class HighwayEnv(gym.Env):
         self.speed = libsumo.vehicle.getSpeed(EGO_ID)
         self.lane = libsumo.vehicle.getLaneIndex(EGO_ID)
         self.previous_action: int | None = None
-        self.trajectory: list[tuple[float, float, float]] = []
         self.traffic = read_traffic(geometry, LANE_WIDTH)
         obs = self.observer.observe(self.traffic, geometry)
         info = {"seed": episode_seed, "npv_count": len(npvs), "lane_index": self.lane, "speed": self.speed}
@@ -135,8 +134,6 @@ class HighwayEnv(gym.Env):
         assert geometry is not None
         self.traffic = read_traffic(geometry, LANE_WIDTH)
         obs = self.observer.observe(self.traffic, geometry)
-        e = self.traffic.ego
-        self.trajectory.append((float(self.traffic.s[e]), float(self.traffic.d[e]), self.speed))
         terminated = collided
         truncated = not terminated and self.decisions >= cfg.max_decisions
         info = {

@@ -21,6 +21,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 from toolkit.errors import ToolkitError
 from toolkit.training.callbacks import EpisodeStatsCallback
 from toolkit.training.config import PPOConfig
+from toolkit.training.guard import SimulatorErrorGuard
 
 MODEL_FILE = "model.zip"
 CHECKPOINT_DIR = "checkpoints"
@@ -69,7 +70,7 @@ def make_vec_env(
 
     def build() -> gym.Env:
         importlib.import_module(ENV_PACKAGES.get(env_id.split("/")[0], "toolkit.highway"))  # registers the id
-        return Monitor(gym.make(env_id, **env_kwargs))
+        return Monitor(SimulatorErrorGuard(gym.make(env_id, **env_kwargs)))
 
     venv = DummyVecEnv([build] * n_envs) if in_process else SubprocVecEnv([build] * n_envs)
     venv.seed(seed)
