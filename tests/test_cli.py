@@ -38,7 +38,13 @@ def test_smoke_training_gives_a_loadable_model_and_tables(tmp_path):
     train = json.loads((out / "seed0" / "train.json").read_text())
     assert train["resumed_from"] == 4096 and train["timesteps"] == 8192
     episodes = pd.concat([pd.read_csv(p) for p in out.glob("seed0/eval/chunk*/episodes.csv")])
-    assert len(episodes) == 4  # already-recorded evaluation episodes are not repeated
+    assert len(episodes) == 4  # the longer-trained model is evaluated afresh, its predecessor's rows dropped
+
+    # rerunning the finished command trains nothing and keeps the recorded episodes
+    mtime = (out / "seed0" / "model.zip").stat().st_mtime
+    assert main(["highway", "--timesteps", "8192", "--n-envs", "2", "--eval-episodes", "4", "--out", str(out),
+                 "--no-progress"]) == 0
+    assert (out / "seed0" / "model.zip").stat().st_mtime == mtime
 
     export = toolkit("export", str(out), "--format", "parquet")
     assert export.returncode == 0, export.stderr

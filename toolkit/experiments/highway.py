@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import logging
+import shutil
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -192,6 +193,7 @@ def _train_seed(run: HighwayRun, seed: int, seed_dir: Path) -> dict[str, Any]:
         "steps_to_collision_free": steps_to_collision_free(seed_dir / "training_episodes.csv"),
     }
     done_file.write_text(json.dumps(info, indent=2) + "\n")
+    shutil.rmtree(seed_dir / "eval", ignore_errors=True)  # rows of an older model of this seed are stale
     return info
 
 

@@ -14,6 +14,7 @@ another layout's agent in the final phase (the ODD-expansion recipe of §4.3.1).
 from __future__ import annotations
 
 import json
+import shutil
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -188,6 +189,7 @@ def _train_seed(run: ParkingRun, seed: int) -> dict[str, Any]:
         "phase_switches": [vars(s) for s in curriculum.history], "final_phase": curriculum.phase,
     }
     done_file.write_text(json.dumps(info, indent=2) + "\n")
+    shutil.rmtree(seed_dir / "eval", ignore_errors=True)  # rows of an older model of this seed are stale
     return info
 
 
