@@ -75,9 +75,9 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--out", type=Path, metavar="PATH", help="output file (default RUN/export/episodes.<format>)")
 
     rp = sub.add_parser("report", help="assemble the thesis tables and figures from finished run folders")
-    rp.add_argument("experiment", choices=["highway"], help="which chapter's runs to assemble")
-    rp.add_argument("--results", type=Path, default=Path("results/highway"), metavar="DIR",
-                    help="folder holding the run folders (default results/highway)")
+    rp.add_argument("experiment", choices=["highway", "parking"], help="which chapter's runs to assemble")
+    rp.add_argument("--results", type=Path, metavar="DIR",
+                    help="folder holding the run folders (default results/<experiment>)")
     rp.add_argument("--out", type=Path, metavar="DIR", help="where to write (default <results>/report)")
 
     tb = sub.add_parser("table", help="print a run's aggregated table beside the thesis's numbers (markdown)")
@@ -116,8 +116,11 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _table(args)
     if args.command == "report":
         from toolkit.experiments.highway_report import build_highway_report
+        from toolkit.experiments.parking_report import build_parking_report
 
-        for path in build_highway_report(args.results, args.out or args.results / "report"):
+        build = build_highway_report if args.experiment == "highway" else build_parking_report
+        results = args.results or Path("results") / args.experiment
+        for path in build(results, args.out or results / "report"):
             print(path)
         return 0
     raise ToolkitError(f"unknown command {args.command!r}")

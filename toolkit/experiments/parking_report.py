@@ -1,0 +1,58 @@
+"""Parking figures from run folders: the training success rate with the curriculum's phase switches (Fig. 4.14)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pandas as pd
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from toolkit.errors import ToolkitError
+
+WINDOW = 100  # episodes in the rolling success rate, as the curriculum's switch criterion
+
+
+def plot_training_success(seed_dir: Path, path: Path) -> Path:
+    """Rolling success rate and collision rate over training steps, dashed lines at phase switches."""
+    log_file = seed_dir / "training_episodes.csv"
+    if not log_file.is_file():
+        raise ToolkitError(f"no training log in {seed_dir}")
+    log = pd.read_csv(log_file)
+    fig = Figure(figsize=(8, 3.5), layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    for column, label in (("success", "success rate"), ("collided", "episodes with a collision")):
+        ax.plot(log["timesteps"], log[column].rolling(WINDOW, min_periods=1).mean(), label=label)
+    state = seed_dir / "curriculum.json"
+    if state.is_file():
+        for switch in json.loads(state.read_text())["switches"]:
+            ax.axvline(switch["timesteps"], color="tab:blue", linestyle="--", linewidth=1)
+            ax.text(switch["timesteps"], 1.02, f"phase {switch['to_phase']}", fontsize="small", ha="center")
+    ax.set_xlabel("training steps")
+    ax.set_ylabel(f"rate over the last {WINDOW} episodes")
+    ax.set_ylim(0, 1.08)
+    ax.legend(loc="lower right", fontsize="small")
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def build_parking_report(results: Path, out: Path) -> list[Path]:
+    """Fig. 4.14 for every trained seed and every run's Table 4.13 rows, gathered in ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    tables = []
+    for run in sorted(p for p in results.iterdir() if (p / "run.json").is_file()):
+        for seed_dir in sorted(run.glob("seed*")):
+            if (seed_dir / "training_episodes.csv").is_file():
+                written.append(plot_training_success(seed_dir, out / f"fig_4_14_{run.name}_{seed_dir.name}.png"))
+        if (run / "table.md").is_file():
+            tables.append(f"## {run.name}\n\n" + (run / "table.md").read_text())
+    if tables:
+        table = out / "table_4_13.md"
+        table.write_text("\n".join(tables))
+        written.append(table)
+    if not written:
+        raise ToolkitError(f"no finished parking runs under {results}")
+    return written
