@@ -186,7 +186,9 @@ def _train_seed(run: ParkingRun, seed: int) -> dict[str, Any]:
         "timesteps": result.timesteps, "wall_time_s": round(result.wall_time_s, 1),
         "rollout_time_s": round(result.rollout_time_s, 1), "update_time_s": round(result.update_time_s, 1),
         "resumed_from": result.resumed_from,
-        "phase_switches": [vars(s) for s in curriculum.history], "final_phase": curriculum.phase,
+        # from the saved state, so a resumed run keeps the switches made before it
+        "phase_switches": json.loads(state_file.read_text())["switches"] if state_file.is_file() else [],
+        "final_phase": curriculum.phase,
     }
     done_file.write_text(json.dumps(info, indent=2) + "\n")
     shutil.rmtree(seed_dir / "eval", ignore_errors=True)  # rows of an older model of this seed are stale
