@@ -109,7 +109,9 @@ def _dispatch(args: argparse.Namespace) -> int:
     if args.command == "export":
         from toolkit.evaluation import export_run
 
-        path = export_run(_export_source(args.run), args.format, out=args.out)
+        source = _export_source(args.run)
+        out = args.out or (args.run / "export" / f"episodes.{args.format}" if source != args.run else None)
+        path = export_run(source, args.format, out=out)
         print(path)
         return 0
     if args.command == "table":
@@ -186,15 +188,16 @@ def _table(args: argparse.Namespace) -> int:
 
 
 def _export_source(run: Path) -> Path:
-    """A run folder's chunks are merged first, so ``export`` takes the whole run."""
+    """A run folder's evaluation chunks (any depth) merged into RUN/export/merged, so export takes the whole run."""
     if (run / "episodes.csv").is_file() or not run.is_dir():
         return run
-    from toolkit.experiments.highway import collect_episodes
+    from toolkit.experiments.common import collect_episodes
 
-    merged = run / "episodes.csv"
-    df = collect_episodes(run)
-    df.to_csv(merged, index=False)
-    return run
+    merged = run / "export" / "merged"
+    merged.mkdir(parents=True, exist_ok=True)
+    pattern = "seed*/eval/*/chunk*" if any(run.glob("seed*/eval/*/chunk*")) else "seed*/eval/chunk*"
+    collect_episodes(run, pattern).to_csv(merged / "episodes.csv", index=False)
+    return merged
 
 
 def _read_json(path: Path) -> dict:

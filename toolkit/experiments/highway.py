@@ -30,10 +30,14 @@ from toolkit.evaluation import (
     TABLE_3_5,
     HighwayEpisodeMetrics,
     aggregate,
-    read_episodes,
-    record_episodes,
     render_comparison,
-    sb3_policy,
+)
+from toolkit.experiments.common import (
+    EVAL_CHUNK,
+    check_run_options,
+    check_writable,
+    collect_episodes,
+    evaluate_chunk,
 )
 from toolkit.highway import ENV_ID, HighwayConfig
 from toolkit.highway.config import ACTION_SPACES, style_weights
@@ -48,7 +52,6 @@ SCRATCH_TIMESTEPS = 200_000  # §3.2: "about 200k training updates"
 FINETUNE_TIMESTEPS = 100_000  # §3.2.2: curriculum for half the steps
 EVAL_EPISODES = 1000  # Tables 3.4/3.5: 1000 episodes
 EVAL_BASE_SEED = 1_000_000  # evaluation seeds never overlap training's
-EVAL_CHUNK = 100
 TABLE_COLUMNS = (
     "episode_length_s", "collided_pct", "km_travelled", "avg_speed_mps", "avg_decel_mps2", "avg_accel_mps2",
     "decision_changes", "left_lane_changes", "right_lane_changes",
@@ -79,16 +82,7 @@ class HighwayRun:
         style_weights(self.style)
         if self.actions not in ACTION_SPACES:
             raise ToolkitError(f"unknown action space {self.actions!r}; choose one of {', '.join(ACTION_SPACES)}")
-        if self.timesteps is not None and self.timesteps <= 0:
-            raise ToolkitError(f"--timesteps must be positive, got {self.timesteps}")
-        if self.n_envs < 1:
-            raise ToolkitError(f"--n-envs must be at least 1, got {self.n_envs}")
-        if self.eval_episodes < 0:
-            raise ToolkitError(f"--eval-episodes must be >= 0, got {self.eval_episodes}")
-        if not self.seeds or any(s < 0 for s in self.seeds) or len(set(self.seeds)) != len(self.seeds):
-            raise ToolkitError(f"--seed needs distinct non-negative integers, got {list(self.seeds)}")
-        if self.model is not None and self.from_model is not None:
-            raise ToolkitError("--model (evaluate a trained model) and --from-model (fine-tune) exclude each other")
+        check_run_options(self.timesteps, self.n_envs, self.eval_episodes, self.seeds, self.model, self.from_model)
         HighwayConfig.from_dict(self.env_kwargs)  # refuse a bad env config before any work starts
 
     def model_for(self, seed: int) -> Path | None:
@@ -208,33 +202,12 @@ def _evaluate(run: HighwayRun, models: dict[int, Path], out: Path) -> None:
 
 
 def _evaluate_chunk(run: HighwayRun, seed: int, model_path: Path, start: int) -> int:
-    """Record episodes ``start .. start+99`` of one model (a worker process: its own libsumo)."""
-    import gymnasium as gym
-    import torch
-
-    torch.set_num_threads(1)
-    model = load_model(model_path)
-    n = min(EVAL_CHUNK, run.eval_episodes - start)
-    chunk_dir = run.out_dir / f"seed{seed}" / "eval" / f"chunk{start // EVAL_CHUNK:03d}"
-    env = gym.make(ENV_ID, **run.env_kwargs)
-    try:
-        rows = record_episodes(
-            env, sb3_policy(model, deterministic=True), HighwayEpisodeMetrics(), n,
-            base_seed=run.eval_seed + start, run_dir=chunk_dir,
-            constants={"style": run.style, "actions": run.actions, "recipe": run.recipe,
-                       "training_seed": seed, "model_id": str(model_path)},
-        )
-        return sum(1 for _ in rows)
-    finally:
-        env.close()
-
-
-def collect_episodes(out: Path) -> pd.DataFrame:
-    """Every per-episode row of a run folder (all seeds, all chunks)."""
-    chunks = sorted(out.glob("seed*/eval/chunk*"))
-    if not chunks:
-        raise ToolkitError(f"no evaluated episodes under {out}")
-    return pd.concat([read_episodes(c) for c in chunks], ignore_index=True)
+    """Record episodes ``start .. start+99`` of one model."""
+    return evaluate_chunk(
+        ENV_ID, run.env_kwargs, model_path, HighwayEpisodeMetrics(), min(EVAL_CHUNK, run.eval_episodes - start),
+        run.eval_seed + start, run.out_dir / f"seed{seed}" / "eval" / f"chunk{start // EVAL_CHUNK:03d}",
+        {"style": run.style, "actions": run.actions, "recipe": run.recipe, "training_seed": seed},
+    )
 
 
 def steps_to_collision_free(training_csv: Path, window: int = 20) -> int | None:
@@ -257,13 +230,4 @@ def _table_metrics(episodes: pd.DataFrame) -> list[str]:
     extra = ("rightmost_lane_share", "return", *(f"reward_{c}" for c in HIGHWAY_REWARD_COMPONENTS))
     return [c for c in ("collided", *TABLE_COLUMNS, *extra) if c in episodes.columns and c != "collided_pct"]
 
-
-def check_writable(out: Path) -> None:
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise ToolkitError(f"output directory {out} is not writable: {exc.strerror or exc}") from None
 

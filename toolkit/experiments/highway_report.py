@@ -14,7 +14,7 @@ import pandas as pd
 
 from toolkit.errors import ToolkitError
 from toolkit.evaluation import TABLE_3_1, TABLE_3_4, TABLE_3_5, render_comparison
-from toolkit.experiments.highway import collect_episodes
+from toolkit.experiments.common import collect_episodes
 from toolkit.highway.config import STYLES
 
 CURVE_BIN = 8192  # [steps] training episodes are averaged in bins of two thesis rollouts

@@ -27,8 +27,14 @@ from parking.curriculum import Curriculum, CurriculumCallback
 from parking.env import REWARD_COMPONENTS
 from parking.metrics import ParkingEpisodeMetrics
 from toolkit.errors import ToolkitError
-from toolkit.evaluation import aggregate, read_episodes, record_episodes, sb3_policy
-from toolkit.experiments.highway import EVAL_CHUNK, check_writable
+from toolkit.evaluation import aggregate
+from toolkit.experiments.common import (
+    EVAL_CHUNK,
+    check_run_options,
+    check_writable,
+    collect_episodes,
+    evaluate_chunk,
+)
 from toolkit.parallel import run_jobs
 from toolkit.runinfo import git_commit, write_metadata
 from toolkit.training import PPOConfig, train
@@ -79,16 +85,7 @@ class ParkingRun:
                 raise ToolkitError(f"unknown layout {layout!r}; choose one of {', '.join(LAYOUTS)}")
         if self.observation_mode not in ("thesis", "ego_frame"):
             raise ToolkitError(f"unknown observation {self.observation_mode!r}; choose thesis or ego_frame")
-        if self.timesteps is not None and self.timesteps <= 0:
-            raise ToolkitError(f"--timesteps must be positive, got {self.timesteps}")
-        if self.n_envs < 1:
-            raise ToolkitError(f"--n-envs must be at least 1, got {self.n_envs}")
-        if self.eval_episodes < 0:
-            raise ToolkitError(f"--eval-episodes must be >= 0, got {self.eval_episodes}")
-        if not self.seeds or any(s < 0 for s in self.seeds) or len(set(self.seeds)) != len(self.seeds):
-            raise ToolkitError(f"--seed needs distinct non-negative integers, got {list(self.seeds)}")
-        if self.model is not None and self.from_model is not None:
-            raise ToolkitError("--model (evaluate a trained model) and --from-model (fine-tune) exclude each other")
+        check_run_options(self.timesteps, self.n_envs, self.eval_episodes, self.seeds, self.model, self.from_model)
 
     @property
     def recipe(self) -> str:
@@ -212,31 +209,17 @@ class CurriculumLog(CurriculumCallback):
 
 
 def _evaluate_chunk(run: ParkingRun, seed: int, model_path: Path, layout: str, start: int) -> int:
-    import gymnasium as gym
-    import torch
-
-    torch.set_num_threads(1)
-    model = load_model(model_path)
-    n = min(EVAL_CHUNK, run.eval_episodes - start)
-    chunk_dir = run.out_dir / f"seed{seed}" / "eval" / layout / f"chunk{start // EVAL_CHUNK:03d}"
-    env = gym.make(parking.ENV_IDS[layout], observation_mode=run.observation_mode)  # phase 3: the thesis's test
-    try:
-        rows = record_episodes(
-            env, sb3_policy(model, deterministic=True), ParkingEpisodeMetrics(), n,
-            base_seed=run.eval_seed + start, run_dir=chunk_dir,
-            constants={"layout_trained": run.layout, "layout_eval": layout, "recipe": run.recipe,
-                       "training_seed": seed, "model_id": str(model_path)},
-        )
-        return sum(1 for _ in rows)
-    finally:
-        env.close()
+    """Record episodes ``start .. start+99`` of one model on one layout, in the final phase (the thesis's test)."""
+    return evaluate_chunk(
+        parking.ENV_IDS[layout], {"observation_mode": run.observation_mode}, model_path, ParkingEpisodeMetrics(),
+        min(EVAL_CHUNK, run.eval_episodes - start), run.eval_seed + start,
+        run.out_dir / f"seed{seed}" / "eval" / layout / f"chunk{start // EVAL_CHUNK:03d}",
+        {"layout_trained": run.layout, "layout_eval": layout, "recipe": run.recipe, "training_seed": seed},
+    )
 
 
 def collect_parking_episodes(out: Path) -> pd.DataFrame:
-    chunks = sorted(out.glob("seed*/eval/*/chunk*"))
-    if not chunks:
-        raise ToolkitError(f"no evaluated episodes under {out}")
-    return pd.concat([read_episodes(c) for c in chunks], ignore_index=True)
+    return collect_episodes(out, "seed*/eval/*/chunk*")
 
 
 def render_table_4_13(table: pd.DataFrame, run: ParkingRun) -> str:

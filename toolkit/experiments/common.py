@@ -1,0 +1,78 @@
+"""Pieces every experiment shares: option checks, the run folder, evaluation chunks."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from toolkit.errors import ToolkitError
+from toolkit.evaluation import EpisodeMetrics, read_episodes, record_episodes, sb3_policy
+
+EVAL_CHUNK = 100  # episodes per evaluation chunk: fixed seed ranges, so a resume never repeats one
+
+
+def check_run_options(
+    timesteps: int | None, n_envs: int, eval_episodes: int, seeds: Sequence[int], model: Any, from_model: Any
+) -> None:
+    """Refuse impossible numbers with the CLI option's name in the message."""
+    if timesteps is not None and timesteps <= 0:
+        raise ToolkitError(f"--timesteps must be positive, got {timesteps}")
+    if n_envs < 1:
+        raise ToolkitError(f"--n-envs must be at least 1, got {n_envs}")
+    if eval_episodes < 0:
+        raise ToolkitError(f"--eval-episodes must be >= 0, got {eval_episodes}")
+    if not seeds or any(s < 0 for s in seeds) or len(set(seeds)) != len(seeds):
+        raise ToolkitError(f"--seed needs distinct non-negative integers, got {list(seeds)}")
+    if model is not None and from_model is not None:
+        raise ToolkitError("--model (evaluate a trained model) and --from-model (fine-tune) exclude each other")
+
+
+def check_writable(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise ToolkitError(f"output directory {out} is not writable: {exc.strerror or exc}") from None
+
+
+def evaluate_chunk(
+    env_id: str,
+    env_kwargs: Mapping[str, Any],
+    model_path: Path,
+    metrics: EpisodeMetrics,
+    n_episodes: int,
+    base_seed: int,
+    chunk_dir: Path,
+    constants: Mapping[str, Any],
+) -> int:
+    """Record one chunk of a model's evaluation episodes (in a worker process: its own simulator)."""
+    import gymnasium as gym
+    import torch
+
+    from toolkit.training.trainer import ENV_PACKAGES, load_model
+
+    torch.set_num_threads(1)
+    __import__(ENV_PACKAGES.get(env_id.split("/")[0], "toolkit.highway"))  # registers the env id
+    model = load_model(model_path)
+    env = gym.make(env_id, **env_kwargs)
+    try:
+        rows = record_episodes(
+            env, sb3_policy(model, deterministic=True), metrics, n_episodes, base_seed=base_seed,
+            run_dir=chunk_dir, constants={**constants, "model_id": str(model_path)},
+        )
+        return sum(1 for _ in rows)
+    finally:
+        env.close()
+
+
+def collect_episodes(out: Path, pattern: str = "seed*/eval/chunk*") -> pd.DataFrame:
+    """Every per-episode row of a run folder (all seeds, all chunks)."""
+    chunks = sorted(out.glob(pattern))
+    if not chunks:
+        raise ToolkitError(f"no evaluated episodes under {out}")
+    return pd.concat([read_episodes(c) for c in chunks], ignore_index=True)
