@@ -30,7 +30,7 @@ def _add_common(p: argparse.ArgumentParser, *, default_n_envs: int = 4) -> None:
     p.add_argument("--n-envs", type=int, default=default_n_envs, metavar="N",
                    help=f"parallel env processes for training and evaluation (default: {default_n_envs})")
     p.add_argument("--eval-episodes", type=int, metavar="N", help="evaluation episodes per trained agent")
-    p.add_argument("--out", type=Path, metavar="DIR", help="run folder (default: results/<experiment>/<name>)")
+    p.add_argument("--out", type=Path, metavar="DIR", help="run folder (default: runs/<experiment>/<name>)")
     p.add_argument("--resume", action="store_true", help="continue training from the newest checkpoint in --out")
     p.add_argument("--no-progress", action="store_true", help="no progress bars (for logs)")
     p.add_argument("--ray", action="store_true",

@@ -5,12 +5,13 @@
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 seeds=(0 1 2)
+out=results/highway
 for style in standard comfort aggressive; do          # Table 3.4: from scratch, 200k steps each
-    toolkit highway --style "$style" --seed "${seeds[@]}" "$@"
+    toolkit highway --style "$style" --seed "${seeds[@]}" --out "$out/$style-maneuver" "$@"
 done
 for style in comfort aggressive; do                   # Table 3.5: fine-tuned from standard, 100k steps
-    toolkit highway --style "$style" --seed "${seeds[@]}" \
-        --from-model 'results/highway/standard-maneuver/seed{seed}/model.zip' "$@"
+    toolkit highway --style "$style" --seed "${seeds[@]}" --out "$out/$style-maneuver-curriculum" \
+        --from-model "$out/standard-maneuver/seed{seed}/model.zip" "$@"
 done
-toolkit highway --style standard --actions low-level --seed 0 "$@"   # Table 3.1: low-level baseline
+toolkit highway --style standard --actions low-level --seed 0 --out "$out/standard-low-level" "$@"  # Table 3.1
 toolkit report highway                                              # tables and figures in results/highway/report

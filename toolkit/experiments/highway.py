@@ -3,6 +3,7 @@
 A run folder holds one experiment (a style, an action space, a recipe) over one or more training seeds::
 
     <out>/run.json                   command, commit, seeds, steps, wall times, machine
+    (default <out>: runs/highway/<style>-<actions>[-curriculum]; the committed reproductions live in results/)
     <out>/aggregated.csv, table.md   Table 3.4-style means with 95% CIs, beside the thesis's numbers
     <out>/seed<k>/model.zip          the trained policy (plus checkpoints/, tb/, training_episodes.csv)
     <out>/seed<k>/eval/chunk<j>/episodes.csv   per-episode rows, 100 seeds per chunk, appended live
@@ -109,7 +110,7 @@ class HighwayRun:
         if self.out is not None:
             return self.out
         suffix = {"scratch": "", "curriculum": "-curriculum", "loaded": "-loaded"}[self.recipe]
-        return Path("results") / "highway" / f"{self.style}-{self.actions}{suffix}"
+        return Path("runs") / "highway" / f"{self.style}-{self.actions}{suffix}"
 
 
 def run_highway(run: HighwayRun) -> pd.DataFrame:

@@ -104,7 +104,7 @@ class ParkingRun:
         if self.out is not None:
             return self.out
         suffix = {"curriculum": "", "fine-tuned": "-finetuned", "loaded": "-loaded"}[self.recipe]
-        return Path("results") / "parking" / f"{self.layout}{suffix}"
+        return Path("runs") / "parking" / f"{self.layout}{suffix}"
 
     def path_for(self, path: Path | None, seed: int) -> Path | None:
         return Path(str(path).format(seed=seed)) if path else None
