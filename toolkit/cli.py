@@ -138,10 +138,8 @@ def _highway(args: argparse.Namespace) -> int:
         model=args.model, from_model=args.from_model, out=args.out, resume=args.resume,
         progress=not args.no_progress, env_overrides=overrides, ray=args.ray,
     )
-    table = run_highway(run)
-    print(f"run folder: {run.out_dir}")
-    print((run.out_dir / "table.md").read_text())
-    del table
+    run_highway(run)
+    _print_run(run.out_dir)
     return 0
 
 
@@ -165,9 +163,14 @@ def _parking(args: argparse.Namespace) -> int:
         observation_mode=args.observation, ppo=replace(THESIS_PPO, net_arch=net),
     )
     run_parking(run)
-    print(f"run folder: {run.out_dir}")
-    print((run.out_dir / "table.md").read_text())
+    _print_run(run.out_dir)
     return 0
+
+
+def _print_run(out: Path) -> None:
+    print(f"run folder: {out}")
+    if (out / "table.md").is_file():
+        print((out / "table.md").read_text())
 
 
 def _table(args: argparse.Namespace) -> int:

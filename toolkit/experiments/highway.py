@@ -133,6 +133,9 @@ def run_highway(run: HighwayRun) -> pd.DataFrame:
     t_eval = time.perf_counter()
     _evaluate(run, {seed: Path(t["model"]) for seed, t in trainings.items()}, out)
     eval_wall = time.perf_counter() - t_eval
+    if run.eval_episodes == 0:  # training only
+        write_metadata(out / "run.json", git_commit=commit, experiment=run.__class__.__name__, training=trainings)
+        return pd.DataFrame()
     episodes = collect_episodes(out)
     table = aggregate(episodes, by=["style"], metrics=_table_metrics(episodes), seed_column="training_seed")
     table.to_csv(out / "aggregated.csv", index=False)

@@ -135,6 +135,9 @@ def run_parking(run: ParkingRun) -> pd.DataFrame:
     t_eval = time.perf_counter()
     run_jobs(_evaluate_chunk, jobs, workers=2, use_ray=run.ray, progress="evaluating" if run.progress else None)
     eval_wall = time.perf_counter() - t_eval
+    if run.eval_episodes == 0:  # training only
+        write_metadata(out / "run.json", git_commit=commit, experiment=run.__class__.__name__, training=trainings)
+        return pd.DataFrame()
     episodes = collect_parking_episodes(out)
     metrics = [c for c in ("success", "collision", "timeout", "episode_length_s", "final_alignment_error_deg",
                            "gear_changes", "path_length_m", "min_lidar_distance_m", "return") if c in episodes]
