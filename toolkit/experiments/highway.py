@@ -24,7 +24,6 @@ from typing import Any
 
 import pandas as pd
 
-from toolkit.errors import ToolkitError
 from toolkit.evaluation import (
     HIGHWAY_REWARD_COMPONENTS,
     TABLE_3_4,
@@ -41,7 +40,6 @@ from toolkit.experiments.common import (
     evaluate_chunk,
 )
 from toolkit.highway import ENV_ID, HighwayConfig
-from toolkit.highway.config import ACTION_SPACES, style_weights
 from toolkit.parallel import run_jobs
 from toolkit.runinfo import git_commit, write_metadata
 from toolkit.training import PPOConfig, train
@@ -80,11 +78,8 @@ class HighwayRun:
     ppo: PPOConfig = field(default_factory=PPOConfig)
 
     def __post_init__(self) -> None:
-        style_weights(self.style)
-        if self.actions not in ACTION_SPACES:
-            raise ToolkitError(f"unknown action space {self.actions!r}; choose one of {', '.join(ACTION_SPACES)}")
         check_run_options(self.timesteps, self.n_envs, self.eval_episodes, self.seeds, self.model, self.from_model)
-        HighwayConfig.from_dict(self.env_kwargs)  # refuse a bad env config before any work starts
+        HighwayConfig.from_dict(self.env_kwargs)  # refuses a bad style, action space or config before any work
 
     def model_for(self, seed: int) -> Path | None:
         """``--model``/``--from-model`` may hold ``{seed}``: each training seed gets its own file."""

@@ -26,13 +26,6 @@ class HighwayReward:
         scaled = (speed - self.v_min) / (self.v_max - self.v_min)
         return self.scale * min(max(scaled, 0.0), 1.0)
 
-    def components(self, lane: int, speed: float, collided: bool) -> dict[str, float]:
-        return {
-            "collision": -1.0 if collided else 0.0,
-            "right_lane": self.right_lane(lane),
-            "high_speed": self.high_speed(speed),
-        }
-
     def total(self, components: dict[str, float]) -> float:
         w = self.weights
         return (
