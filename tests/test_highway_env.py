@@ -152,6 +152,34 @@ def test_low_level_lane_change_into_a_neighbour_is_a_side_collision(make_highway
     assert infos[-1]["collision"] and infos[-1]["collided_with"] == "npv0"
 
 
+@pytest.mark.parametrize("control, collides", [("cruise", True), ("acc", False)])
+def test_overtake_in_the_leftmost_lane_holds_cruise_control_into_the_leader(control, collides):
+    # §3.1.3: with no lane to the left, overtake is cruise control; it does not follow the slow leader
+    env = HighwayEnv(config={"ego": {"overtake_control": control}})
+    npvs = [{"offset": 60.0, "lane": 2, "speed": 15.0}]
+    try:
+        infos = run(env, Maneuver.OVERTAKE, 20, seed=9,
+                    options={"ego_s": STRAIGHT_S, "ego_lane": 2, "ego_speed": 30.0, "npvs": npvs})
+        assert infos[-1]["collision"] is collides
+        assert all(i["lane_index"] == 2 for i in infos)
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("follower_speed, starts_change", [(20.0, True), (27.0, False)])
+def test_lane_change_assist_refuses_a_fast_follower_that_could_not_brake_in_time(follower_speed, starts_change):
+    # a 7 m bumper gap to the follower in the target lane: closing at 7 m/s needs 7²/(2·4) = 6.1 m + 5 m
+    env = HighwayEnv()
+    npvs = [{"offset": 60.0, "lane": 0, "speed": 15.0}, {"offset": -12.0, "lane": 1, "speed": follower_speed}]
+    try:
+        env.reset(seed=8, options={"ego_s": STRAIGHT_S, "ego_lane": 0, "ego_speed": 20.0, "npvs": npvs})
+        libsumo.vehicle.setLaneChangeMode("npv1", 0)
+        env.step(Maneuver.OVERTAKE)
+        assert env.executor.lane_change_target == (1 if starts_change else -1)
+    finally:
+        env.close()
+
+
 def test_maneuver_overtake_waits_for_a_free_left_lane(make_highway):
     env = make_highway().unwrapped
     npvs = [{"offset": 60.0, "lane": 0, "speed": 15.0}, {"offset": 0.0, "lane": 1, "speed": 20.0}]
@@ -251,7 +279,7 @@ def test_config_from_dict_builds_nested_values():
 
 
 @pytest.mark.parametrize("safe_decel, starts_change", [(None, True), (4.0, False)])
-def test_optional_mobil_safety_refuses_a_gap_the_ego_could_not_brake_for(safe_decel, starts_change):
+def test_mobil_safety_refuses_a_gap_the_ego_could_not_brake_for(safe_decel, starts_change):
     # a slow car 30 m ahead in the target lane: following it from 30 m/s needs 15²/(2·4) = 28 m + 5 m
     env = HighwayEnv(config={"ego": {"lane_change_safe_decel": safe_decel}})
     npvs = [{"offset": 60.0, "lane": 0, "speed": 15.0}, {"offset": 30.0, "lane": 1, "speed": 15.0}]

@@ -12,6 +12,7 @@ SUMO_NETS = Path(__file__).resolve().parents[2] / "sumo_nets"
 
 ActionSpaceName = Literal["maneuver", "low-level"]
 ACTION_SPACES: tuple[str, ...] = ("maneuver", "low-level")
+OvertakeControl = Literal["cruise", "acc"]
 
 
 @dataclass(frozen=True)
@@ -66,16 +67,19 @@ class EgoConfig:
     acc_speed_gain: float = 0.7
     cruise_gain: float = 0.5  # [1/s] speed-error gain of cruise control
     lane_change_duration: float = 3.0  # [s] SUMO --lanechange.duration (notes: 3 s at ~1.07 m/s lateral)
-    # [s] lane-change assist: accept a gap to the new leader/follower of at least standstill_gap + this·v
-    # (MOBIL's safety criterion in time-gap form). The thesis gives none; 0 checks the blind spot only (no
-    # vehicle alongside), as highway-env's unchecked lane changes leave risk the agent must learn to avoid:
-    # measured over 60 random-maneuver episodes, 0.0 -> 10% collisions, 0.3 -> 0%, and a standard agent
-    # trained at 0.75 never collided (so the styles' collision weights had nothing to shape).
+    # [s] lane-change assist: accept a gap to the new leader/follower of at least standstill_gap + this·v.
+    # The thesis gives none; 0 leaves the blind-spot check (nobody alongside) plus the safety check below.
     lane_change_headway: float = 0.0
-    # [m/s²] optional: the new leader must be followable braking at most this (MOBIL's b_safe = 4,
-    # Kesting et al. 2007). Off by default, like highway-env's unchecked lane changes: with it, 60 random-
-    # maneuver episodes had 0% collisions (10% without), so no driving style would face any risk.
-    lane_change_safe_decel: float | None = None
+    # [m/s²] lane-change assist's safety criterion, MOBIL's b_safe = 4 (Kesting et al. 2007): the ego must be
+    # able to follow the new leader, and the new follower the ego, braking at most this. None turns it off
+    # (blind spot only): then comfort agents cutting into the slower right lane collided most (7.3%, commit
+    # 80a0e17's results), the inverse of Table 3.4's ordering.
+    lane_change_safe_decel: float | None = 4.0
+    # Longitudinal control while overtaking. §3.1.3: "Overtake: change lane to the left ... if a vehicle is
+    # present in the ego lane ahead. Otherwise, the Cruise Control is activated": "cruise" holds max speed
+    # whatever is ahead, so an agent that keeps overtaking behind traffic rear-ends it (the risk Table 3.4's
+    # aggressive style takes); "acc" follows the leader as keep lane does (then no style has any risk).
+    overtake_control: OvertakeControl = "cruise"
     rightmost_wait: float = 1.0  # [s] §3.1.3: change right, wait one second, repeat
     overtake_trigger_distance: float = 100.0  # [m] a leader this close counts as "ahead" (§3.1.2 x range)
     low_level_speeds: tuple[float, ...] = (20.0, 24.0, 28.0, 32.0, 36.0)  # Table 3.2: Cont(20, 36)
@@ -116,6 +120,8 @@ class HighwayConfig:
             style_weights(self.style)
         if self.actions not in ACTION_SPACES:
             raise ToolkitError(f"unknown action space {self.actions!r}; choose one of {', '.join(ACTION_SPACES)}")
+        if self.ego.overtake_control not in ("cruise", "acc"):
+            raise ToolkitError(f"ego.overtake_control must be 'cruise' or 'acc', got {self.ego.overtake_control!r}")
         if len(self.traffic.lane_speeds) != self.lanes:
             raise ToolkitError(f"traffic.lane_speeds needs one speed per lane ({self.lanes})")
         for name in ("step_length", "decision_period", "episode_duration"):

@@ -1,9 +1,12 @@
 """Behavior executor: turns the decision maker's action into TraCI speed and lane commands (§3.1.3).
 
-The maneuvers model ADAS (§3.1.3): ACC keeps the time headway behind the lane's leader (with no leader it
-is cruise control at max speed); the lane changes of overtake and rightmost are started only when the
-target lane's gaps are acceptable, and while the ego crosses over the ACC also minds the target lane's
-leader. The low-level actions have none of this: they are the unassisted baseline and can collide.
+The maneuvers model ADAS (§3.1.3): keep lane is ACC, which keeps the time headway behind the lane's leader
+(with no leader it is cruise control at max speed); overtake changes left when a leader is ahead and
+otherwise holds cruise control at max speed without following anyone (``ego.overtake_control``), so
+staying in overtake behind traffic is the agent's risk; the lane changes of overtake and rightmost start
+only when the lane-change assist accepts the target lane's gaps, and while the ego crosses over to the
+right the ACC also minds the target lane's leader. The low-level actions have none of this: they are the
+unassisted baseline.
 
 The agent decides at 1 Hz; the executor runs the chosen behavior every simulation step (5 Hz) until a
 different action is chosen, like the thesis's loop of Fig. 3.3. Speeds are commanded with
@@ -56,6 +59,7 @@ class BehaviorExecutor:
         self.action = 0
         self.lane_change_until = 0.0
         self.target_speed_index = 0
+        self.cruise_overtake = config.ego.overtake_control == "cruise"
 
     def reset(self, speed: float) -> None:
         libsumo.vehicle.setSpeedMode(EGO_ID, 0)
@@ -82,12 +86,14 @@ class BehaviorExecutor:
             self._command_speed(speed, self.ego.cruise_gain * (target - speed))
             return
         leader = fast.vehicle_getLeader(EGO_ID, self.ego.overtake_trigger_distance)
-        accel = self._acc(speed, leader)
+        overtaking = self.action == Maneuver.OVERTAKE
+        accel = self._cruise(speed) if overtaking and self.cruise_overtake else self._acc(speed, leader)
         if self._changing(now):
-            if lane != self.lane_change_target:  # until the centre crosses over, mind the target lane's leader
+            if lane != self.lane_change_target and not (overtaking and self.cruise_overtake):
+                # until the centre crosses over, mind the target lane's leader
                 target_leader = self._nearest(self._neighbours(left=self.lane_change_target > lane))
                 accel = min(accel, self._acc(speed, target_leader))
-        elif self.action == Maneuver.OVERTAKE:
+        elif overtaking:
             if leader[0] and lane < self.config.lanes - 1:
                 self._change_lane(lane + 1, now, check=True)
         elif (
@@ -150,20 +156,24 @@ class BehaviorExecutor:
     def _gap_acceptance(self, gap: float, speed: float) -> bool:
         return gap >= self.ego.standstill_gap + self.ego.lane_change_headway * speed
 
-    def _gap_acceptable(self, left: bool) -> bool:
-        """Lane-change assist: nobody alongside, bumper gaps of at least s0 + T_lc·v and, if configured, a new
-        leader the ego can still follow braking at most ``lane_change_safe_decel`` (MOBIL's safety criterion)."""
-        speed = libsumo.vehicle.getSpeed(EGO_ID)
+    def _safe(self, bumper: float, closing: float) -> bool:
+        """MOBIL's safety criterion in kinematic form: the rear car closes ``closing`` m/s over a ``bumper`` gap
+        and can match speeds braking at most ``lane_change_safe_decel``, keeping the standstill gap."""
         b_safe = self.ego.lane_change_safe_decel
+        return not b_safe or closing <= 0 or bumper - self.ego.standstill_gap >= closing * closing / (2 * b_safe)
+
+    def _gap_acceptable(self, left: bool) -> bool:
+        """Lane-change assist: nobody alongside, bumper gaps of at least s0 + T_lc·v, and both the ego behind its
+        new leader and the new follower behind the ego able to brake in time (:meth:`_safe`)."""
+        get_speed = libsumo.vehicle.getSpeed
+        speed = get_speed(EGO_ID)
         for vid, gap in self._neighbours(left):
             bumper = gap + self.min_gap
-            if not self._gap_acceptance(bumper, speed):
-                return False
-            closing = speed - libsumo.vehicle.getSpeed(vid)
-            if b_safe and closing > 0 and bumper - self.ego.standstill_gap < closing * closing / (2 * b_safe):
+            if not (self._gap_acceptance(bumper, speed) and self._safe(bumper, speed - get_speed(vid))):
                 return False
         for vid, gap in self._neighbours(left, followers=True):
-            if not self._gap_acceptance(gap + libsumo.vehicle.getMinGap(vid), libsumo.vehicle.getSpeed(vid)):
+            bumper, follower_speed = gap + libsumo.vehicle.getMinGap(vid), get_speed(vid)
+            if not (self._gap_acceptance(bumper, follower_speed) and self._safe(bumper, follower_speed - speed)):
                 return False
         return True
 
