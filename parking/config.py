@@ -143,6 +143,11 @@ class RewardConfig:
     heading_symmetric: bool = False
     far_side_penalty: float = 1.0  # §4.3.1 "negative sparse contribution", sized like a collision, [-1, 0]
     forward_pass_weight: float = 0.1  # §4.3.1 "positive, dense contribution", sized like the dense terms
+    # False = thesis. With per-step penalties and a -1 terminal collision, crashing early is the cheapest
+    # way out of a long approach: measured at 8M steps, 55% of the ego-frame agent's collisions were > 20 m
+    # from the target after 12 m of driving. True charges the crash step's distance + heading penalty for
+    # every remaining decision on a terminal collision or far-side exit, so ending early never pays.
+    charge_dense_after_failure: bool = False
 
     def validate(self) -> None:
         """Refuse negative magnitudes (signs are applied by the env)."""

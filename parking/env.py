@@ -12,7 +12,9 @@ vectors by ego-frame ones and adds the slot's axis relative to the ego heading (
 Reward (Table 4.11), every component in ``info["reward_components"]`` each step: distance and heading in
 [-0.1, 0] (dense), collision (-phase penalty on each decision with a contact), goal (15, or 0 on a misaligned
 skewed arrival), alignment (10 -> 0 linearly over 0°-15°), and for parallel far_side (-1, terminal) and
-forward_pass (dense, [0, 0.1], new progress forward past the target slot).
+forward_pass (dense, [0, 0.1], new progress forward past the target slot). With
+``reward.charge_dense_after_failure`` a terminal collision or far-side exit also carries the crash step's
+dense penalty for each remaining decision.
 """
 
 from __future__ import annotations
@@ -277,6 +279,12 @@ class ParkingEnv(gym.Env):
                     r_pass = rw.forward_pass_weight * min((best - self._best_pass) / self._max_pass_step, 1.0)
                     self._best_pass = best
 
+        if rw.charge_dense_after_failure and reason in ("collision", "far_side"):
+            rest = (r_distance + r_heading) * (cfg.sim.max_episode_steps - self._steps)
+            if reason == "collision":
+                r_collision += rest
+            else:
+                r_far += rest
         terminated = reason is not None
         truncated = not terminated and self._steps >= cfg.sim.max_episode_steps
         if truncated:

@@ -125,8 +125,11 @@ def test_parking_smoke_run_curriculum_state_and_table(tmp_path):
         (["parking", "--eval-layouts", "roof"], "unknown layout 'roof'"),
         (["parking", "--net", "512,x"], "--net takes comma-separated"),
         (["parking", "--timesteps", "0"], "--timesteps must be positive"),
+        (["parking", "--config", "CONFIG"], "unknown config key reward.'goal'"),
     ],
 )
-def test_parking_bad_input_is_refused(args, message, capsys):
-    assert main(args) == 2
+def test_parking_bad_input_is_refused(args, message, capsys, tmp_path):
+    config = tmp_path / "config.json"
+    config.write_text('{"reward.goal": 20}')
+    assert main([str(config) if a == "CONFIG" else a for a in args]) == 2
     assert message in capsys.readouterr().err

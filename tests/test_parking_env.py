@@ -68,6 +68,18 @@ def test_wall_collision_does_not_terminate_in_phase_1_or_2() -> None:
         assert min(i["min_lidar_m"] for i in infos) > 2.45 - 0.26
 
 
+def test_charging_the_dense_rest_makes_an_early_crash_cost_the_whole_remaining_episode() -> None:
+    env = gym.make("parking/Perpendicular-v0", overrides={"reward.charge_dense_after_failure": True})
+    env.reset(seed=0, options={"ego_pose": (12.0, 12.5, math.pi), "npv_slots": []})
+    infos = _drive(env, THROTTLE, 60)
+    last = infos[-1]
+    assert last["termination_reason"] == "collision"
+    c = last["reward_components"]
+    rest = 240 - len(infos)  # Table 4.11 timeout: 240 decisions
+    assert c["collision"] == pytest.approx(-1.0 + (c["distance"] + c["heading"]) * rest)
+    assert c["collision"] < -1.0 - 0.01 * rest
+
+
 @pytest.mark.parametrize("action", [THROTTLE, REVERSE], ids=["forward", "reverse"])
 def test_no_tunnelling_through_a_parked_car_at_top_speed(action: np.ndarray) -> None:
     env = gym.make("parking/Perpendicular-v0", phase=1)

@@ -23,6 +23,7 @@ from typing import Any
 import pandas as pd
 
 import parking
+from parking.config import ParkingEnvConfig
 from parking.curriculum import Curriculum, CurriculumCallback
 from parking.env import REWARD_COMPONENTS
 from parking.metrics import ParkingEpisodeMetrics
@@ -77,6 +78,7 @@ class ParkingRun:
     ray: bool = False
     curriculum: bool = True
     observation_mode: str = "thesis"
+    env_overrides: dict[str, Any] = field(default_factory=dict)  # dotted ParkingEnvConfig keys
     ppo: PPOConfig = field(default_factory=lambda: THESIS_PPO)
 
     def __post_init__(self) -> None:
@@ -85,6 +87,7 @@ class ParkingRun:
                 raise ToolkitError(f"unknown layout {layout!r}; choose one of {', '.join(LAYOUTS)}")
         if self.observation_mode not in ("thesis", "ego_frame"):
             raise ToolkitError(f"unknown observation {self.observation_mode!r}; choose thesis or ego_frame")
+        ParkingEnvConfig(layout=self.layout).with_overrides(self.env_overrides)  # refuses unknown keys or values
         check_run_options(self.timesteps, self.n_envs, self.eval_episodes, self.seeds, self.model, self.from_model)
 
     @property
@@ -146,7 +149,7 @@ def run_parking(run: ParkingRun) -> pd.DataFrame:
     (out / "table.md").write_text(render_table_4_13(table, run) + "\n")
     write_metadata(
         out / "run.json", git_commit=commit, experiment="parking", layout=run.layout, recipe=run.recipe,
-        observation=run.observation_mode, training_seeds=list(run.seeds),
+        observation=run.observation_mode, env_overrides=run.env_overrides, training_seeds=list(run.seeds),
         timesteps_per_seed=None if run.model else run.total_timesteps, n_envs=run.n_envs, ppo=run.ppo.to_dict(),
         training=trainings, eval_layouts=list(layouts), eval_episodes_per_seed_and_layout=run.eval_episodes,
         eval_wall_time_s=round(eval_wall, 1), total_wall_time_s=round(time.perf_counter() - t0, 1),
@@ -171,7 +174,7 @@ def _train_seed(run: ParkingRun, seed: int) -> dict[str, Any]:
         start_phase = json.loads(state_file.read_text())["phase"]
     curriculum = Curriculum(phase=start_phase)
     callbacks = [CurriculumLog(curriculum, state_file)] if use_curriculum else []
-    env_kwargs = {"phase": start_phase, "observation_mode": run.observation_mode}
+    env_kwargs = {"phase": start_phase, "observation_mode": run.observation_mode, "overrides": run.env_overrides}
     result = train(
         run.env_id, env_kwargs, seed_dir, run.total_timesteps, seed=seed, n_envs=run.n_envs, ppo=run.ppo,
         from_model=run.path_for(run.from_model, seed), resume=run.resume, progress_bar=run.progress,
@@ -213,8 +216,9 @@ class CurriculumLog(CurriculumCallback):
 
 def _evaluate_chunk(run: ParkingRun, seed: int, model_path: Path, layout: str, start: int) -> int:
     """Record episodes ``start .. start+99`` of one model on one layout, in the final phase (the thesis's test)."""
+    env_kwargs = {"observation_mode": run.observation_mode, "overrides": run.env_overrides}
     return evaluate_chunk(
-        parking.ENV_IDS[layout], {"observation_mode": run.observation_mode}, model_path, ParkingEpisodeMetrics(),
+        parking.ENV_IDS[layout], env_kwargs, model_path, ParkingEpisodeMetrics(),
         min(EVAL_CHUNK, run.eval_episodes - start), run.eval_seed + start,
         run.out_dir / f"seed{seed}" / "eval" / layout / f"chunk{start // EVAL_CHUNK:03d}",
         {"layout_trained": run.layout, "layout_eval": layout, "recipe": run.recipe, "training_seed": seed},
