@@ -53,13 +53,19 @@ class TrafficConfig:
     spawn_window: tuple[float, float] = (-50.0, 170.0)
     min_spacing: float = 20.0  # [m] between placement slots on a lane: 5 m car + 2.5 m minGap + IDM headway
     ego_clearance: float = 25.0  # [m] no NPV placed closer than this ahead/behind the ego on its lane
+    # [s] traffic runs this long (the ego on ACC) before the first decision. Placed at min_spacing, closer
+    # than IDM's equilibrium gap, NPVs brake hard for ~2 s after insertion; without a warm-up that braking
+    # wave caused every collision of a comfort agent changing right at t < 2 s (3 of 300 episodes).
+    warmup: float = 5.0
 
 
 @dataclass(frozen=True)
 class EgoConfig:
     max_speed: float = 36.0  # §3.1.1: 130 km/h
     max_accel: float = 3.0  # [m/s²] highway-env IDM COMFORT_ACC_MAX
-    max_decel: float = 6.0  # [m/s²] highway-env ACC_MAX (braking bound of the executor)
+    # [m/s²] braking bound of the executor's ACC: ISO 15622 caps ACC's automatic deceleration at 3.5 m/s²
+    # (average over 2 s, above 20 m/s), so closing fast on slower traffic needs an early decision.
+    max_decel: float = 3.5
     time_headway: float = 1.5  # [s] ACC safe time gap (§3.1.3 "keeps a safe time headway")
     standstill_gap: float = 5.0  # [m] ACC gap at standstill
     # Constant-time-gap ACC gains (a = k_gap·e_gap + k_rel·Δv), damping ratio ≈ 0.8.
@@ -130,6 +136,8 @@ class HighwayConfig:
         ratio = self.decision_period / self.step_length
         if abs(ratio - round(ratio)) > 1e-9:
             raise ToolkitError("decision_period must be a whole number of simulation steps")
+        if self.traffic.warmup < 0:
+            raise ToolkitError(f"traffic.warmup must be >= 0 s, got {self.traffic.warmup}")
         lo, hi = self.traffic.npv_count
         if not 0 <= lo <= hi:
             raise ToolkitError(f"traffic.npv_count must satisfy 0 <= min <= max, got {self.traffic.npv_count}")

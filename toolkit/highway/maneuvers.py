@@ -24,6 +24,8 @@ import libsumo
 from toolkit.highway.config import HighwayConfig
 from toolkit.highway.simulation import EGO_ID, fast
 
+NPV_DECEL = 4.5  # [m/s²] the npv vType's decel (sumo_nets/highway.vtypes.xml)
+
 
 class Maneuver(IntEnum):
     """The high-level action space of §3.1.3 (Discrete(3))."""
@@ -156,11 +158,13 @@ class BehaviorExecutor:
     def _gap_acceptance(self, gap: float, speed: float) -> bool:
         return gap >= self.ego.standstill_gap + self.ego.lane_change_headway * speed
 
-    def _safe(self, bumper: float, closing: float) -> bool:
+    def _safe(self, bumper: float, closing: float, decel: float) -> bool:
         """MOBIL's safety criterion in kinematic form: the rear car closes ``closing`` m/s over a ``bumper`` gap
-        and can match speeds braking at most ``lane_change_safe_decel``, keeping the standstill gap."""
+        and can match speeds braking at most ``min(lane_change_safe_decel, decel)``, keeping the standstill gap."""
         b_safe = self.ego.lane_change_safe_decel
-        return not b_safe or closing <= 0 or bumper - self.ego.standstill_gap >= closing * closing / (2 * b_safe)
+        if not b_safe or closing <= 0:
+            return True
+        return bumper - self.ego.standstill_gap >= closing * closing / (2 * min(b_safe, decel))
 
     def _gap_acceptable(self, left: bool) -> bool:
         """Lane-change assist: nobody alongside, bumper gaps of at least s0 + T_lc·v, and both the ego behind its
@@ -169,11 +173,13 @@ class BehaviorExecutor:
         speed = get_speed(EGO_ID)
         for vid, gap in self._neighbours(left):
             bumper = gap + self.min_gap
-            if not (self._gap_acceptance(bumper, speed) and self._safe(bumper, speed - get_speed(vid))):
+            closing = speed - get_speed(vid)
+            if not (self._gap_acceptance(bumper, speed) and self._safe(bumper, closing, self.ego.max_decel)):
                 return False
         for vid, gap in self._neighbours(left, followers=True):
             bumper, follower_speed = gap + libsumo.vehicle.getMinGap(vid), get_speed(vid)
-            if not (self._gap_acceptance(bumper, follower_speed) and self._safe(bumper, follower_speed - speed)):
+            closing = follower_speed - speed
+            if not (self._gap_acceptance(bumper, follower_speed) and self._safe(bumper, closing, NPV_DECEL)):
                 return False
         return True
 
