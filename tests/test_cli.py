@@ -49,6 +49,16 @@ def test_smoke_training_gives_a_loadable_model_and_tables(tmp_path):
     export = toolkit("export", str(out), "--format", "parquet")
     assert export.returncode == 0, export.stderr
     assert len(pd.read_parquet(export.stdout.strip())) == 4
+    assert episodes["deterministic"].all()
+
+    # --stochastic evaluates the same model with sampled actions, and says so in the metadata and table
+    sampled = tmp_path / "sampled"
+    assert main(["highway", "--model", str(out / "seed0" / "model.zip"), "--stochastic", "--eval-episodes", "2",
+                 "--n-envs", "2", "--out", str(sampled), "--no-progress"]) == 0
+    rows = pd.concat([pd.read_csv(p) for p in sampled.glob("seed0/eval/chunk*/episodes.csv")])
+    assert len(rows) == 2 and not rows["deterministic"].any()
+    assert json.loads((sampled / "run.json").read_text())["deterministic_evaluation"] is False
+    assert "sampled from the policy" in (sampled / "table.md").read_text()
 
 
 @pytest.mark.parametrize(

@@ -30,6 +30,9 @@ def _add_common(p: argparse.ArgumentParser, *, default_n_envs: int = 4) -> None:
     p.add_argument("--n-envs", type=int, default=default_n_envs, metavar="N",
                    help=f"parallel env processes for training and evaluation (default: {default_n_envs})")
     p.add_argument("--eval-episodes", type=int, metavar="N", help="evaluation episodes per trained agent")
+    p.add_argument("--stochastic", action="store_true",
+                   help="evaluate with actions sampled from the policy (default: its most likely action, the "
+                   "thesis's 'exploitation')")
     p.add_argument("--out", type=Path, metavar="DIR", help="run folder (default: runs/<experiment>/<name>)")
     p.add_argument("--resume", action="store_true", help="continue training from the newest checkpoint in --out")
     p.add_argument("--no-progress", action="store_true", help="no progress bars (for logs)")
@@ -138,7 +141,7 @@ def _highway(args: argparse.Namespace) -> int:
         style=args.style, actions=args.actions, timesteps=args.timesteps, seeds=tuple(args.seed),
         n_envs=args.n_envs, eval_episodes=EVAL_EPISODES if args.eval_episodes is None else args.eval_episodes,
         model=args.model, from_model=args.from_model, out=args.out, resume=args.resume,
-        progress=not args.no_progress, env_overrides=overrides, ray=args.ray,
+        progress=not args.no_progress, env_overrides=overrides, ray=args.ray, deterministic=not args.stochastic,
     )
     run_highway(run)
     _print_run(run.out_dir)
@@ -163,7 +166,7 @@ def _parking(args: argparse.Namespace) -> int:
         eval_layouts=eval_layouts, model=args.model, from_model=args.from_model, out=args.out,
         resume=args.resume, progress=not args.no_progress, ray=args.ray, curriculum=not args.no_curriculum,
         observation_mode=args.observation, ppo=replace(THESIS_PPO, net_arch=net),
-        env_overrides=_read_json(args.config) if args.config else {},
+        env_overrides=_read_json(args.config) if args.config else {}, deterministic=not args.stochastic,
     )
     run_parking(run)
     _print_run(run.out_dir)

@@ -49,6 +49,7 @@ def evaluate_chunk(
     base_seed: int,
     chunk_dir: Path,
     constants: Mapping[str, Any],
+    deterministic: bool = True,
 ) -> int:
     """Record one chunk of a model's evaluation episodes (in a worker process: its own simulator)."""
     import gymnasium as gym
@@ -62,8 +63,8 @@ def evaluate_chunk(
     env = gym.make(env_id, **env_kwargs)
     try:
         rows = record_episodes(
-            env, sb3_policy(model, deterministic=True), metrics, n_episodes, base_seed=base_seed,
-            run_dir=chunk_dir, constants={**constants, "model_id": str(model_path)},
+            env, sb3_policy(model, deterministic=deterministic), metrics, n_episodes, base_seed=base_seed,
+            run_dir=chunk_dir, constants={**constants, "model_id": str(model_path), "deterministic": deterministic},
         )
         return sum(1 for _ in rows)
     finally:

@@ -74,6 +74,7 @@ class HighwayRun:
     resume: bool = False
     progress: bool = True
     ray: bool = False  # seeds and evaluation chunks as Ray tasks (toolkit.parallel)
+    deterministic: bool = True  # evaluate the policy's most likely action ("exploitation", §3.2.1)
     env_overrides: dict[str, Any] = field(default_factory=dict)
     ppo: PPOConfig = field(default_factory=PPOConfig)
 
@@ -136,7 +137,8 @@ def run_highway(run: HighwayRun) -> pd.DataFrame:
     table.to_csv(out / "aggregated.csv", index=False)
     thesis_table = TABLE_3_5 if run.recipe == "curriculum" else TABLE_3_4
     level = "seeds" if len(run.seeds) > 1 else "episodes"  # one seed: the CI over its episodes
-    (out / "table.md").write_text(render_comparison(table, thesis_table, level=level) + "\n")
+    note = "" if run.deterministic else "\nEvaluated with actions sampled from the policy (--stochastic).\n"
+    (out / "table.md").write_text(render_comparison(table, thesis_table, level=level) + "\n" + note)
     write_metadata(
         out / "run.json",
         git_commit=commit,
@@ -146,6 +148,7 @@ def run_highway(run: HighwayRun) -> pd.DataFrame:
         recipe=run.recipe,
         from_model=str(run.from_model) if run.from_model else None,
         model=str(run.model) if run.model else None,
+        deterministic_evaluation=run.deterministic,
         training_seeds=list(run.seeds),
         timesteps_per_seed=None if run.model else run.total_timesteps,
         n_envs=run.n_envs,
@@ -206,6 +209,7 @@ def _evaluate_chunk(run: HighwayRun, seed: int, model_path: Path, start: int) ->
         ENV_ID, run.env_kwargs, model_path, HighwayEpisodeMetrics(), min(EVAL_CHUNK, run.eval_episodes - start),
         run.eval_seed + start, run.out_dir / f"seed{seed}" / "eval" / f"chunk{start // EVAL_CHUNK:03d}",
         {"style": run.style, "actions": run.actions, "recipe": run.recipe, "training_seed": seed},
+        deterministic=run.deterministic,
     )
 
 

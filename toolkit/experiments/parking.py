@@ -76,6 +76,7 @@ class ParkingRun:
     resume: bool = False
     progress: bool = True
     ray: bool = False
+    deterministic: bool = True  # evaluate the policy's most likely action
     curriculum: bool = True
     observation_mode: str = "thesis"
     env_overrides: dict[str, Any] = field(default_factory=dict)  # dotted ParkingEnvConfig keys
@@ -146,10 +147,12 @@ def run_parking(run: ParkingRun) -> pd.DataFrame:
                            "gear_changes", "path_length_m", "min_lidar_distance_m", "return") if c in episodes]
     table = aggregate(episodes, by=["layout_eval"], metrics=metrics, seed_column="training_seed")
     table.to_csv(out / "aggregated.csv", index=False)
-    (out / "table.md").write_text(render_table_4_13(table, run) + "\n")
+    note = "" if run.deterministic else "\nEvaluated with actions sampled from the policy (--stochastic).\n"
+    (out / "table.md").write_text(render_table_4_13(table, run) + "\n" + note)
     write_metadata(
         out / "run.json", git_commit=commit, experiment="parking", layout=run.layout, recipe=run.recipe,
         observation=run.observation_mode, env_overrides=run.env_overrides, training_seeds=list(run.seeds),
+        deterministic_evaluation=run.deterministic,
         timesteps_per_seed=None if run.model else run.total_timesteps, n_envs=run.n_envs, ppo=run.ppo.to_dict(),
         training=trainings, eval_layouts=list(layouts), eval_episodes_per_seed_and_layout=run.eval_episodes,
         eval_wall_time_s=round(eval_wall, 1), total_wall_time_s=round(time.perf_counter() - t0, 1),
@@ -222,6 +225,7 @@ def _evaluate_chunk(run: ParkingRun, seed: int, model_path: Path, layout: str, s
         min(EVAL_CHUNK, run.eval_episodes - start), run.eval_seed + start,
         run.out_dir / f"seed{seed}" / "eval" / layout / f"chunk{start // EVAL_CHUNK:03d}",
         {"layout_trained": run.layout, "layout_eval": layout, "recipe": run.recipe, "training_seed": seed},
+        deterministic=run.deterministic,
     )
 
 
