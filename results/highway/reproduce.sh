@@ -14,4 +14,11 @@ for style in comfort aggressive; do                   # Table 3.5: fine-tuned fr
         --from-model "$out/standard-maneuver/seed{seed}/model.zip" "$@"
 done
 toolkit highway --style standard --actions low-level --seed 0 --out "$out/standard-low-level" "$@"  # Table 3.1
+# The same agents evaluated with actions sampled from their policies (greedy ones are all near collision-free).
+for name in standard-maneuver comfort-maneuver aggressive-maneuver comfort-maneuver-curriculum \
+            aggressive-maneuver-curriculum; do
+    toolkit highway --style "${name%%-*}" --model "$out/$name/seed{seed}/model.zip" --seed "${seeds[@]}" \
+        --stochastic --out "$out/stochastic/$name" "$@"
+done
 toolkit report highway                                              # tables and figures in results/highway/report
+toolkit report highway --results "$out/stochastic" --out "$out/report/stochastic"

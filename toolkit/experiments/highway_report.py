@@ -97,7 +97,7 @@ def _table_3_1(results: Path) -> str | None:
             f"{per_seed['collisions'].mean():.1f} | {per_seed['km'].mean():.1f} | "
             f"{per_seed['km'].mean() / per_seed['episodes'].mean():.2f} | "
             + (f"{sum(reached) / len(reached):,.0f} ({len(reached)}/{len(steps)} seeds)" if reached else "not reached")
-            + f" | {trained:,} |"
+            + f" | {f'{trained:,}' if trained else '— (loaded)'} |"
         )
     if not rows:
         return None
