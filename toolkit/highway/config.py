@@ -84,7 +84,8 @@ class EgoConfig:
     # Longitudinal control while overtaking. §3.1.3: "Overtake: change lane to the left ... if a vehicle is
     # present in the ego lane ahead. Otherwise, the Cruise Control is activated": "cruise" holds max speed
     # whatever is ahead, so an agent that keeps overtaking behind traffic rear-ends it (the risk Table 3.4's
-    # aggressive style takes); "acc" follows the leader as keep lane does (then no style has any risk).
+    # aggressive style takes); "acc" follows the leader as keep lane does (random maneuvers then collided
+    # in 0 of 60 episodes, against 30 of 60 with "cruise"; commit 5240fcd).
     overtake_control: OvertakeControl = "cruise"
     rightmost_wait: float = 1.0  # [s] §3.1.3: change right, wait one second, repeat
     overtake_trigger_distance: float = 100.0  # [m] a leader this close counts as "ahead" (§3.1.2 x range)

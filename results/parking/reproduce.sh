@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# Reproduce the parking runs in results/parking (thesis Table 4.13, Fig. 4.14) with the commands that wrote them.
+# Each command resumes: a rerun reuses finished trainings and recorded evaluation episodes.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+out=results/parking
+common=(--observation ego_frame --net 64,64 --no-progress)
+# Perpendicular with the §4.2.1 curriculum, trained in steps of 2M/4M/8M (each a --resume of the last).
+for steps in 2000000 4000000 8000000; do
+    toolkit parking --layout perpendicular "${common[@]}" --timesteps "$steps" --eval-layouts all \
+        --out "$out/perpendicular-egoframe-64x64" --resume
+done
+base="$out/perpendicular-egoframe-64x64/seed0/model.zip"
+# Fine-tuned from it (§4.3.2 ODD expansion), 2M steps each in the final phase.
+for layout in skewed parallel; do
+    toolkit parking --layout "$layout" "${common[@]}" --from-model "$base" --timesteps 2000000 \
+        --out "$out/$layout-finetuned-egoframe-64x64"
+done
+# Measured alternatives: no early exit by crashing (fine-tuned from the 8M agent), the thesis's observation.
+toolkit parking --layout perpendicular "${common[@]}" --from-model "$base" --config "$out/no_early_exit.json" \
+    --timesteps 2000000 --eval-layouts all --out "$out/perpendicular-egoframe-64x64-noexit"
+toolkit parking --layout perpendicular --observation thesis --net 64,64 --no-progress --timesteps 2000000 \
+    --eval-layouts all --out "$out/perpendicular-thesisobs-64x64"
+toolkit report parking
