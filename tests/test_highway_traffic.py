@@ -37,3 +37,29 @@ def test_traffic_density_and_lane_dependent_speeds_last_the_episode():
     mean_speed = [np.mean(end_speeds[k]) for k in range(3)]
     assert mean_speed[0] < mean_speed[1] < mean_speed[2]  # slower on the right, faster on the left
     assert np.all(end_counts / len(seeds) >= 3.0)  # traffic has not all drifted into one lane
+
+
+def _hardest_npv_braking(env: HighwayEnv, seeds: range) -> float:
+    """Mean over episodes of the strongest NPV deceleration read at the first two decisions [m/s²]."""
+    import libsumo
+
+    worst = []
+    for seed in seeds:
+        env.reset(seed=seed)
+        low = 0.0
+        for _ in range(2):
+            env.step(Maneuver.KEEP_LANE)
+            low = min(low, *(libsumo.vehicle.getAcceleration(v) for v in libsumo.vehicle.getIDList() if v != "ego"))
+        worst.append(low)
+    return float(np.mean(worst))
+
+
+def test_warm_up_lets_the_insertion_braking_settle_before_the_first_decision():
+    seeds = range(8)
+    for warmup, check in ((0.0, lambda a: a < -2.0), (None, lambda a: a > -1.0)):
+        env = HighwayEnv() if warmup is None else HighwayEnv(config={"traffic": {"warmup": warmup}})
+        try:
+            braking = _hardest_npv_braking(env, seeds)
+        finally:
+            env.close()
+        assert check(braking), (warmup, braking)
