@@ -10,6 +10,13 @@ for steps in 2000000 4000000 8000000; do
     toolkit parking --layout perpendicular "${common[@]}" --timesteps "$steps" --eval-layouts all \
         --out "$out/perpendicular-egoframe-64x64" --resume
 done
+# The same agent continued to the 10M-step budget in a copy (the fine-tunes below start from 8M).
+if [ ! -d "$out/perpendicular-egoframe-64x64-10M" ]; then
+    cp -r "$out/perpendicular-egoframe-64x64" "$out/perpendicular-egoframe-64x64-10M"
+    rm -f "$out/perpendicular-egoframe-64x64-10M"/{run.json,table.md,aggregated.csv}
+fi
+toolkit parking --layout perpendicular "${common[@]}" --timesteps 10000000 --eval-layouts all \
+    --out "$out/perpendicular-egoframe-64x64-10M" --resume
 base="$out/perpendicular-egoframe-64x64/seed0/model.zip"
 # Fine-tuned from it (§4.3.2 ODD expansion), 2M steps each in the final phase.
 for layout in skewed parallel; do
