@@ -166,18 +166,24 @@ def test_overtake_in_the_leftmost_lane_holds_cruise_control_into_the_leader(cont
         env.close()
 
 
+def overtake_starts_a_change(ego_speed: float, neighbour: dict, config: dict | None = None) -> bool:
+    """Behind a slow leader in lane 0, with ``neighbour`` (npv1) in lane 1 holding its lane: does one overtake
+    decision start the change to lane 1?"""
+    env = HighwayEnv(config=config)
+    npvs = [{"offset": 60.0, "lane": 0, "speed": 15.0}, {**neighbour, "lane": 1}]
+    try:
+        env.reset(seed=8, options={"ego_s": STRAIGHT_S, "ego_lane": 0, "ego_speed": ego_speed, "npvs": npvs})
+        libsumo.vehicle.setLaneChangeMode("npv1", 0)
+        env.step(Maneuver.OVERTAKE)
+        return env.executor.lane_change_target == 1
+    finally:
+        env.close()
+
+
 @pytest.mark.parametrize("follower_speed, starts_change", [(20.0, True), (27.0, False)])
 def test_lane_change_assist_refuses_a_fast_follower_that_could_not_brake_in_time(follower_speed, starts_change):
     # a 7 m bumper gap to the follower in the target lane: closing at 7 m/s needs 7²/(2·4) = 6.1 m + 5 m
-    env = HighwayEnv()
-    npvs = [{"offset": 60.0, "lane": 0, "speed": 15.0}, {"offset": -12.0, "lane": 1, "speed": follower_speed}]
-    try:
-        env.reset(seed=8, options={"ego_s": STRAIGHT_S, "ego_lane": 0, "ego_speed": 20.0, "npvs": npvs})
-        libsumo.vehicle.setLaneChangeMode("npv1", 0)
-        env.step(Maneuver.OVERTAKE)
-        assert env.executor.lane_change_target == (1 if starts_change else -1)
-    finally:
-        env.close()
+    assert overtake_starts_a_change(20.0, {"offset": -12.0, "speed": follower_speed}) is starts_change
 
 
 def test_maneuver_overtake_waits_for_a_free_left_lane(make_highway):
@@ -281,12 +287,5 @@ def test_config_from_dict_builds_nested_values():
 @pytest.mark.parametrize("safe_decel, starts_change", [(None, True), (4.0, False)])
 def test_mobil_safety_refuses_a_gap_the_ego_could_not_brake_for(safe_decel, starts_change):
     # a slow car 30 m ahead in the target lane: following it from 30 m/s needs 15²/(2·4) = 28 m + 5 m
-    env = HighwayEnv(config={"ego": {"lane_change_safe_decel": safe_decel}})
-    npvs = [{"offset": 60.0, "lane": 0, "speed": 15.0}, {"offset": 30.0, "lane": 1, "speed": 15.0}]
-    try:
-        env.reset(seed=8, options={"ego_s": STRAIGHT_S, "ego_lane": 0, "ego_speed": 30.0, "npvs": npvs})
-        libsumo.vehicle.setLaneChangeMode("npv1", 0)
-        env.step(Maneuver.OVERTAKE)
-        assert env.executor.lane_change_target == (1 if starts_change else -1)
-    finally:
-        env.close()
+    config = {"ego": {"lane_change_safe_decel": safe_decel}}
+    assert overtake_starts_a_change(30.0, {"offset": 30.0, "speed": 15.0}, config) is starts_change

@@ -30,6 +30,11 @@ def check_run_options(
         raise ToolkitError("--model (evaluate a trained model) and --from-model (fine-tune) exclude each other")
 
 
+def seed_path(path: Path | None, seed: int) -> Path | None:
+    """``--model``/``--from-model`` may hold ``{seed}``: each training seed gets its own file."""
+    return Path(str(path).format(seed=seed)) if path else None
+
+
 def check_writable(out: Path) -> None:
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -55,10 +60,10 @@ def evaluate_chunk(
     import gymnasium as gym
     import torch
 
-    from toolkit.training.trainer import ENV_PACKAGES, load_model
+    from toolkit.training.trainer import import_env_package, load_model
 
     torch.set_num_threads(1)
-    __import__(ENV_PACKAGES.get(env_id.split("/")[0], "toolkit.highway"))  # registers the env id
+    import_env_package(env_id)
     model = load_model(model_path)
     env = gym.make(env_id, **env_kwargs)
     try:

@@ -38,6 +38,7 @@ from toolkit.experiments.common import (
     check_writable,
     collect_episodes,
     evaluate_chunk,
+    seed_path,
 )
 from toolkit.highway import ENV_ID, HighwayConfig
 from toolkit.parallel import run_jobs
@@ -83,11 +84,10 @@ class HighwayRun:
         HighwayConfig.from_dict(self.env_kwargs)  # refuses a bad style, action space or config before any work
 
     def model_for(self, seed: int) -> Path | None:
-        """``--model``/``--from-model`` may hold ``{seed}``: each training seed gets its own file."""
-        return Path(str(self.model).format(seed=seed)) if self.model else None
+        return seed_path(self.model, seed)
 
     def from_model_for(self, seed: int) -> Path | None:
-        return Path(str(self.from_model).format(seed=seed)) if self.from_model else None
+        return seed_path(self.from_model, seed)
 
     @property
     def recipe(self) -> str:

@@ -35,6 +35,7 @@ from toolkit.experiments.common import (
     check_writable,
     collect_episodes,
     evaluate_chunk,
+    seed_path,
 )
 from toolkit.parallel import run_jobs
 from toolkit.runinfo import git_commit, write_metadata
@@ -86,9 +87,8 @@ class ParkingRun:
         for layout in (self.layout, *self.eval_layouts):
             if layout not in LAYOUTS:
                 raise ToolkitError(f"unknown layout {layout!r}; choose one of {', '.join(LAYOUTS)}")
-        if self.observation_mode not in ("thesis", "ego_frame"):
-            raise ToolkitError(f"unknown observation {self.observation_mode!r}; choose thesis or ego_frame")
-        ParkingEnvConfig(layout=self.layout).with_overrides(self.env_overrides)  # refuses unknown keys or values
+        # refuses an unknown observation mode, config key or value
+        ParkingEnvConfig(layout=self.layout).with_overrides({**self.env_overrides, "obs.mode": self.observation_mode})
         check_run_options(self.timesteps, self.n_envs, self.eval_episodes, self.seeds, self.model, self.from_model)
 
     @property
@@ -110,9 +110,6 @@ class ParkingRun:
         suffix = {"curriculum": "", "fine-tuned": "-finetuned", "loaded": "-loaded"}[self.recipe]
         return Path("runs") / "parking" / f"{self.layout}{suffix}"
 
-    def path_for(self, path: Path | None, seed: int) -> Path | None:
-        return Path(str(path).format(seed=seed)) if path else None
-
 
 def run_parking(run: ParkingRun) -> pd.DataFrame:
     """Train (or load) one agent per seed, evaluate it on the evaluation layouts, write the tables."""
@@ -120,7 +117,7 @@ def run_parking(run: ParkingRun) -> pd.DataFrame:
     if run.ray:
         run = replace(run, out=run.out_dir.absolute())
     for seed in run.seeds:
-        for path in (run.path_for(run.model, seed), run.path_for(run.from_model, seed)):
+        for path in (seed_path(run.model, seed), seed_path(run.from_model, seed)):
             if path is not None:
                 load_model(path)
     out = run.out_dir
@@ -162,7 +159,7 @@ def run_parking(run: ParkingRun) -> pd.DataFrame:
 
 def _train_seed(run: ParkingRun, seed: int) -> dict[str, Any]:
     if run.model is not None:
-        return {"model": str(run.path_for(run.model, seed))}
+        return {"model": str(seed_path(run.model, seed))}
     seed_dir = run.out_dir / f"seed{seed}"
     seed_dir.mkdir(parents=True, exist_ok=True)
     done_file = seed_dir / "train.json"
@@ -180,7 +177,7 @@ def _train_seed(run: ParkingRun, seed: int) -> dict[str, Any]:
     env_kwargs = {"phase": start_phase, "observation_mode": run.observation_mode, "overrides": run.env_overrides}
     result = train(
         run.env_id, env_kwargs, seed_dir, run.total_timesteps, seed=seed, n_envs=run.n_envs, ppo=run.ppo,
-        from_model=run.path_for(run.from_model, seed), resume=run.resume, progress_bar=run.progress,
+        from_model=seed_path(run.from_model, seed), resume=run.resume, progress_bar=run.progress,
         extra_callbacks=callbacks, in_process=True,
         episode_log=EpisodeStatsCallback(
             seed_dir / "training_episodes.csv", REWARD_COMPONENTS, time_key="episode_length_s",

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, fields, is_dataclass, replace
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 from toolkit.errors import ToolkitError
 
@@ -127,8 +127,9 @@ class HighwayConfig:
             style_weights(self.style)
         if self.actions not in ACTION_SPACES:
             raise ToolkitError(f"unknown action space {self.actions!r}; choose one of {', '.join(ACTION_SPACES)}")
-        if self.ego.overtake_control not in ("cruise", "acc"):
-            raise ToolkitError(f"ego.overtake_control must be 'cruise' or 'acc', got {self.ego.overtake_control!r}")
+        if self.ego.overtake_control not in get_args(OvertakeControl):
+            choices = " or ".join(map(repr, get_args(OvertakeControl)))
+            raise ToolkitError(f"ego.overtake_control must be {choices}, got {self.ego.overtake_control!r}")
         if len(self.traffic.lane_speeds) != self.lanes:
             raise ToolkitError(f"traffic.lane_speeds needs one speed per lane ({self.lanes})")
         for name in ("step_length", "decision_period", "episode_duration"):

@@ -75,17 +75,16 @@ class HighwayEnv(gym.Env):
             libsumo.vehicle.setSpeedFactor(vid, npv.speed_factor)
         self.sim.step()  # inserts everyone at t = 0
         self.executor.reset(ego_speed)
-        speed, lane = libsumo.vehicle.getSpeed(EGO_ID), libsumo.vehicle.getLaneIndex(EGO_ID)
+        self.speed = libsumo.vehicle.getSpeed(EGO_ID)
+        self.lane = libsumo.vehicle.getLaneIndex(EGO_ID)
         warmup = 0 if "npvs" in (options or {}) else round(self.config.traffic.warmup / self.config.step_length)
         for _ in range(warmup):  # random traffic only: a scripted scenario starts exactly as placed
-            self.executor.apply(0.0, speed, lane)  # keep lane (ACC) while the insertion braking settles
+            self.executor.apply(0.0, self.speed, self.lane)  # keep lane (ACC) while the insertion braking settles
             self.sim.step()
-            speed, lane = fast.vehicle_getSpeed(EGO_ID), fast.vehicle_getLaneIndex(EGO_ID)
+            self.speed, self.lane = fast.vehicle_getSpeed(EGO_ID), fast.vehicle_getLaneIndex(EGO_ID)
         self._sim_steps = 0  # counted, not summed, so 300 steps of 0.2 s end at exactly 60.0 s
         self.time = 0.0
         self.decisions = 0
-        self.speed = libsumo.vehicle.getSpeed(EGO_ID)
-        self.lane = libsumo.vehicle.getLaneIndex(EGO_ID)
         self.previous_action: int | None = None
         self.traffic = read_traffic(geometry, LANE_WIDTH)
         obs = self.observer.observe(self.traffic, geometry)

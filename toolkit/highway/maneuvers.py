@@ -89,9 +89,10 @@ class BehaviorExecutor:
             return
         leader = fast.vehicle_getLeader(EGO_ID, self.ego.overtake_trigger_distance)
         overtaking = self.action == Maneuver.OVERTAKE
-        accel = self._cruise(speed) if overtaking and self.cruise_overtake else self._acc(speed, leader)
+        cruising = overtaking and self.cruise_overtake
+        accel = self._cruise(speed) if cruising else self._acc(speed, leader)
         if self._changing(now):
-            if lane != self.lane_change_target and not (overtaking and self.cruise_overtake):
+            if lane != self.lane_change_target and not cruising:
                 # until the centre crosses over, mind the target lane's leader
                 target_leader = self._nearest(self._neighbours(left=self.lane_change_target > lane))
                 accel = min(accel, self._acc(speed, target_leader))

@@ -57,6 +57,11 @@ class _PhaseTimer(BaseCallback):
         return True
 
 
+def import_env_package(env_id: str) -> None:
+    """Import the package that registers ``env_id`` (a fresh worker process has not)."""
+    importlib.import_module(ENV_PACKAGES.get(env_id.split("/")[0], "toolkit.highway"))
+
+
 def make_vec_env(
     env_id: str, env_kwargs: dict[str, Any], n_envs: int, seed: int, in_process: bool = False
 ) -> VecEnv:
@@ -69,7 +74,7 @@ def make_vec_env(
         raise ToolkitError(f"n_envs must be at least 1, got {n_envs}")
 
     def build() -> gym.Env:
-        importlib.import_module(ENV_PACKAGES.get(env_id.split("/")[0], "toolkit.highway"))  # registers the id
+        import_env_package(env_id)
         return Monitor(SimulatorErrorGuard(gym.make(env_id, **env_kwargs)))
 
     venv = DummyVecEnv([build] * n_envs) if in_process else SubprocVecEnv([build] * n_envs)
