@@ -42,12 +42,12 @@ def test_gymnasium_and_sb3_checkers_pass(make_highway):
 def test_defaults_are_the_thesis_settings(make_highway):
     env = make_highway().unwrapped
     cfg = env.config
-    assert (cfg.lanes, cfg.ego.max_speed, cfg.traffic.npv_count) == (3, 36.0, (15, 20))
+    assert (cfg.lanes, cfg.ego.max_speed, cfg.traffic.npv_count) == (3, 36.0, (10, 10))  # §3.1.1, Table 3.2
     assert (cfg.step_length, cfg.decision_period, cfg.episode_duration, cfg.max_decisions) == (0.2, 1.0, 60.0, 60)
     assert env.observation_space.shape == (7, 5)
     assert env.action_space.n == 3
     _, info = env.reset(seed=3)
-    assert 15 <= info["npv_count"] <= 20
+    assert info["npv_count"] == 10
 
 
 def test_observation_matches_sumo_states_across_the_seam(make_highway):

@@ -14,7 +14,7 @@ def vehicles_ahead(env: HighwayEnv, max_distance: float = 100.0) -> int:
 
 
 def test_traffic_density_and_lane_dependent_speeds_last_the_episode():
-    env = HighwayEnv()
+    env = HighwayEnv(config={"traffic": {"npv_count": [15, 20]}})  # §3.1.1's traffic (the default is Table 3.2's)
     ahead_at_start, end_speeds, end_counts = [], {0: [], 1: [], 2: []}, np.zeros(3)
     seeds = range(8)
     try:

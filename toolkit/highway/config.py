@@ -41,15 +41,19 @@ def style_weights(style: str) -> RewardWeights:
 
 @dataclass(frozen=True)
 class TrafficConfig:
-    npv_count: tuple[int, int] = (15, 20)  # §3.1.1: 15–20 NPVs drawn per episode
+    # Table 3.2 ("Environment settings" of the high-level DM agent): 10 vehicles per episode. §3.1.1 says
+    # 15–20; with those the lanes jam below the 30–36 m/s band of Eq. 3.8 and the three styles drove alike
+    # (Table 3.4 at commit 7affa78: 21.6 / 22.1 / 24.9 m/s); with 10, seed-0 pilots of 200 episodes drove
+    # 24.6 / 28.3 / 29.3 m/s with 4.2 / 4.9 / 9.3 decision changes (thesis 23.9 / 30.6 / 32.8, 3.6 / 8.2 / 12.5).
+    npv_count: tuple[int, int] = (10, 10)
     # NPV desired speed per lane, SUMO lane 0 (right) first [m/s]. §3.1 says only "slower on the right lane,
     # faster on the left"; Table 3.2's [20, 25, 30] are highway-env's target-speed levels of the ego. We set
     # the right lane to the thesis's comfort agent's speed (Table 3.4: 23.9 m/s, it keeps right) and 4 m/s
     # steps, so the 30–36 m/s high-speed band (§3.1.4) is only reached by passing traffic.
     lane_speeds: tuple[float, ...] = (23.0, 27.0, 31.0)
     speed_factor_std: float = 0.05  # per-vehicle spread of the desired speed around its lane's level
-    # Placement window around the ego [m]; with 15-20 NPVs it gives §3.1.1's "7 to 8 vehicles ahead of the
-    # EV in a 0–100 m range": 8.1 at t = 0 over seeds 0-99 (checked by tests/test_highway_traffic.py).
+    # Placement window around the ego [m]; with §3.1.1's 15-20 NPVs it gives its "7 to 8 vehicles ahead of
+    # the EV in a 0–100 m range": 8.1 at t = 0 over seeds 0-99 (checked by tests/test_highway_traffic.py).
     spawn_window: tuple[float, float] = (-50.0, 170.0)
     min_spacing: float = 20.0  # [m] between placement slots on a lane: 5 m car + 2.5 m minGap + IDM headway
     ego_clearance: float = 25.0  # [m] no NPV placed closer than this ahead/behind the ego on its lane
