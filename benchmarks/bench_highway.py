@@ -73,7 +73,7 @@ def highway_env_alike() -> gym.Env:
         "highway-v0",
         config={
             "lanes_count": 3,
-            "vehicles_count": 18,
+            "vehicles_count": 10,  # Table 3.2, as the toolkit env's default
             "simulation_frequency": 5,
             "policy_frequency": 1,
             "duration": 60,
