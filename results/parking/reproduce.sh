@@ -31,6 +31,9 @@ toolkit parking --layout perpendicular --observation thesis --net 64,64 --no-pro
 # The same curriculum from scratch with a 10 km/h speed limit (parking-assist speed; design choice) instead of 5 m/s.
 toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed.json" --timesteps 10000000 \
     --eval-layouts all --out "$out/perpendicular-egoframe-64x64-10kmh" --resume
-toolkit parking --layout skewed "${common[@]}" --config "$out/low_speed.json" --timesteps 2000000 \
-    --from-model "$out/perpendicular-egoframe-64x64-10kmh/seed0/model.zip" --out "$out/skewed-finetuned-egoframe-64x64-10kmh"
+for layout in skewed parallel; do
+    toolkit parking --layout "$layout" "${common[@]}" --config "$out/low_speed.json" --timesteps 2000000 \
+        --from-model "$out/perpendicular-egoframe-64x64-10kmh/seed0/model.zip" \
+        --out "$out/$layout-finetuned-egoframe-64x64-10kmh"
+done
 toolkit report parking
