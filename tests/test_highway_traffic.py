@@ -1,6 +1,7 @@
 """Traffic statistics the thesis describes (§3.1.1, Table 3.2), measured on the real simulation."""
 
 import numpy as np
+import pytest
 
 from toolkit.highway import Maneuver
 from toolkit.highway.env import HighwayEnv
@@ -54,12 +55,11 @@ def _hardest_npv_braking(env: HighwayEnv, seeds: range) -> float:
     return float(np.mean(worst))
 
 
-def test_warm_up_lets_the_insertion_braking_settle_before_the_first_decision():
-    seeds = range(8)
-    for warmup, check in ((0.0, lambda a: a < -2.0), (None, lambda a: a > -1.0)):
-        env = HighwayEnv() if warmup is None else HighwayEnv(config={"traffic": {"warmup": warmup}})
-        try:
-            braking = _hardest_npv_braking(env, seeds)
-        finally:
-            env.close()
-        assert check(braking), (warmup, braking)
+@pytest.mark.parametrize("warmup, settled", [(0.0, False), (None, True)])
+def test_warm_up_lets_the_insertion_braking_settle_before_the_first_decision(warmup, settled):
+    env = HighwayEnv() if warmup is None else HighwayEnv(config={"traffic": {"warmup": warmup}})
+    try:
+        braking = _hardest_npv_braking(env, range(8))
+    finally:
+        env.close()
+    assert (braking > -1.0) if settled else (braking < -2.0), braking

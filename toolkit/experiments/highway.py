@@ -83,12 +83,6 @@ class HighwayRun:
         check_run_options(self.timesteps, self.n_envs, self.eval_episodes, self.seeds, self.model, self.from_model)
         HighwayConfig.from_dict(self.env_kwargs)  # refuses a bad style, action space or config before any work
 
-    def model_for(self, seed: int) -> Path | None:
-        return seed_path(self.model, seed)
-
-    def from_model_for(self, seed: int) -> Path | None:
-        return seed_path(self.from_model, seed)
-
     @property
     def recipe(self) -> str:
         return "loaded" if self.model else "curriculum" if self.from_model else "scratch"
@@ -116,7 +110,7 @@ def run_highway(run: HighwayRun) -> pd.DataFrame:
         run = replace(run, out=run.out_dir.absolute())
     out = run.out_dir
     for seed in run.seeds:
-        for path in (run.model_for(seed), run.from_model_for(seed)):
+        for path in (seed_path(run.model, seed), seed_path(run.from_model, seed)):
             if path is not None:
                 load_model(path)  # a missing or corrupt file fails now, not after training
     check_writable(out)
@@ -165,7 +159,7 @@ def run_highway(run: HighwayRun) -> pd.DataFrame:
 
 def _train_seed(run: HighwayRun, seed: int, seed_dir: Path) -> dict[str, Any]:
     if run.model is not None:
-        return {"model": str(run.model_for(seed)), "timesteps": None, "wall_time_s": 0.0}
+        return {"model": str(seed_path(run.model, seed)), "timesteps": None, "wall_time_s": 0.0}
     done_file = seed_dir / "train.json"
     if done_file.is_file() and not run.resume:
         done = json.loads(done_file.read_text())
@@ -174,7 +168,7 @@ def _train_seed(run: HighwayRun, seed: int, seed_dir: Path) -> dict[str, Any]:
             return done
     result = train(
         ENV_ID, run.env_kwargs, seed_dir, run.total_timesteps, seed=seed, n_envs=run.n_envs, ppo=run.ppo,
-        from_model=run.from_model_for(seed), resume=run.resume, progress_bar=run.progress,
+        from_model=seed_path(run.from_model, seed), resume=run.resume, progress_bar=run.progress,
         reward_components=HIGHWAY_REWARD_COMPONENTS,
     )
     info = {
@@ -185,7 +179,7 @@ def _train_seed(run: HighwayRun, seed: int, seed_dir: Path) -> dict[str, Any]:
         "rollout_time_s": round(result.rollout_time_s, 1),
         "update_time_s": round(result.update_time_s, 1),
         "resumed_from": result.resumed_from,
-        "from_model": str(run.from_model_for(seed)) if run.from_model else None,
+        "from_model": str(seed_path(run.from_model, seed)) if run.from_model else None,
         "steps_to_collision_free": steps_to_collision_free(seed_dir / "training_episodes.csv"),
     }
     done_file.write_text(json.dumps(info, indent=2) + "\n")

@@ -21,7 +21,7 @@ class Placement:
 def draw_traffic(
     config: HighwayConfig, rng: np.random.Generator, loop_length: float
 ) -> tuple[Placement, list[Placement]]:
-    """Draw the ego and the NPVs (10, Table 3.2) on non-overlapping slots of a window around the ego.
+    """Draw the ego and ``traffic.npv_count`` NPVs on non-overlapping slots of a window around the ego.
 
     Slots are ``min_spacing`` apart on every lane and jittered, so no two vehicles overlap at insertion
     (SUMO's insertion checks are off to insert everyone at t = 0, see the SUMO notes).
