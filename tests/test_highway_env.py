@@ -152,10 +152,10 @@ def test_low_level_lane_change_into_a_neighbour_is_a_side_collision(make_highway
     assert infos[-1]["collision"] and infos[-1]["collided_with"] == "npv0"
 
 
-@pytest.mark.parametrize("control, collides", [("cruise", True), ("acc", False)])
-def test_overtake_in_the_leftmost_lane_holds_cruise_control_into_the_leader(control, collides):
-    # §3.1.3: with no lane to the left, overtake is cruise control; it does not follow the slow leader
-    env = HighwayEnv(config={"ego": {"overtake_control": control}})
+@pytest.mark.parametrize("control, collides", [("cruise", True), ("acc", False), (None, False)])
+def test_overtake_in_the_leftmost_lane_follows_the_leader_unless_cruise_is_chosen(control, collides):
+    # with no lane to the left, "cruise" holds max speed into the slow leader; ACC (every style's) follows it
+    env = HighwayEnv(config={"style": "aggressive", "ego": {"overtake_control": control}})
     npvs = [{"offset": 60.0, "lane": 2, "speed": 15.0}]
     try:
         infos = run(env, Maneuver.OVERTAKE, 20, seed=9,
@@ -272,6 +272,7 @@ def test_render_gives_an_rgb_image_and_an_episode_gif(make_highway, tmp_path):
         ({"actions": "continuous"}, "unknown action space"),
         ({"config": {"lanes": 3, "no_such_key": 1}}, "unknown config key"),
         ({"config": {"episode_duration": -5}}, "must be positive"),
+        ({"config": {"ego": {"lane_change_safe_decel": -1}}}, "lane_change_safe_decel must be >= 0"),
     ],
 )
 def test_bad_config_is_refused_with_a_clear_message(kwargs, message):
@@ -284,8 +285,14 @@ def test_config_from_dict_builds_nested_values():
     assert cfg.reward_weights.collision == 30.0 and cfg.traffic.npv_count == (5, 6)
 
 
-@pytest.mark.parametrize("safe_decel, starts_change", [(None, True), (4.0, False)])
-def test_mobil_safety_refuses_a_gap_the_ego_could_not_brake_for(safe_decel, starts_change):
+@pytest.mark.parametrize("config, starts_change", [
+    ({"ego": {"lane_change_safe_decel": 0.0}}, True),
+    ({"ego": {"lane_change_safe_decel": 4.0}}, False),
+    ({"style": "comfort"}, False),  # the styles' executors (STYLE_EXECUTORS): b_safe = 4 m/s²
+    ({"style": "standard"}, False),
+    ({"style": "aggressive"}, True),  # blind-spot check only
+    ({"style": "aggressive", "ego": {"lane_change_safe_decel": 4.0}}, False),  # an explicit setting wins
+])
+def test_mobil_safety_refuses_a_gap_the_ego_could_not_brake_for(config, starts_change):
     # a slow car 30 m ahead in the target lane: following it from 30 m/s needs 15²/(2·4) = 28 m + 5 m
-    config = {"ego": {"lane_change_safe_decel": safe_decel}}
     assert overtake_starts_a_change(30.0, {"offset": 30.0, "speed": 15.0}, config) is starts_change

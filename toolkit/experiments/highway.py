@@ -139,6 +139,7 @@ def run_highway(run: HighwayRun) -> pd.DataFrame:
         experiment="highway",
         style=run.style,
         actions=run.actions,
+        executor=vars(HighwayConfig.from_dict(run.env_kwargs).executor),
         recipe=run.recipe,
         from_model=str(run.from_model) if run.from_model else None,
         model=str(run.model) if run.model else None,

@@ -32,6 +32,29 @@ STYLES: dict[str, RewardWeights] = {
 }
 
 
+@dataclass(frozen=True)
+class ExecutorProfile:
+    """The behavior executor's settings that differ between driving styles."""
+
+    overtake_control: OvertakeControl
+    lane_change_safe_decel: float  # [m/s²]; 0 = blind-spot check only
+
+
+# §3.1.3: "this architecture can implement different behaviors, corresponding to different driving styles.
+# For instance, the DM might indicate the EV to left-overtake vehicles at the maximum possible speed in case
+# of aggressive driving behavior, while a more conservative EV might prefer following the vehicle in front,
+# switching on the ACC." Comfort and standard change lanes only into gaps MOBIL's b_safe = 4 m/s² admits;
+# the aggressive executor takes any gap with nobody alongside. Piloted on seed 0 (1000 greedy episodes, not
+# in results/): with one executor for all styles standard and aggressive drove alike (ACC + b_safe 4:
+# 0.0 / 0.0% collisions, 30.3 / 30.6 m/s; ACC + blind spot only: 1.7 / 1.1%, 29.7 / 30.7 m/s; cruise
+# overtake + b_safe 4: 4.8 / 1.7%, commit e5d3aab's results/highway), the standard agent colliding more.
+STYLE_EXECUTORS: dict[str, ExecutorProfile] = {
+    "comfort": ExecutorProfile(overtake_control="acc", lane_change_safe_decel=4.0),
+    "standard": ExecutorProfile(overtake_control="acc", lane_change_safe_decel=4.0),
+    "aggressive": ExecutorProfile(overtake_control="acc", lane_change_safe_decel=0.0),
+}
+
+
 def style_weights(style: str) -> RewardWeights:
     try:
         return STYLES[style]
@@ -81,17 +104,14 @@ class EgoConfig:
     # [s] lane-change assist: accept a gap to the new leader/follower of at least standstill_gap + this·v.
     # The thesis gives none; 0 leaves the blind-spot check (nobody alongside) plus the safety check below.
     lane_change_headway: float = 0.0
-    # [m/s²] lane-change assist's safety criterion, MOBIL's b_safe = 4 (Kesting et al. 2007): the ego must be
-    # able to follow the new leader, and the new follower the ego, braking at most this. None turns it off
-    # (blind spot only): then comfort agents cutting into the slower right lane collided most (7.3%, commit
-    # 80a0e17's results), the inverse of Table 3.4's ordering.
-    lane_change_safe_decel: float | None = 4.0
-    # Longitudinal control while overtaking. §3.1.3: "Overtake: change lane to the left ... if a vehicle is
-    # present in the ego lane ahead. Otherwise, the Cruise Control is activated": "cruise" holds max speed
-    # whatever is ahead, so an agent that keeps overtaking behind traffic rear-ends it (the risk Table 3.4's
-    # aggressive style takes); "acc" follows the leader as keep lane does (random maneuvers then collided
-    # in 0 of 60 episodes, against 30 of 60 with "cruise"; commit 5240fcd).
-    overtake_control: OvertakeControl = "cruise"
+    # [m/s²] lane-change assist's safety criterion (MOBIL's b_safe, Kesting et al. 2007): the ego must be able
+    # to follow the new leader, and the new follower the ego, braking at most this; 0 = blind-spot check only.
+    # None = the style's executor (STYLE_EXECUTORS).
+    lane_change_safe_decel: float | None = None
+    # Longitudinal control while overtaking: "acc" follows the leader as keep lane does (with no leader it is
+    # cruise control at max speed); "cruise" holds max speed whatever is ahead, so staying in overtake behind
+    # traffic rear-ends it. None = the style's executor (STYLE_EXECUTORS).
+    overtake_control: OvertakeControl | None = None
     rightmost_wait: float = 1.0  # [s] §3.1.3: change right, wait one second, repeat
     overtake_trigger_distance: float = 100.0  # [m] a leader this close counts as "ahead" (§3.1.2 x range)
     low_level_speeds: tuple[float, ...] = (20.0, 24.0, 28.0, 32.0, 36.0)  # Table 3.2: Cont(20, 36)
@@ -132,9 +152,12 @@ class HighwayConfig:
             style_weights(self.style)
         if self.actions not in ACTION_SPACES:
             raise ToolkitError(f"unknown action space {self.actions!r}; choose one of {', '.join(ACTION_SPACES)}")
-        if self.ego.overtake_control not in get_args(OvertakeControl):
+        if self.ego.overtake_control is not None and self.ego.overtake_control not in get_args(OvertakeControl):
             choices = " or ".join(map(repr, get_args(OvertakeControl)))
             raise ToolkitError(f"ego.overtake_control must be {choices}, got {self.ego.overtake_control!r}")
+        if self.ego.lane_change_safe_decel is not None and self.ego.lane_change_safe_decel < 0:
+            raise ToolkitError(f"ego.lane_change_safe_decel must be >= 0 (0: blind spot only), got "
+                               f"{self.ego.lane_change_safe_decel}")
         if len(self.traffic.lane_speeds) != self.lanes:
             raise ToolkitError(f"traffic.lane_speeds needs one speed per lane ({self.lanes})")
         for name in ("step_length", "decision_period", "episode_duration"):
@@ -150,6 +173,16 @@ class HighwayConfig:
             raise ToolkitError(f"traffic.npv_count must satisfy 0 <= min <= max, got {self.traffic.npv_count}")
         if self.high_speed_range[1] <= self.high_speed_range[0]:
             raise ToolkitError("high_speed_range must be (l_min, l_max) with l_min < l_max")
+
+    @property
+    def executor(self) -> ExecutorProfile:
+        """The executor settings: ``ego``'s where set, else the style's (custom weights: standard's)."""
+        profile = STYLE_EXECUTORS.get(self.style, STYLE_EXECUTORS["standard"])
+        return ExecutorProfile(
+            overtake_control=self.ego.overtake_control or profile.overtake_control,
+            lane_change_safe_decel=(profile.lane_change_safe_decel if self.ego.lane_change_safe_decel is None
+                                    else self.ego.lane_change_safe_decel),
+        )
 
     @property
     def substeps(self) -> int:

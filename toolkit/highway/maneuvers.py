@@ -2,11 +2,11 @@
 
 The maneuvers model ADAS (§3.1.3): keep lane is ACC, which keeps the time headway behind the lane's leader
 (with no leader it is cruise control at max speed); overtake changes left when a leader is ahead and
-otherwise holds cruise control at max speed without following anyone (``ego.overtake_control``), so
-staying in overtake behind traffic is the agent's risk; the lane changes of overtake and rightmost start
-only when the lane-change assist accepts the target lane's gaps, and while the ego crosses over to the
-right the ACC also minds the target lane's leader. The low-level actions have none of this: they are the
-unassisted baseline.
+otherwise is ACC as well (or, with ``ego.overtake_control = "cruise"``, holds max speed following nobody);
+the lane changes of overtake and rightmost start only when the lane-change assist accepts the target
+lane's gaps, and while the ego crosses over to the right the ACC also minds the target lane's leader. How
+picky the assist is depends on the style (``STYLE_EXECUTORS``, §3.1.3). The low-level actions have none
+of this: they are the unassisted baseline.
 
 The agent decides at 1 Hz; the executor runs the chosen behavior every simulation step (5 Hz) until a
 different action is chosen, like the thesis's loop of Fig. 3.3. Speeds are commanded with
@@ -61,7 +61,8 @@ class BehaviorExecutor:
         self.action = 0
         self.lane_change_until = 0.0
         self.target_speed_index = 0
-        self.cruise_overtake = config.ego.overtake_control == "cruise"
+        self.cruise_overtake = config.executor.overtake_control == "cruise"
+        self.safe_decel = config.executor.lane_change_safe_decel
 
     def reset(self, speed: float) -> None:
         libsumo.vehicle.setSpeedMode(EGO_ID, 0)
@@ -162,8 +163,8 @@ class BehaviorExecutor:
     def _safe(self, bumper: float, closing: float, decel: float) -> bool:
         """MOBIL's safety criterion in kinematic form: the rear car closes ``closing`` m/s over a ``bumper`` gap
         and can match speeds braking at most ``min(lane_change_safe_decel, decel)``, keeping the standstill gap."""
-        b_safe = self.ego.lane_change_safe_decel
-        if not b_safe or closing <= 0:
+        b_safe = self.safe_decel
+        if b_safe <= 0 or closing <= 0:
             return True
         return bumper - self.ego.standstill_gap >= closing * closing / (2 * min(b_safe, decel))
 
