@@ -66,9 +66,9 @@ def style_weights(style: str) -> RewardWeights:
 class TrafficConfig:
     # Table 3.2 ("Environment settings" of the high-level DM agent): 10 vehicles per episode. §3.1.1 says
     # 15–20; with those the lanes jam below the 30–36 m/s band of Eq. 3.8 and the three styles drove alike
-    # (Table 3.4 at commit 7affa78: 21.6 / 22.1 / 24.9 m/s); with 10 (results/highway/report, 3 seeds) they
-    # drive 25.9 / 28.2 / 28.4 m/s with 3.9 / 8.3 / 7.2 decision changes (thesis 23.9 / 30.6 / 32.8, 3.6 / 8.2
-    # / 12.5). `--config` with {"traffic": {"npv_count": [15, 20]}} gives §3.1.1's traffic.
+    # (Table 3.4 at commit 7affa78: 21.6 / 22.1 / 24.9 m/s); with 10 (commit e5d3aab's Table 3.4, 3 seeds, cruise
+    # overtake) they drove 25.9 / 28.2 / 28.4 m/s with 3.9 / 8.3 / 7.2 decision changes (thesis 23.9 / 30.6 /
+    # 32.8, 3.6 / 8.2 / 12.5). `--config` with {"traffic": {"npv_count": [15, 20]}} gives §3.1.1's traffic.
     npv_count: tuple[int, int] = (10, 10)
     # NPV desired speed per lane, SUMO lane 0 (right) first [m/s]. §3.1 says only "slower on the right lane,
     # faster on the left"; Table 3.2's [20, 25, 30] are highway-env's target-speed levels of the ego. We set

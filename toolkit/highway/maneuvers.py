@@ -61,8 +61,9 @@ class BehaviorExecutor:
         self.action = 0
         self.lane_change_until = 0.0
         self.target_speed_index = 0
-        self.cruise_overtake = config.executor.overtake_control == "cruise"
-        self.safe_decel = config.executor.lane_change_safe_decel
+        executor = config.executor
+        self.cruise_overtake = executor.overtake_control == "cruise"
+        self.safe_decel = executor.lane_change_safe_decel
 
     def reset(self, speed: float) -> None:
         libsumo.vehicle.setSpeedMode(EGO_ID, 0)
