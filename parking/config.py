@@ -148,6 +148,15 @@ class RewardConfig:
     # from the target after 12 m of driving. True charges the crash step's distance + heading penalty for
     # every remaining decision on a terminal collision or far-side exit, so ending early never pays.
     charge_dense_after_failure: bool = False
+    # Not in the thesis (0 = Table 4.11). A dense penalty in [-clearance_weight, 0] growing linearly as the
+    # gap between the ego's outline and the nearest lidar hit falls below clearance_margin_m: at 8-10M steps
+    # the 10 km/h agent's failures were all collisions, half within 4 s of the start, clipping a parked car
+    # with a corner (parking/README.md), and the only signal before a contact was the contact itself.
+    clearance_weight: float = 0.0
+    # Design choice: two decisions at the 10 km/h limit (2 x 0.2 s x 2.78 m/s = 1.1 m), so the penalty starts
+    # before the last decision that can still avoid a contact. A car centred in a 2.5 m slot beside a parked
+    # NPV has 2.5 - 1.93 = 0.57 m to it (§4.2.1 slot, Audi e-tron width): ~0.04 x weight per decision in the slot.
+    clearance_margin_m: float = 1.0
 
     def validate(self) -> None:
         """Refuse negative magnitudes (signs are applied by the env)."""
@@ -157,6 +166,8 @@ class RewardConfig:
                 raise ParkingConfigError(f"reward.{f.name} must be >= 0, got {v}")
         if self.alignment_zero_error_deg <= 0:
             raise ParkingConfigError("reward.alignment_zero_error_deg must be > 0")
+        if self.clearance_margin_m <= 0:
+            raise ParkingConfigError("reward.clearance_margin_m must be > 0")
 
 
 @dataclass(frozen=True)

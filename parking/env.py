@@ -14,7 +14,9 @@ Reward (Table 4.11), every component in ``info["reward_components"]`` each step:
 skewed arrival), alignment (10 -> 0 linearly over 0°-15°), and for parallel far_side (-1, terminal) and
 forward_pass (dense, [0, 0.1], new progress forward past the target slot). With
 ``reward.charge_dense_after_failure`` a terminal collision or far-side exit also carries the crash step's
-dense penalty for each remaining decision.
+dense penalty for each remaining decision. ``reward.clearance_weight`` (not in the thesis, default 0) adds
+clearance, a dense penalty in [-weight, 0] as the lidar's nearest hit comes within ``clearance_margin_m`` of
+the ego's outline.
 """
 
 from __future__ import annotations
@@ -35,7 +37,7 @@ from parking.lidar import Lidar
 from parking.sim import ParkingSim
 
 REWARD_COMPONENTS: tuple[str, ...] = ("distance", "heading", "collision", "goal", "alignment", "far_side",
-                                      "forward_pass")
+                                      "forward_pass", "clearance")
 TERMINATION_REASONS: tuple[str, ...] = ("success", "collision", "misaligned_arrival", "far_side", "timeout")
 
 
@@ -94,6 +96,10 @@ class ParkingEnv(gym.Env):
         self._a_scale = v.max_brake_mps2
         self._w_scale = max_yaw_rate(v)
         self._inv_range = 1.0 / cfg.lidar.range_m
+        # Distance from the lidar (the body's centre) to the ego's outline along each ray.
+        ang = self.lidar.angles
+        with np.errstate(divide="ignore"):
+            self._outline = np.minimum(0.5 * v.length_m / np.abs(np.cos(ang)), 0.5 * v.width_m / np.abs(np.sin(ang)))
         self._dist_scale = cfg.reward.distance_scale_m or self.geometry.diagonal_m
         self._decision_dt = cfg.sim.decision_dt
         self._max_pass_step = v.max_speed_mps * self._decision_dt  # most progress one decision can make
@@ -289,11 +295,15 @@ class ParkingEnv(gym.Env):
         truncated = not terminated and self._steps >= cfg.sim.max_episode_steps
         if truncated:
             reason = "timeout"
-        reward = r_distance + r_heading + r_collision + r_goal + r_align + r_far + r_pass
-
         lid = self.lidar.scan(x, y, yaw)
         self.last_lidar = lid
         lid_min = float(lid.min())
+        clearance = float((lid - self._outline).min())
+        r_clear = 0.0
+        if rw.clearance_weight and clearance < rw.clearance_margin_m:
+            r_clear = -rw.clearance_weight * min(1.0 - clearance / rw.clearance_margin_m, 1.0)
+        reward = r_distance + r_heading + r_collision + r_goal + r_align + r_far + r_pass + r_clear
+
         if lid_min < self._min_lidar:
             self._min_lidar = lid_min
         vx, vy = sim.velocity
@@ -308,12 +318,13 @@ class ParkingEnv(gym.Env):
         info: dict[str, Any] = {
             "reward_components": {"distance": r_distance, "heading": r_heading, "collision": r_collision,
                                   "goal": r_goal, "alignment": r_align, "far_side": r_far,
-                                  "forward_pass": r_pass},
+                                  "forward_pass": r_pass, "clearance": r_clear},
             "step_collision": contact,
             "in_slot": arrived,
             "distance_to_target_m": dist,
             "alignment_error_deg": align_deg,
             "min_lidar_m": lid_min,
+            "clearance_m": clearance,
             "speed_mps": sim.speed,
             "reverse": reverse,
             "step_path_m": math.hypot(x - x0, y - y0),

@@ -80,6 +80,25 @@ def test_charging_the_dense_rest_makes_an_early_crash_cost_the_whole_remaining_e
     assert c["collision"] < -1.0 - 0.01 * rest
 
 
+def test_clearance_penalty_grows_as_the_bumper_nears_the_wall_and_is_off_by_default() -> None:
+    env = gym.make("parking/Perpendicular-v0", overrides={"reward.clearance_weight": 0.1})
+    env.reset(seed=0, options={"ego_pose": (12.0, 12.5, math.pi), "npv_slots": []})
+    infos = _cruise(env, 1.0)
+    assert infos[-1]["termination_reason"] == "collision"
+    for i in infos:
+        if 2.45 < i["min_lidar_m"] < 4.0:  # wall ahead in range, no contact: clearance = centre-to-wall - half length
+            assert i["clearance_m"] == pytest.approx(i["min_lidar_m"] - 2.45, abs=1e-9)
+        expected = -0.1 * min(max(1.0 - i["clearance_m"] / 1.0, 0.0), 1.0)
+        assert i["reward_components"]["clearance"] == pytest.approx(expected)
+    penalties = [i["reward_components"]["clearance"] for i in infos]
+    assert penalties[0] == 0.0 and penalties[-1] == -0.1
+    warned = [p for p in penalties if p < 0]
+    assert len(warned) >= 3 and warned == sorted(warned, reverse=True)  # before the contact, and growing
+    plain = gym.make("parking/Perpendicular-v0")
+    plain.reset(seed=0, options={"ego_pose": (12.0, 12.5, math.pi), "npv_slots": []})
+    assert all(i["reward_components"]["clearance"] == 0.0 for i in _cruise(plain, 1.0))
+
+
 @pytest.mark.parametrize("action", [THROTTLE, REVERSE], ids=["forward", "reverse"])
 def test_no_tunnelling_through_a_parked_car_at_top_speed(action: np.ndarray) -> None:
     env = gym.make("parking/Perpendicular-v0", phase=1)
