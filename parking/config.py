@@ -306,13 +306,14 @@ class ParkingEnvConfig:
         return dataclasses.replace(self, **changes)
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> ParkingEnvConfig:
-        """A copy with dotted-path overrides, e.g. ``{"lidar.n_rays": 36, "obs.mode": "ego_frame"}``.
+        """A copy with dotted-path overrides, e.g. ``{"lidar.n_rays": 36, "obs.mode": "ego_frame"}``; a curriculum
+        phase's field is ``phases.<1-based index>.<field>``, e.g. ``{"phases.2.collision_terminal": True}``.
 
         Unknown keys are refused with the list of valid ones, so a typo never silently does nothing.
         """
         top: dict[str, Any] = {}
         nested: dict[str, dict[str, Any]] = {}
-        sections = {"vehicle", "sim", "lidar", "obs", "reward", "rules"}
+        sections = {"vehicle", "sim", "lidar", "obs", "reward", "rules", "phases"}
         for key, value in overrides.items():
             if "." in key:
                 sec, sub = key.split(".", 1)
@@ -329,6 +330,9 @@ class ParkingEnvConfig:
                 raise ParkingConfigError(f"unknown config key {key!r}; valid options: {', '.join(sorted(valid_top))}")
         cfg = self.replace(**top) if top else self
         for sec, subs in nested.items():
+            if sec == "phases":
+                cfg = cfg._with_phase_overrides(subs)
+                continue
             obj = getattr(cfg, sec) if sec != "rules" else cfg.layout_rules
             valid = {f.name for f in dataclasses.fields(obj)}
             for k in subs:
@@ -339,6 +343,18 @@ class ParkingEnvConfig:
             subs = {k: tuple(v) if isinstance(v, list) else v for k, v in subs.items()}
             cfg = dataclasses.replace(cfg, **{sec: dataclasses.replace(obj, **subs)})
         return cfg
+
+    def _with_phase_overrides(self, subs: Mapping[str, Any]) -> ParkingEnvConfig:
+        phases = list(self.phases)
+        fields = {f.name for f in dataclasses.fields(CurriculumPhase)}
+        for key, value in subs.items():
+            index, _, name = key.partition(".")
+            if not index.isdigit() or not 1 <= int(index) <= len(phases) or name not in fields:
+                raise ParkingConfigError(f"unknown config key phases.{key!r}; valid options: phases.<1-{len(phases)}>."
+                                         f"<{'|'.join(sorted(fields))}>")
+            i = int(index) - 1
+            phases[i] = dataclasses.replace(phases[i], **{name: tuple(value) if isinstance(value, list) else value})
+        return dataclasses.replace(self, phases=tuple(phases))
 
 
 def check_layout_name(layout: str) -> None:

@@ -68,6 +68,18 @@ def test_wall_collision_does_not_terminate_in_phase_1_or_2() -> None:
         assert min(i["min_lidar_m"] for i in infos) > 2.45 - 0.26
 
 
+def test_a_phase_override_makes_phase_2_contacts_terminal() -> None:
+    env = gym.make("parking/Perpendicular-v0", phase=2,
+                   overrides={"phases.2.collision_terminal": True, "phases.2.collision_penalty": 1.0})
+    env.reset(seed=0, options={"ego_pose": (12.0, 12.5, math.pi), "npv_slots": []})
+    last = _drive(env, THROTTLE, 60)[-1]
+    assert last["termination_reason"] == "collision" and last["reward_components"]["collision"] == -1.0
+    assert env.unwrapped.config.phases[2] == parking.config.THESIS_PHASES[2]  # phase 3 untouched
+    for key in ("phases.4.collision_terminal", "phases.2.penalty", "phases.x.npvs"):
+        with pytest.raises(ValueError, match=r"phases\.<1-3>\.<collision_penalty\|collision_terminal"):
+            ParkingEnv(overrides={key: True})
+
+
 def test_charging_the_dense_rest_makes_an_early_crash_cost_the_whole_remaining_episode() -> None:
     env = gym.make("parking/Perpendicular-v0", overrides={"reward.charge_dense_after_failure": True})
     env.reset(seed=0, options={"ego_pose": (12.0, 12.5, math.pi), "npv_slots": []})
