@@ -36,4 +36,10 @@ for layout in skewed parallel; do
         --from-model "$out/perpendicular-egoframe-64x64-10kmh/seed0/model.zip" \
         --out "$out/$layout-finetuned-egoframe-64x64-10kmh"
 done
+# Two single changes to that 10 km/h recipe (design choices, not the thesis's): a dense clearance penalty
+# near obstacles, and contacts with NPVs terminal from phase 2 on.
+toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_clearance.json" \
+    --timesteps 10000000 --eval-layouts all --out "$out/perpendicular-egoframe-64x64-10kmh-clearance" --resume
+toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_contacts.json" \
+    --timesteps 10000000 --eval-layouts all --out "$out/perpendicular-egoframe-64x64-10kmh-terminal" --resume
 toolkit report parking
