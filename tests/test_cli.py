@@ -116,10 +116,15 @@ def test_corrupt_model_and_unwritable_output_are_refused(tmp_path, capsys):
 
 def test_parking_smoke_run_curriculum_state_and_table(tmp_path):
     out = tmp_path / "parking"
+    ppo = tmp_path / "ppo.json"
+    ppo.write_text('{"learning_rate": 1e-4, "target_kl": 0.02}')
     code = main(["parking", "--timesteps", "8192", "--net", "32,32", "--n-envs", "4", "--eval-episodes", "2",
-                 "--eval-layouts", "all", "--out", str(out), "--no-progress"])
+                 "--eval-layouts", "all", "--ppo", str(ppo), "--out", str(out), "--no-progress"])
     assert code == 0
-    assert load_model(out / "seed0" / "model.zip").num_timesteps == 8192
+    model = load_model(out / "seed0" / "model.zip")
+    assert model.num_timesteps == 8192
+    assert (model.learning_rate, model.target_kl, model.n_epochs) == (1e-4, 0.02, 10)  # the rest: THESIS_PPO
+    assert json.loads((out / "run.json").read_text())["ppo"]["target_kl"] == 0.02
     assert json.loads((out / "seed0" / "curriculum.json").read_text())["phase"] == 1  # starts in phase 1
     log = pd.read_csv(out / "seed0" / "training_episodes.csv")
     assert {"success", "collided", "reward_goal"} <= set(log.columns) and len(log) > 0
@@ -136,10 +141,15 @@ def test_parking_smoke_run_curriculum_state_and_table(tmp_path):
         (["parking", "--net", "512,x"], "--net takes comma-separated"),
         (["parking", "--timesteps", "0"], "--timesteps must be positive"),
         (["parking", "--config", "CONFIG"], "unknown config key reward.'goal'"),
+        (["parking", "--ppo", "CONFIG"], "unknown PPO setting(s) reward.goal; valid: batch_size"),
+        (["highway", "--ppo", "BAD_PPO"], "learning_rate must be positive, got -0.001"),
     ],
 )
-def test_parking_bad_input_is_refused(args, message, capsys, tmp_path):
+def test_parking_and_ppo_bad_input_is_refused(args, message, capsys, tmp_path):
     config = tmp_path / "config.json"
     config.write_text('{"reward.goal": 20}')
-    assert main([str(config) if a == "CONFIG" else a for a in args]) == 2
+    bad_ppo = tmp_path / "ppo.json"
+    bad_ppo.write_text('{"learning_rate": -1e-3}')
+    paths = {"CONFIG": str(config), "BAD_PPO": str(bad_ppo)}
+    assert main([paths.get(a, a) for a in args]) == 2
     assert message in capsys.readouterr().err

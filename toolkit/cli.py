@@ -33,6 +33,8 @@ def _add_common(p: argparse.ArgumentParser, *, default_n_envs: int = 4) -> None:
     p.add_argument("--stochastic", action="store_true",
                    help="evaluate with actions sampled from the policy (default: its most likely action, the "
                    "thesis's 'exploitation')")
+    p.add_argument("--ppo", type=Path, metavar="JSON",
+                   help='PPO setting overrides as a JSON file, e.g. {"learning_rate": 1e-4, "target_kl": 0.02}')
     p.add_argument("--out", type=Path, metavar="DIR", help="run folder (default: runs/<experiment>/<name>)")
     p.add_argument("--resume", action="store_true", help="continue training from the newest checkpoint in --out")
     p.add_argument("--no-progress", action="store_true", help="no progress bars (for logs)")
@@ -135,13 +137,16 @@ def _dispatch(args: argparse.Namespace) -> int:
 
 def _highway(args: argparse.Namespace) -> int:
     from toolkit.experiments.highway import EVAL_EPISODES, HighwayRun, run_highway
+    from toolkit.training.config import PPOConfig
 
     overrides = _read_json(args.config) if args.config else {}
+    ppo = PPOConfig.from_dict(PPOConfig(), _read_json(args.ppo)) if args.ppo else PPOConfig()
     run = HighwayRun(
         style=args.style, actions=args.actions, timesteps=args.timesteps, seeds=tuple(args.seed),
         n_envs=args.n_envs, eval_episodes=EVAL_EPISODES if args.eval_episodes is None else args.eval_episodes,
         model=args.model, from_model=args.from_model, out=args.out, resume=args.resume,
         progress=not args.no_progress, env_overrides=overrides, ray=args.ray, deterministic=not args.stochastic,
+        ppo=ppo,
     )
     run_highway(run)
     _print_run(run.out_dir)
@@ -152,6 +157,7 @@ def _parking(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from toolkit.experiments.parking import EVAL_EPISODES, LAYOUTS, THESIS_PPO, ParkingRun, run_parking
+    from toolkit.training.config import PPOConfig
 
     try:
         net = tuple(int(w) for w in args.net.split(","))
@@ -159,13 +165,16 @@ def _parking(args: argparse.Namespace) -> int:
         raise ToolkitError(f"--net takes comma-separated layer widths like 512,512, got {args.net!r}") from None
     if not net or min(net) < 1:
         raise ToolkitError(f"--net layer widths must be positive, got {args.net!r}")
+    ppo = replace(THESIS_PPO, net_arch=net)
+    if args.ppo:
+        ppo = PPOConfig.from_dict(ppo, _read_json(args.ppo))
     eval_layouts = tuple(LAYOUTS if args.eval_layouts == ["all"] else args.eval_layouts or ())
     run = ParkingRun(
         layout=args.layout, timesteps=args.timesteps, seeds=tuple(args.seed), n_envs=args.n_envs,
         eval_episodes=EVAL_EPISODES if args.eval_episodes is None else args.eval_episodes,
         eval_layouts=eval_layouts, model=args.model, from_model=args.from_model, out=args.out,
         resume=args.resume, progress=not args.no_progress, ray=args.ray, curriculum=not args.no_curriculum,
-        observation_mode=args.observation, ppo=replace(THESIS_PPO, net_arch=net),
+        observation_mode=args.observation, ppo=ppo,
         env_overrides=_read_json(args.config) if args.config else {}, deterministic=not args.stochastic,
     )
     run_parking(run)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
 from toolkit.errors import ToolkitError
@@ -19,13 +19,32 @@ class PPOConfig:
     n_epochs: int = 10  # SB3 default
     gae_lambda: float = 0.95  # SB3 default
     clip_range: float = 0.2  # SB3 default
+    target_kl: float | None = None  # SB3 default: no early stop of an update's epochs on the policy's KL
 
     def __post_init__(self) -> None:
         for name in ("rollout_steps", "batch_size", "n_epochs"):
-            if getattr(self, name) <= 0:
-                raise ToolkitError(f"{name} must be positive, got {getattr(self, name)}")
+            if not isinstance(getattr(self, name), int) or getattr(self, name) <= 0:
+                raise ToolkitError(f"{name} must be a positive integer, got {getattr(self, name)!r}")
         if not 0 < self.gamma <= 1:
             raise ToolkitError(f"gamma must be in (0, 1], got {self.gamma}")
+        for name in ("learning_rate", "clip_range", "target_kl"):
+            value = getattr(self, name)
+            if value is not None and not value > 0:
+                raise ToolkitError(f"{name} must be positive, got {value!r}")
+
+    @classmethod
+    def from_dict(cls, base: PPOConfig, values: dict[str, Any]) -> PPOConfig:
+        """``base`` with the fields in ``values`` replaced, refusing unknown names with the valid ones."""
+        valid = {f.name for f in fields(cls)}
+        unknown = sorted(set(values) - valid)
+        if unknown:
+            raise ToolkitError(f"unknown PPO setting(s) {', '.join(unknown)}; valid: {', '.join(sorted(valid))}")
+        if "net_arch" in values:
+            values = {**values, "net_arch": tuple(values["net_arch"])}
+        try:
+            return replace(base, **values)
+        except TypeError as exc:
+            raise ToolkitError(f"bad PPO settings: {exc}") from None
 
     def sb3_kwargs(self, n_envs: int) -> dict[str, Any]:
         """SB3's ``n_steps`` is per env: the thesis's 4096 is the rollout over all of them."""
@@ -40,6 +59,7 @@ class PPOConfig:
             "n_epochs": self.n_epochs,
             "gae_lambda": self.gae_lambda,
             "clip_range": self.clip_range,
+            "target_kl": self.target_kl,
             "policy_kwargs": {"net_arch": list(self.net_arch)},
         }
 
