@@ -125,6 +125,14 @@ def test_parking_smoke_run_curriculum_state_and_table(tmp_path):
     assert model.num_timesteps == 8192
     assert (model.learning_rate, model.target_kl, model.n_epochs) == (1e-4, 0.02, 10)  # the rest: THESIS_PPO
     assert json.loads((out / "run.json").read_text())["ppo"]["target_kl"] == 0.02
+    # fine-tuning trains with its own --ppo settings, not those saved with the model it starts from
+    ppo.write_text('{"learning_rate": 5e-5, "n_epochs": 3}')
+    tuned = tmp_path / "tuned"
+    assert main(["parking", "--layout", "skewed", "--from-model", str(out / "seed0" / "model.zip"), "--timesteps",
+                 "4096", "--net", "32,32", "--n-envs", "4", "--eval-episodes", "1", "--ppo", str(ppo), "--out",
+                 str(tuned), "--no-progress"]) == 0
+    model = load_model(tuned / "seed0" / "model.zip")
+    assert (model.learning_rate, model.n_epochs, model.target_kl) == (5e-5, 3, None)
     assert json.loads((out / "seed0" / "curriculum.json").read_text())["phase"] == 1  # starts in phase 1
     log = pd.read_csv(out / "seed0" / "training_episodes.csv")
     assert {"success", "collided", "reward_goal"} <= set(log.columns) and len(log) > 0

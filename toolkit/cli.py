@@ -140,7 +140,7 @@ def _highway(args: argparse.Namespace) -> int:
     from toolkit.training.config import PPOConfig
 
     overrides = _read_json(args.config) if args.config else {}
-    ppo = PPOConfig.from_dict(PPOConfig(), _read_json(args.ppo)) if args.ppo else PPOConfig()
+    ppo = PPOConfig().with_overrides(_read_json(args.ppo)) if args.ppo else PPOConfig()
     run = HighwayRun(
         style=args.style, actions=args.actions, timesteps=args.timesteps, seeds=tuple(args.seed),
         n_envs=args.n_envs, eval_episodes=EVAL_EPISODES if args.eval_episodes is None else args.eval_episodes,
@@ -157,7 +157,6 @@ def _parking(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from toolkit.experiments.parking import EVAL_EPISODES, LAYOUTS, THESIS_PPO, ParkingRun, run_parking
-    from toolkit.training.config import PPOConfig
 
     try:
         net = tuple(int(w) for w in args.net.split(","))
@@ -167,7 +166,7 @@ def _parking(args: argparse.Namespace) -> int:
         raise ToolkitError(f"--net layer widths must be positive, got {args.net!r}")
     ppo = replace(THESIS_PPO, net_arch=net)
     if args.ppo:
-        ppo = PPOConfig.from_dict(ppo, _read_json(args.ppo))
+        ppo = ppo.with_overrides(_read_json(args.ppo))
     eval_layouts = tuple(LAYOUTS if args.eval_layouts == ["all"] else args.eval_layouts or ())
     run = ParkingRun(
         layout=args.layout, timesteps=args.timesteps, seeds=tuple(args.seed), n_envs=args.n_envs,

@@ -32,17 +32,16 @@ class PPOConfig:
             if value is not None and not value > 0:
                 raise ToolkitError(f"{name} must be positive, got {value!r}")
 
-    @classmethod
-    def from_dict(cls, base: PPOConfig, values: dict[str, Any]) -> PPOConfig:
-        """``base`` with the fields in ``values`` replaced, refusing unknown names with the valid ones."""
-        valid = {f.name for f in fields(cls)}
+    def with_overrides(self, values: dict[str, Any]) -> PPOConfig:
+        """A copy with the fields in ``values`` (e.g. a ``--ppo`` JSON) replaced; unknown names are refused."""
+        valid = {f.name for f in fields(self)}
         unknown = sorted(set(values) - valid)
         if unknown:
             raise ToolkitError(f"unknown PPO setting(s) {', '.join(unknown)}; valid: {', '.join(sorted(valid))}")
-        if "net_arch" in values:
-            values = {**values, "net_arch": tuple(values["net_arch"])}
         try:
-            return replace(base, **values)
+            if "net_arch" in values:
+                values = {**values, "net_arch": tuple(values["net_arch"])}
+            return replace(self, **values)
         except TypeError as exc:
             raise ToolkitError(f"bad PPO settings: {exc}") from None
 

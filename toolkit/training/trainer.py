@@ -82,15 +82,18 @@ def make_vec_env(
     return venv
 
 
-def load_model(path: str | Path, env: VecEnv | None = None) -> PPO:
-    """Load an SB3 PPO zip, turning a missing or corrupt file into one clear error."""
+def load_model(path: str | Path, env: VecEnv | None = None, **settings: Any) -> PPO:
+    """Load an SB3 PPO zip, turning a missing or corrupt file into one clear error.
+
+    ``settings`` (SB3 PPO arguments) replace the saved ones, e.g. a fine-tuning run's own hyperparameters.
+    """
     path = Path(path)
     if not path.is_file():
         raise ToolkitError(f"model file not found: {path}")
     if not zipfile.is_zipfile(path):
         raise ToolkitError(f"model file is corrupt (not an SB3 zip archive): {path}")
     try:
-        return PPO.load(path, env=env, device="cpu")
+        return PPO.load(path, env=env, device="cpu", **settings)
     except ValueError as exc:  # SB3 refuses an env whose spaces differ from the model's
         raise ToolkitError(f"model {path} does not fit this environment: {exc}") from None
     except Exception as exc:
@@ -143,7 +146,9 @@ def train(
             model = load_model(checkpoint[0], env=venv)
             resumed_from = model.num_timesteps
         elif from_model is not None:
-            model = load_model(from_model, env=venv)
+            # this run's PPO settings, not the ones saved with the initial model (the network stays its own)
+            settings = {k: v for k, v in ppo.sb3_kwargs(n_envs).items() if k != "policy_kwargs"}
+            model = load_model(from_model, env=venv, **settings)
             model.set_random_seed(seed)
         else:
             model = PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0, **ppo.sb3_kwargs(n_envs))
