@@ -114,7 +114,7 @@ def test_corrupt_model_and_unwritable_output_are_refused(tmp_path, capsys):
     assert "unknown config key 'lanez'" in refused("highway", "--config", str(unknown_key))
 
 
-def test_parking_smoke_run_curriculum_state_and_table(tmp_path):
+def test_parking_smoke_run_ppo_settings_finetune_curriculum_state_and_table(tmp_path):
     out = tmp_path / "parking"
     ppo = tmp_path / "ppo.json"
     ppo.write_text('{"learning_rate": 1e-4, "target_kl": 0.02}')
