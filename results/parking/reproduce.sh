@@ -42,4 +42,12 @@ toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_c
     --timesteps 10000000 --eval-layouts all --out "$out/perpendicular-egoframe-64x64-10kmh-clearance" --resume
 toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_contacts.json" \
     --timesteps 10000000 --eval-layouts all --out "$out/perpendicular-egoframe-64x64-10kmh-terminal" --resume
+# The terminal-contact agent continued from 10M to 16M steps in a copy (trained under runs/, then moved here).
+if [ ! -d "$out/perpendicular-egoframe-64x64-10kmh-terminal-16M" ]; then
+    cp -r "$out/perpendicular-egoframe-64x64-10kmh-terminal" "$out/perpendicular-egoframe-64x64-10kmh-terminal-16M"
+    rm -f "$out/perpendicular-egoframe-64x64-10kmh-terminal-16M"/{run.json,table.md,aggregated.csv}
+fi
+toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_contacts.json" \
+    --timesteps 16000000 --eval-layouts perpendicular --out "$out/perpendicular-egoframe-64x64-10kmh-terminal-16M" \
+    --resume
 toolkit report parking
