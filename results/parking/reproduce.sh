@@ -42,6 +42,11 @@ toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_c
     --timesteps 10000000 --eval-layouts all --out "$out/perpendicular-egoframe-64x64-10kmh-clearance" --resume
 toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_contacts.json" \
     --timesteps 10000000 --eval-layouts all --out "$out/perpendicular-egoframe-64x64-10kmh-terminal" --resume
+for layout in skewed parallel; do  # fine-tuned from the terminal-contact agent (10M), as from the baseline above
+    toolkit parking --layout "$layout" "${common[@]}" --config "$out/low_speed.json" --timesteps 2000000 \
+        --from-model "$out/perpendicular-egoframe-64x64-10kmh-terminal/seed0/model.zip" \
+        --out "$out/$layout-finetuned-egoframe-64x64-10kmh-terminal"
+done
 # The terminal-contact agent continued from 10M to 16M steps in a copy (trained under runs/, then moved here).
 if [ ! -d "$out/perpendicular-egoframe-64x64-10kmh-terminal-16M" ]; then
     cp -r "$out/perpendicular-egoframe-64x64-10kmh-terminal" "$out/perpendicular-egoframe-64x64-10kmh-terminal-16M"
