@@ -111,6 +111,10 @@ class ObservationConfig:
     # which gives the agent its heading relative to the slot (the thesis vector has no heading at all).
     mode: Literal["thesis", "ego_frame"] = "thesis"
     n_stack: int = 5  # Table 4.12: 340 = 5 stacked inputs (§4.2.1: last four stacked on the current one)
+    # Not in the thesis: append the ego's pose in the lot (x, y about the lot centre / half size, heading
+    # cos/sin) to each frame, as a localized valet-parking car knows it; with it the policy can learn the
+    # fixed lot's aisles, which the 5 m lidar cannot see (parking rows are paint).
+    lot_pose: bool = False
 
     def validate(self) -> None:
         """Refuse an unknown mode."""

@@ -8,6 +8,8 @@ Observation (Table 4.12, ``obs.mode="thesis"``): per frame lidar (61) / range, t
 velocity (x, y) / v_max, acceleration (x, y) / a_brake, yaw rate / max yaw rate - world frame, 68 values;
 5 frames stacked oldest first = 340 floats in [-1, 1]. ``obs.mode="ego_frame"`` replaces the world-frame
 vectors by ego-frame ones and adds the slot's axis relative to the ego heading (70 per frame, 350 total).
+``obs.lot_pose`` (either mode) appends the ego's pose in the lot: x, y about the centre / half size, cos/sin
+of the heading (+4 per frame).
 
 Reward (Table 4.11), every component in ``info["reward_components"]`` each step: distance and heading in
 [-0.1, 0] (dense), collision (-phase penalty on each decision with a contact), goal (15, or 0 on a misaligned
@@ -85,7 +87,8 @@ class ParkingEnv(gym.Env):
         self.lidar = Lidar(cfg.lidar.n_rays, cfg.lidar.range_m)
         self._n_rays = cfg.lidar.n_rays
         self._ego_frame = cfg.obs.mode == "ego_frame"
-        per_frame = self._n_rays + (9 if self._ego_frame else 7)
+        self._lot_pose = cfg.obs.lot_pose
+        per_frame = self._n_rays + (9 if self._ego_frame else 7) + (4 if self._lot_pose else 0)
         self._frames = np.zeros((cfg.obs.n_stack, per_frame), dtype=np.float32)
         self.observation_space = spaces.Box(-1.0, 1.0, shape=(cfg.obs.n_stack * per_frame,), dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
@@ -385,6 +388,9 @@ class ParkingEnv(gym.Env):
             )
         else:
             tail = (dx / ps, dy / ps, vx / vs, vy / vs, ax / acs, ay / acs, w / self._w_scale)
+        if self._lot_pose:
+            hw, hh = 0.5 * self.geometry.width_m, 0.5 * self.geometry.height_m
+            tail += ((x - hw) / hw, (y - hh) / hh, math.cos(yaw), math.sin(yaw))
         n = self._n_rays
         np.multiply(lidar, self._inv_range, out=row[:n], casting="unsafe")  # lidar is within [0, range]
         row[n:] = [-1.0 if v < -1.0 else (1.0 if v > 1.0 else v) for v in tail]

@@ -250,6 +250,21 @@ def test_observation_and_action_spaces(mode: str, size: int) -> None:
     assert gym.make("parking/Perpendicular-v0", n_rays=36).observation_space.shape == (5 * 43,)
 
 
+@pytest.mark.parametrize("layout", ["perpendicular", "parallel"])
+def test_lot_pose_option_appends_the_ego_pose_in_the_lot(layout: str) -> None:
+    env = parking.make_env(layout, observation_mode="ego_frame", overrides={"obs.lot_pose": True})
+    assert env.observation_space.shape == (5 * 74,)
+    obs, _ = env.reset(seed=3)
+    for _ in range(5):
+        obs, *_ = env.step(np.array([0.6, 0.4, -1.0, -1.0], dtype=np.float32))
+    x, y, yaw = env.unwrapped.sim.pose
+    g = env.unwrapped.geometry
+    latest = obs.reshape(5, 74)[-1]
+    expected = [2 * x / g.width_m - 1, 2 * y / g.height_m - 1, np.cos(yaw), np.sin(yaw)]
+    np.testing.assert_allclose(latest[-4:], expected, atol=1e-6)
+    assert not np.allclose(obs.reshape(5, 74)[0, -4:], latest[-4:])  # the car moved between frames
+
+
 def test_bad_layout_and_config_are_refused_with_the_valid_options() -> None:
     with pytest.raises(ValueError, match="perpendicular, skewed, parallel"):
         ParkingEnv(layout="diagonal")
