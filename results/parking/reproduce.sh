@@ -42,6 +42,8 @@ toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_c
     --timesteps 10000000 --eval-layouts all --out "$out/perpendicular-egoframe-64x64-10kmh-clearance" --resume
 toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_contacts.json" \
     --timesteps 10000000 --eval-layouts all --out "$out/perpendicular-egoframe-64x64-10kmh-terminal" --resume
+toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed.json" --ppo "$out/ppo_lr_1e-4.json" \
+    --timesteps 10000000 --eval-layouts all --out "$out/perpendicular-egoframe-64x64-10kmh-lr1e-4" --resume
 for layout in skewed parallel; do  # fine-tuned from the terminal-contact agent (10M), as from the baseline above
     toolkit parking --layout "$layout" "${common[@]}" --config "$out/low_speed.json" --timesteps 2000000 \
         --from-model "$out/perpendicular-egoframe-64x64-10kmh-terminal/seed0/model.zip" \
@@ -55,4 +57,12 @@ fi
 toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_contacts.json" \
     --timesteps 16000000 --eval-layouts perpendicular --out "$out/perpendicular-egoframe-64x64-10kmh-terminal-16M" \
     --resume
+# Fine-tuned 2M steps on perpendicular from the terminal-contact agent (10M) with a 10x collision penalty, and
+# with the thesis's reward but a discount factor of 0.999 (trained under runs/, then moved here).
+terminal="$out/perpendicular-egoframe-64x64-10kmh-terminal/seed0/model.zip"
+toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_collision10.json" --timesteps 2000000 \
+    --from-model "$terminal" --eval-layouts perpendicular --out "$out/perpendicular-finetuned-egoframe-64x64-10kmh-terminal-collision10"
+toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed.json" --ppo "$out/ppo_gamma_0.999.json" \
+    --timesteps 2000000 --from-model "$terminal" --eval-layouts perpendicular \
+    --out "$out/perpendicular-finetuned-egoframe-64x64-10kmh-terminal-gamma0999"
 toolkit report parking
