@@ -65,4 +65,11 @@ toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_c
 toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed.json" --ppo "$out/ppo_gamma_0.999.json" \
     --timesteps 2000000 --from-model "$terminal" --eval-layouts perpendicular \
     --out "$out/perpendicular-finetuned-egoframe-64x64-10kmh-terminal-gamma0999"
+# Two single changes to the terminal-contact recipe, from scratch for 4M steps: a 10 m lidar and the ego's
+# pose in the lot in the observation (trained under runs/, then moved here).
+for variant in lidar10 lot_pose; do
+    toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_$variant.json" \
+        --timesteps 4000000 --eval-layouts all --out "$out/perpendicular-egoframe-64x64-10kmh-terminal-${variant/_/-}" \
+        --resume
+done
 toolkit report parking
