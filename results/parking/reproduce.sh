@@ -72,4 +72,16 @@ for variant in lidar10 lot_pose; do
         --timesteps 4000000 --eval-layouts all --out "$out/perpendicular-egoframe-64x64-10kmh-terminal-${variant/_/-}" \
         --resume
 done
+# The 10 m lidar agent continued from 4M to 6M steps in a copy (trained under runs/, then moved here).
+lidar10="$out/perpendicular-egoframe-64x64-10kmh-terminal-lidar10"
+if [ ! -d "$lidar10-6M" ]; then
+    cp -r "$lidar10" "$lidar10-6M"
+    rm -f "$lidar10-6M"/{run.json,table.md,aggregated.csv}
+fi
+toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10.json" \
+    --timesteps 6000000 --eval-layouts perpendicular --out "$lidar10-6M" --resume
+# Parallel fine-tuned 1M steps from the 10 m lidar agent (4M).
+toolkit parking --layout parallel "${common[@]}" --config "$out/low_speed_terminal_lidar10.json" --timesteps 1000000 \
+    --from-model "$out/perpendicular-egoframe-64x64-10kmh-terminal-lidar10/seed0/model.zip" \
+    --out "$out/parallel-finetuned-egoframe-64x64-10kmh-terminal-lidar10"
 toolkit report parking
