@@ -80,8 +80,10 @@ if [ ! -d "$lidar10-6M" ]; then
 fi
 toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10.json" \
     --timesteps 6000000 --eval-layouts perpendicular --out "$lidar10-6M" --resume
-# Parallel fine-tuned 1M steps from the 10 m lidar agent (4M).
-toolkit parking --layout parallel "${common[@]}" --config "$out/low_speed_terminal_lidar10.json" --timesteps 1000000 \
-    --from-model "$out/perpendicular-egoframe-64x64-10kmh-terminal-lidar10/seed0/model.zip" \
-    --out "$out/parallel-finetuned-egoframe-64x64-10kmh-terminal-lidar10"
+# Skewed and parallel fine-tuned 1M steps from the 10 m lidar agent (4M).
+for layout in skewed parallel; do
+    toolkit parking --layout "$layout" "${common[@]}" --config "$out/low_speed_terminal_lidar10.json" \
+        --timesteps 1000000 --from-model "$lidar10/seed0/model.zip" \
+        --out "$out/$layout-finetuned-egoframe-64x64-10kmh-terminal-lidar10"
+done
 toolkit report parking
