@@ -99,6 +99,7 @@ class ParkingEnv(gym.Env):
         self._a_scale = v.max_brake_mps2
         self._w_scale = max_yaw_rate(v)
         self._inv_range = 1.0 / cfg.lidar.range_m
+        self._lot_half = (0.5 * self.geometry.width_m, 0.5 * self.geometry.height_m)  # obs.lot_pose
         # Distance from the lidar (the body's centre) to the ego's outline along each ray.
         ang = self.lidar.angles
         with np.errstate(divide="ignore"):
@@ -389,7 +390,7 @@ class ParkingEnv(gym.Env):
         else:
             tail = (dx / ps, dy / ps, vx / vs, vy / vs, ax / acs, ay / acs, w / self._w_scale)
         if self._lot_pose:
-            hw, hh = 0.5 * self.geometry.width_m, 0.5 * self.geometry.height_m
+            hw, hh = self._lot_half
             tail += ((x - hw) / hw, (y - hh) / hh, math.cos(yaw), math.sin(yaw))
         n = self._n_rays
         np.multiply(lidar, self._inv_range, out=row[:n], casting="unsafe")  # lidar is within [0, range]

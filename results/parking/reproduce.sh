@@ -5,16 +5,20 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 out=results/parking
 common=(--observation ego_frame --net 64,64 --no-progress)
+# A copy of a finished run, without its run-level tables, for a longer --resume beside the original.
+copy_run() {
+    if [ ! -d "$2" ]; then
+        cp -r "$1" "$2"
+        rm -f "$2"/{run.json,table.md,aggregated.csv}
+    fi
+}
 # Perpendicular with the §4.2.1 curriculum, trained in steps of 2M/4M/8M (each a --resume of the last).
 for steps in 2000000 4000000 8000000; do
     toolkit parking --layout perpendicular "${common[@]}" --timesteps "$steps" --eval-layouts all \
         --out "$out/perpendicular-egoframe-64x64" --resume
 done
 # The same agent continued to the issue's 10M-step budget in a copy (the fine-tunes below start from 8M).
-if [ ! -d "$out/perpendicular-egoframe-64x64-10M" ]; then
-    cp -r "$out/perpendicular-egoframe-64x64" "$out/perpendicular-egoframe-64x64-10M"
-    rm -f "$out/perpendicular-egoframe-64x64-10M"/{run.json,table.md,aggregated.csv}
-fi
+copy_run "$out/perpendicular-egoframe-64x64" "$out/perpendicular-egoframe-64x64-10M"
 toolkit parking --layout perpendicular "${common[@]}" --timesteps 10000000 --eval-layouts all \
     --out "$out/perpendicular-egoframe-64x64-10M" --resume
 base="$out/perpendicular-egoframe-64x64/seed0/model.zip"
@@ -50,10 +54,7 @@ for layout in skewed parallel; do  # fine-tuned from the terminal-contact agent 
         --out "$out/$layout-finetuned-egoframe-64x64-10kmh-terminal"
 done
 # The terminal-contact agent continued from 10M to 16M steps in a copy (trained under runs/, then moved here).
-if [ ! -d "$out/perpendicular-egoframe-64x64-10kmh-terminal-16M" ]; then
-    cp -r "$out/perpendicular-egoframe-64x64-10kmh-terminal" "$out/perpendicular-egoframe-64x64-10kmh-terminal-16M"
-    rm -f "$out/perpendicular-egoframe-64x64-10kmh-terminal-16M"/{run.json,table.md,aggregated.csv}
-fi
+copy_run "$out/perpendicular-egoframe-64x64-10kmh-terminal" "$out/perpendicular-egoframe-64x64-10kmh-terminal-16M"
 toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_contacts.json" \
     --timesteps 16000000 --eval-layouts perpendicular --out "$out/perpendicular-egoframe-64x64-10kmh-terminal-16M" \
     --resume
@@ -74,10 +75,7 @@ for variant in lidar10 lot_pose; do
 done
 # The 10 m lidar agent continued from 4M to 6M steps in a copy (trained under runs/, then moved here).
 lidar10="$out/perpendicular-egoframe-64x64-10kmh-terminal-lidar10"
-if [ ! -d "$lidar10-6M" ]; then
-    cp -r "$lidar10" "$lidar10-6M"
-    rm -f "$lidar10-6M"/{run.json,table.md,aggregated.csv}
-fi
+copy_run "$lidar10" "$lidar10-6M"
 toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10.json" \
     --timesteps 6000000 --eval-layouts perpendicular --out "$lidar10-6M" --resume
 # Skewed and parallel fine-tuned 1M steps from the 10 m lidar agent (4M).
