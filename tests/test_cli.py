@@ -1,6 +1,7 @@
 """The toolkit command line: a smoke training run end to end, resume, and bad inputs (exit code 2)."""
 
 import json
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -40,9 +41,16 @@ def test_smoke_training_gives_a_loadable_model_and_tables(tmp_path):
     episodes = pd.concat([pd.read_csv(p) for p in out.glob("seed0/eval/chunk*/episodes.csv")])
     assert len(episodes) == 4  # the longer-trained model is evaluated afresh, its predecessor's rows dropped
 
+    # a copy without checkpoints (as results/ keeps a run) resumes from its final model, not from scratch
+    shutil.rmtree(out / "seed0" / "checkpoints")
+    code = main(["highway", "--timesteps", "12288", "--n-envs", "2", "--eval-episodes", "4", "--out", str(out),
+                 "--resume", "--no-progress"])
+    assert code == 0
+    assert json.loads((out / "seed0" / "train.json").read_text())["resumed_from"] == 8192
+
     # rerunning the finished command trains nothing and keeps the recorded episodes
     mtime = (out / "seed0" / "model.zip").stat().st_mtime
-    assert main(["highway", "--timesteps", "8192", "--n-envs", "2", "--eval-episodes", "4", "--out", str(out),
+    assert main(["highway", "--timesteps", "12288", "--n-envs", "2", "--eval-episodes", "4", "--out", str(out),
                  "--no-progress"]) == 0
     assert (out / "seed0" / "model.zip").stat().st_mtime == mtime
 

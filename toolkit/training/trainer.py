@@ -100,12 +100,16 @@ def load_model(path: str | Path, env: VecEnv | None = None, **settings: Any) -> 
         raise ToolkitError(f"model file is corrupt: {path} ({type(exc).__name__}: {exc})") from None
 
 
-def latest_checkpoint(out_dir: Path) -> tuple[Path, int] | None:
+def latest_checkpoint(out_dir: Path) -> Path | None:
+    """The newest checkpoint; else the final model of a run folder copied without checkpoints (results/)."""
     found = [
         (p, int(m.group(1))) for p in (out_dir / CHECKPOINT_DIR).glob("ppo_*_steps.zip")
         if (m := _CHECKPOINT.search(p.name))
     ]
-    return max(found, key=lambda x: x[1]) if found else None
+    if found:
+        return max(found, key=lambda x: x[1])[0]
+    model = out_dir / MODEL_FILE
+    return model if model.is_file() else None
 
 
 def train(
@@ -143,7 +147,7 @@ def train(
     try:
         checkpoint = latest_checkpoint(out_dir) if resume else None
         if checkpoint is not None:
-            model = load_model(checkpoint[0], env=venv)
+            model = load_model(checkpoint, env=venv)
             resumed_from = model.num_timesteps
         elif from_model is not None:
             # this run's PPO settings, not the ones saved with the initial model (the network stays its own)
