@@ -180,10 +180,15 @@ def overtake_starts_a_change(ego_speed: float, neighbour: dict, config: dict | N
         env.close()
 
 
-@pytest.mark.parametrize("follower_speed, starts_change", [(20.0, True), (27.0, False)])
-def test_lane_change_assist_refuses_a_fast_follower_that_could_not_brake_in_time(follower_speed, starts_change):
+@pytest.mark.parametrize("follower_speed, follower_safety, starts_change", [
+    (20.0, True, True), (27.0, True, False),
+    (27.0, False, True),  # the selfish assist guards only the ego's own front
+])
+def test_lane_change_assist_refuses_a_fast_follower_that_could_not_brake_in_time(
+        follower_speed, follower_safety, starts_change):
     # a 7 m bumper gap to the follower in the target lane: closing at 7 m/s needs 7²/(2·4) = 6.1 m + 5 m
-    assert overtake_starts_a_change(20.0, {"offset": -12.0, "speed": follower_speed}) is starts_change
+    config = {"ego": {"lane_change_follower_safety": follower_safety}}
+    assert overtake_starts_a_change(20.0, {"offset": -12.0, "speed": follower_speed}, config) is starts_change
 
 
 def test_maneuver_overtake_waits_for_a_free_left_lane(make_highway):

@@ -84,4 +84,14 @@ for layout in skewed parallel; do
         --timesteps 1000000 --from-model "$lidar10/seed0/model.zip" \
         --out "$out/$layout-finetuned-egoframe-64x64-10kmh-terminal-lidar10"
 done
+# The 10 m lidar agent continued from 6M to the 10M-step budget in a copy, evaluated on all three
+# layouts, and skewed and parallel fine-tuned 1M steps from it (trained under runs/, then moved here).
+copy_run "$lidar10-6M" "$lidar10-10M"
+toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10.json" \
+    --timesteps 10000000 --eval-layouts all --out "$lidar10-10M" --resume
+for layout in skewed parallel; do
+    toolkit parking --layout "$layout" "${common[@]}" --config "$out/low_speed_terminal_lidar10.json" \
+        --timesteps 1000000 --from-model "$lidar10-10M/seed0/model.zip" \
+        --out "$out/$layout-finetuned-egoframe-64x64-10kmh-terminal-lidar10-10M"
+done
 toolkit report parking

@@ -108,6 +108,9 @@ class EgoConfig:
     # to follow the new leader, and the new follower the ego, braking at most this; 0 = blind-spot check only.
     # None = the style's executor (STYLE_EXECUTORS).
     lane_change_safe_decel: float | None = None
+    # False: the safety criterion guards only the ego behind its new leader, not the new follower behind the ego
+    # (a selfish assist: it cuts in on faster traffic, which must brake harder than b_safe, or hits the ego).
+    lane_change_follower_safety: bool = True
     # Longitudinal control while overtaking: "acc" follows the leader as keep lane does (with no leader it is
     # cruise control at max speed); "cruise" holds max speed whatever is ahead, so staying in overtake behind
     # traffic rear-ends it. None = the style's executor (STYLE_EXECUTORS).

@@ -171,7 +171,8 @@ class BehaviorExecutor:
 
     def _gap_acceptable(self, left: bool) -> bool:
         """Lane-change assist: nobody alongside, bumper gaps of at least s0 + T_lc·v, and both the ego behind its
-        new leader and the new follower behind the ego able to brake in time (:meth:`_safe`)."""
+        new leader and (unless ``ego.lane_change_follower_safety`` is off) the new follower behind the ego able to
+        brake in time (:meth:`_safe`)."""
         get_speed = libsumo.vehicle.getSpeed
         speed = get_speed(EGO_ID)
         for vid, gap in self._neighbours(left):
@@ -182,7 +183,9 @@ class BehaviorExecutor:
         for vid, gap in self._neighbours(left, followers=True):
             bumper, follower_speed = gap + libsumo.vehicle.getMinGap(vid), get_speed(vid)
             closing = follower_speed - speed
-            if not (self._gap_acceptance(bumper, follower_speed) and self._safe(bumper, closing, NPV_DECEL)):
+            if not self._gap_acceptance(bumper, follower_speed):
+                return False
+            if self.ego.lane_change_follower_safety and not self._safe(bumper, closing, NPV_DECEL):
                 return False
         return True
 
