@@ -73,25 +73,23 @@ for variant in lidar10 lot_pose; do
         --timesteps 4000000 --eval-layouts all --out "$out/perpendicular-egoframe-64x64-10kmh-terminal-${variant/_/-}" \
         --resume
 done
-# The 10 m lidar agent continued from 4M to 6M steps in a copy (trained under runs/, then moved here).
+# The 10 m lidar agent continued in copies to 6M and to the 10M-step budget, and skewed and parallel
+# fine-tuned 1M steps from its 4M and 10M agents (trained under runs/, then moved here).
 lidar10="$out/perpendicular-egoframe-64x64-10kmh-terminal-lidar10"
-copy_run "$lidar10" "$lidar10-6M"
-toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10.json" \
-    --timesteps 6000000 --eval-layouts perpendicular --out "$lidar10-6M" --resume
-# Skewed and parallel fine-tuned 1M steps from the 10 m lidar agent (4M).
-for layout in skewed parallel; do
-    toolkit parking --layout "$layout" "${common[@]}" --config "$out/low_speed_terminal_lidar10.json" \
-        --timesteps 1000000 --from-model "$lidar10/seed0/model.zip" \
-        --out "$out/$layout-finetuned-egoframe-64x64-10kmh-terminal-lidar10"
-done
-# The 10 m lidar agent continued from 6M to the 10M-step budget in a copy, evaluated on all three
-# layouts, and skewed and parallel fine-tuned 1M steps from it (trained under runs/, then moved here).
-copy_run "$lidar10-6M" "$lidar10-10M"
-toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10.json" \
-    --timesteps 10000000 --eval-layouts all --out "$lidar10-10M" --resume
-for layout in skewed parallel; do
-    toolkit parking --layout "$layout" "${common[@]}" --config "$out/low_speed_terminal_lidar10.json" \
-        --timesteps 1000000 --from-model "$lidar10-10M/seed0/model.zip" \
-        --out "$out/$layout-finetuned-egoframe-64x64-10kmh-terminal-lidar10-10M"
-done
+continue_lidar10() {  # SRC DST STEPS EVAL_LAYOUTS
+    copy_run "$1" "$2"
+    toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10.json" \
+        --timesteps "$3" --eval-layouts "$4" --out "$2" --resume
+}
+finetune_lidar10() {  # RUN NAME_SUFFIX
+    for layout in skewed parallel; do
+        toolkit parking --layout "$layout" "${common[@]}" --config "$out/low_speed_terminal_lidar10.json" \
+            --timesteps 1000000 --from-model "$1/seed0/model.zip" \
+            --out "$out/$layout-finetuned-egoframe-64x64-10kmh-terminal-$2"
+    done
+}
+continue_lidar10 "$lidar10" "$lidar10-6M" 6000000 perpendicular
+finetune_lidar10 "$lidar10" lidar10
+continue_lidar10 "$lidar10-6M" "$lidar10-10M" 10000000 all
+finetune_lidar10 "$lidar10-10M" lidar10-10M
 toolkit report parking
