@@ -36,7 +36,8 @@ def _add_common(p: argparse.ArgumentParser, *, default_n_envs: int = 4) -> None:
     p.add_argument("--ppo", type=Path, metavar="JSON",
                    help='PPO setting overrides as a JSON file, e.g. {"learning_rate": 1e-4, "target_kl": 0.02}')
     p.add_argument("--out", type=Path, metavar="DIR", help="run folder (default: runs/<experiment>/<name>)")
-    p.add_argument("--resume", action="store_true", help="continue training from the newest checkpoint in --out")
+    p.add_argument("--resume", action="store_true",
+                   help="continue training from the newest checkpoint in --out (without checkpoints: its model.zip)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars (for logs)")
     p.add_argument("--ray", action="store_true",
                    help="run seeds and evaluation chunks as Ray tasks (cluster in RAY_ADDRESS, else local); "
