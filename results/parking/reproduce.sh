@@ -92,4 +92,10 @@ continue_lidar10 "$lidar10" "$lidar10-6M" 6000000 perpendicular
 finetune_lidar10 "$lidar10" lidar10
 continue_lidar10 "$lidar10-6M" "$lidar10-10M" 10000000 all
 finetune_lidar10 "$lidar10-10M" lidar10-10M
+# Short pilots beside it (trained under runs/, then moved here): a 20 m lidar, and the 10 m lidar recipe on
+# training seed 1.
+toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar20.json" \
+    --timesteps 2500000 --eval-layouts perpendicular --out "$out/perpendicular-egoframe-64x64-10kmh-terminal-lidar20"
+toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10.json" \
+    --timesteps 2000000 --seed 1 --eval-layouts perpendicular --out "$lidar10-seed1"
 toolkit report parking
