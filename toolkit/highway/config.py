@@ -85,6 +85,10 @@ class TrafficConfig:
     # than IDM's equilibrium gap, NPVs brake hard for ~2 s after insertion; without a warm-up that braking
     # wave caused every collision of a comfort agent changing right at t < 2 s (3 of 300 episodes).
     warmup: float = 5.0
+    # [m/s²] the most an NPV brakes when a gap closes on it (SUMO emergencyDecel). 9 is highway.vtypes.xml's
+    # (SUMO's default for passenger cars); at the IDM's decel of 4.5 a driver cut off harder than that hits
+    # the car in front instead of braking through it.
+    npv_emergency_decel: float = 9.0
 
 
 @dataclass(frozen=True)
@@ -171,6 +175,8 @@ class HighwayConfig:
             raise ToolkitError("decision_period must be a whole number of simulation steps")
         if self.traffic.warmup < 0:
             raise ToolkitError(f"traffic.warmup must be >= 0 s, got {self.traffic.warmup}")
+        if self.traffic.npv_emergency_decel <= 0:
+            raise ToolkitError(f"traffic.npv_emergency_decel must be positive, got {self.traffic.npv_emergency_decel}")
         lo, hi = self.traffic.npv_count
         if not 0 <= lo <= hi:
             raise ToolkitError(f"traffic.npv_count must satisfy 0 <= min <= max, got {self.traffic.npv_count}")

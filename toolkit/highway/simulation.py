@@ -116,6 +116,7 @@ class HighwaySimulation:
                 for edge in ("east", "west"):
                     for index, speed in enumerate(self.config.traffic.lane_speeds):
                         libsumo.lane.setMaxSpeed(f"{edge}_{index}", speed)
+                libsumo.vehicletype.setEmergencyDecel("npv", self.config.traffic.npv_emergency_decel)
         except libsumo.TraCIException as exc:
             raise SimulationError(f"SUMO failed to start an episode: {exc}") from exc
         _owner = self
