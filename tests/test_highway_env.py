@@ -19,6 +19,11 @@ STRAIGHT_S = 100.0  # loop coordinate on the lower straight (s in [-400, 400] m 
 
 def run(env, action, decisions, **reset_kwargs):
     env.reset(**reset_kwargs)
+    return run_on(env, action, decisions)
+
+
+def run_on(env, action, decisions):
+    """Step an already reset env with one action; the infos up to the end of the episode."""
     infos = []
     for _ in range(decisions):
         _, _, terminated, truncated, info = env.step(action)
@@ -191,6 +196,27 @@ def test_lane_change_assist_refuses_a_fast_follower_that_could_not_brake_in_time
     assert overtake_starts_a_change(20.0, {"offset": -12.0, "speed": follower_speed}, config) is starts_change
 
 
+@pytest.mark.parametrize("emergency_decel, collides", [(9.0, False), (4.5, True)])
+def test_selfish_cut_in_is_hit_by_a_follower_that_cannot_brake_hard_enough(emergency_decel, collides):
+    # a 7 m bumper gap to a 30 m/s follower, the ego at 20 m/s: 10²/(2·7) ≈ 7 m/s² avoids it, 4.5 does not
+    env = HighwayEnv(config={
+        "style": "aggressive",
+        "traffic": {"npv_emergency_decel": emergency_decel, "lane_speeds": [23.0, 32.0, 36.0]},
+        "ego": {"lane_change_safe_decel": 4.0, "lane_change_follower_safety": False},
+    })
+    npvs = [{"offset": 60.0, "lane": 0, "speed": 15.0}, {"offset": -12.0, "lane": 1, "speed": 30.0}]
+    try:
+        env.reset(seed=8, options={"ego_s": STRAIGHT_S, "ego_lane": 0, "ego_speed": 20.0, "npvs": npvs})
+        libsumo.vehicle.setLaneChangeMode("npv1", 0)
+        assert libsumo.vehicletype.getEmergencyDecel("npv") == emergency_decel
+        infos = run_on(env, Maneuver.OVERTAKE, 6)
+        assert infos[-1]["collision"] is collides
+        if collides:
+            assert infos[-1]["collided_with"] == "npv1"
+    finally:
+        env.close()
+
+
 def test_maneuver_overtake_waits_for_a_free_left_lane(make_highway):
     env = make_highway().unwrapped
     npvs = [{"offset": 60.0, "lane": 0, "speed": 15.0}, {"offset": 0.0, "lane": 1, "speed": 20.0}]
@@ -278,6 +304,7 @@ def test_render_gives_an_rgb_image_and_an_episode_gif(make_highway, tmp_path):
         ({"config": {"lanes": 3, "no_such_key": 1}}, "unknown config key"),
         ({"config": {"episode_duration": -5}}, "must be positive"),
         ({"config": {"ego": {"lane_change_safe_decel": -1}}}, "lane_change_safe_decel must be >= 0"),
+        ({"config": {"traffic": {"npv_emergency_decel": 0}}}, "npv_emergency_decel must be positive"),
     ],
 )
 def test_bad_config_is_refused_with_a_clear_message(kwargs, message):
