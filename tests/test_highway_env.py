@@ -160,13 +160,32 @@ def test_low_level_lane_change_into_a_neighbour_is_a_side_collision(make_highway
 @pytest.mark.parametrize("control, collides", [("cruise", True), ("acc", False), (None, False)])
 def test_overtake_in_the_leftmost_lane_follows_the_leader_unless_cruise_is_chosen(control, collides):
     # with no lane to the left, "cruise" holds max speed into the slow leader; ACC (every style's) follows it
-    env = HighwayEnv(config={"style": "aggressive", "ego": {"overtake_control": control}})
+    env = HighwayEnv(config={"style": "aggressive", "ego": {"overtake_control": control, "overtake_sides": "left"}})
     npvs = [{"offset": 60.0, "lane": 2, "speed": 15.0}]
     try:
         infos = run(env, Maneuver.OVERTAKE, 20, seed=9,
                     options={"ego_s": STRAIGHT_S, "ego_lane": 2, "ego_speed": 30.0, "npvs": npvs})
         assert infos[-1]["collision"] is collides
         assert all(i["lane_index"] == 2 for i in infos)
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("sides, right_lane_leader, lanes", [
+    ("left", None, [2, 2, 2, 2, 2]),
+    ("both", None, [2, 1, 1, 1, 1]),  # undertakes: the right lane is free
+    ("both", 30.0, [2, 2, 2, 2, 2]),  # the right lane's leader is nearer than this lane's: stays behind
+])
+def test_overtake_on_both_sides_passes_on_the_right_only_into_a_freer_lane(sides, right_lane_leader, lanes):
+    env = HighwayEnv(config={"style": "aggressive", "ego": {"overtake_sides": sides}})
+    npvs = [{"offset": 60.0, "lane": 2, "speed": 15.0}]
+    if right_lane_leader is not None:
+        npvs.append({"offset": right_lane_leader, "lane": 1, "speed": 15.0})
+    try:
+        infos = run(env, Maneuver.OVERTAKE, 5, seed=9,
+                    options={"ego_s": STRAIGHT_S, "ego_lane": 2, "ego_speed": 30.0, "npvs": npvs})
+        assert [i["lane_index"] for i in infos] == lanes
+        assert not any(i["collision"] for i in infos)
     finally:
         env.close()
 
@@ -305,6 +324,7 @@ def test_render_gives_an_rgb_image_and_an_episode_gif(make_highway, tmp_path):
         ({"config": {"episode_duration": -5}}, "must be positive"),
         ({"config": {"ego": {"lane_change_safe_decel": -1}}}, "lane_change_safe_decel must be >= 0"),
         ({"config": {"traffic": {"npv_emergency_decel": 0}}}, "npv_emergency_decel must be positive"),
+        ({"config": {"ego": {"overtake_sides": "right"}}}, "overtake_sides must be 'left' or 'both'"),
     ],
 )
 def test_bad_config_is_refused_with_a_clear_message(kwargs, message):

@@ -13,6 +13,7 @@ SUMO_NETS = Path(__file__).resolve().parents[2] / "sumo_nets"
 ActionSpaceName = Literal["maneuver", "low-level"]
 ACTION_SPACES: tuple[str, ...] = ("maneuver", "low-level")
 OvertakeControl = Literal["cruise", "acc"]
+OvertakeSides = Literal["left", "both"]
 
 
 @dataclass(frozen=True)
@@ -38,6 +39,7 @@ class ExecutorProfile:
 
     overtake_control: OvertakeControl
     lane_change_safe_decel: float  # [m/s²]; 0 = blind-spot check only
+    overtake_sides: OvertakeSides = "left"  # "both": pass on the right where the left lane is closed
 
 
 # §3.1.3: "this architecture can implement different behaviors, corresponding to different driving styles.
@@ -119,6 +121,9 @@ class EgoConfig:
     # cruise control at max speed); "cruise" holds max speed whatever is ahead, so staying in overtake behind
     # traffic rear-ends it. None = the style's executor (STYLE_EXECUTORS).
     overtake_control: OvertakeControl | None = None
+    # Where overtake passes: "left" only (the rule of the road), or "both", also on the right (undertaking)
+    # when the left lane is closed or absent and the right lane is freer ahead. None = the style's executor.
+    overtake_sides: OvertakeSides | None = None
     rightmost_wait: float = 1.0  # [s] §3.1.3: change right, wait one second, repeat
     overtake_trigger_distance: float = 100.0  # [m] a leader this close counts as "ahead" (§3.1.2 x range)
     low_level_speeds: tuple[float, ...] = (20.0, 24.0, 28.0, 32.0, 36.0)  # Table 3.2: Cont(20, 36)
@@ -162,6 +167,9 @@ class HighwayConfig:
         if self.ego.overtake_control is not None and self.ego.overtake_control not in get_args(OvertakeControl):
             choices = " or ".join(map(repr, get_args(OvertakeControl)))
             raise ToolkitError(f"ego.overtake_control must be {choices}, got {self.ego.overtake_control!r}")
+        if self.ego.overtake_sides is not None and self.ego.overtake_sides not in get_args(OvertakeSides):
+            choices = " or ".join(map(repr, get_args(OvertakeSides)))
+            raise ToolkitError(f"ego.overtake_sides must be {choices}, got {self.ego.overtake_sides!r}")
         if self.ego.lane_change_safe_decel is not None and self.ego.lane_change_safe_decel < 0:
             raise ToolkitError(f"ego.lane_change_safe_decel must be >= 0 (0: blind spot only), got "
                                f"{self.ego.lane_change_safe_decel}")
@@ -191,6 +199,7 @@ class HighwayConfig:
             overtake_control=self.ego.overtake_control or profile.overtake_control,
             lane_change_safe_decel=(profile.lane_change_safe_decel if self.ego.lane_change_safe_decel is None
                                     else self.ego.lane_change_safe_decel),
+            overtake_sides=self.ego.overtake_sides or profile.overtake_sides,
         )
 
     @property

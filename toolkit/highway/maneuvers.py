@@ -64,6 +64,7 @@ class BehaviorExecutor:
         executor = config.executor
         self.cruise_overtake = executor.overtake_control == "cruise"
         self.safe_decel = executor.lane_change_safe_decel
+        self.undertake = executor.overtake_sides == "both"
 
     def reset(self, speed: float) -> None:
         libsumo.vehicle.setSpeedMode(EGO_ID, 0)
@@ -98,9 +99,10 @@ class BehaviorExecutor:
                 # until the centre crosses over, mind the target lane's leader
                 target_leader = self._nearest(self._neighbours(left=self.lane_change_target > lane))
                 accel = min(accel, self._acc(speed, target_leader))
-        elif overtaking:
-            if leader[0] and lane < self.config.lanes - 1:
-                self._change_lane(lane + 1, now, check=True)
+        elif overtaking and leader[0]:
+            passed_left = lane < self.config.lanes - 1 and self._change_lane(lane + 1, now, check=True)
+            if not passed_left and self.undertake and lane > 0 and self._freer_on_the_right(leader[1]):
+                self._change_lane(lane - 1, now, check=True)
         elif (
             self.action == Maneuver.RIGHTMOST
             and lane > 0
@@ -153,6 +155,11 @@ class BehaviorExecutor:
         if followers:
             return veh.getLeftFollowers(EGO_ID) if left else veh.getRightFollowers(EGO_ID)
         return veh.getLeftLeaders(EGO_ID) if left else veh.getRightLeaders(EGO_ID)
+
+    def _freer_on_the_right(self, leader_gap: float) -> bool:
+        """The right lane's nearest leader is farther ahead than this lane's (or there is none)."""
+        right_leader = self._nearest(self._neighbours(left=False))
+        return not right_leader[0] or right_leader[1] > leader_gap
 
     @staticmethod
     def _nearest(vehicles: tuple[tuple[str, float], ...]) -> tuple[str, float]:
