@@ -171,13 +171,15 @@ def test_overtake_in_the_leftmost_lane_follows_the_leader_unless_cruise_is_chose
         env.close()
 
 
-@pytest.mark.parametrize("sides, right_lane_leader, lanes", [
-    ("left", None, [2, 2, 2, 2, 2]),
-    ("both", None, [2, 1, 1, 1, 1]),  # undertakes: the right lane is free
-    ("both", 30.0, [2, 2, 2, 2, 2]),  # the right lane's leader is nearer than this lane's: stays behind
+@pytest.mark.parametrize("style, sides, right_lane_leader, lanes", [
+    ("aggressive", "left", None, [2, 2, 2, 2, 2]),
+    ("aggressive", "both", None, [2, 1, 1, 1, 1]),  # undertakes: the right lane is free
+    ("aggressive", "both", 30.0, [2, 2, 2, 2, 2]),  # the right lane's leader is nearer than this lane's
+    ("aggressive", None, None, [2, 1, 1, 1, 1]),  # the styles' executors (STYLE_EXECUTORS)
+    ("standard", None, None, [2, 2, 2, 2, 2]),
 ])
-def test_overtake_on_both_sides_passes_on_the_right_only_into_a_freer_lane(sides, right_lane_leader, lanes):
-    env = HighwayEnv(config={"style": "aggressive", "ego": {"overtake_sides": sides}})
+def test_overtake_on_both_sides_passes_on_the_right_only_into_a_freer_lane(style, sides, right_lane_leader, lanes):
+    env = HighwayEnv(config={"style": style, "ego": {"overtake_sides": sides}})
     npvs = [{"offset": 60.0, "lane": 2, "speed": 15.0}]
     if right_lane_leader is not None:
         npvs.append({"offset": right_lane_leader, "lane": 1, "speed": 15.0})

@@ -50,10 +50,15 @@ class ExecutorProfile:
 # in results/): with one executor for all styles standard and aggressive drove alike (ACC + b_safe 4:
 # 0.0 / 0.0% collisions, 30.3 / 30.6 m/s; ACC + blind spot only: 1.7 / 1.1%, 29.7 / 30.7 m/s; cruise
 # overtake + b_safe 4: 4.8 / 1.7%, commit e5d3aab's results/highway), the standard agent colliding more.
+# The aggressive executor also passes on the right (§3.1.4: aggressive means "a high number of overtaking
+# maneuvers"): with left-only overtaking it settled in the fast left lane and changed lanes less than standard
+# (Table 3.4 at commit aadf27b: 1.00 / 1.73 against 1.78 / 2.60 left / right changes); passing on both sides,
+# pilots on seeds 0 and 1 (300 greedy episodes each, not in results/) drove 2.3 / 1.0% collisions,
+# 30.7 / 31.0 m/s, 2.52 / 2.10 left and 3.26 / 2.87 right changes.
 STYLE_EXECUTORS: dict[str, ExecutorProfile] = {
     "comfort": ExecutorProfile(overtake_control="acc", lane_change_safe_decel=4.0),
     "standard": ExecutorProfile(overtake_control="acc", lane_change_safe_decel=4.0),
-    "aggressive": ExecutorProfile(overtake_control="acc", lane_change_safe_decel=0.0),
+    "aggressive": ExecutorProfile(overtake_control="acc", lane_change_safe_decel=0.0, overtake_sides="both"),
 }
 
 
