@@ -241,6 +241,10 @@ class CurriculumPhase:
     collision_penalty: float  # magnitude of the collision reward (applied as -penalty)
     collision_terminal: bool
     npv_range: tuple[int, int] | None = None  # override of the layout's NPV range
+    # Perpendicular only: start the ego within this distance [m] of the target's centre (None: anywhere in the
+    # drivable area, §4.2.1). Not the thesis's; a start-near-the-goal stage for seeds whose phase 1 never finds
+    # the slot from random starts.
+    max_start_distance_m: float | None = None
 
 
 THESIS_PHASES: tuple[CurriculumPhase, ...] = (
@@ -302,6 +306,12 @@ class ParkingEnvConfig:
         for ph in self.phases:
             if ph.collision_penalty < 0:
                 raise ParkingConfigError(f"phase {ph.name!r}: collision_penalty must be >= 0")
+            if ph.max_start_distance_m is not None:
+                if self.layout != "perpendicular":
+                    raise ParkingConfigError(f"phase {ph.name!r}: max_start_distance_m applies to the perpendicular "
+                                             f"layout only (skewed and parallel already start near the target)")
+                if ph.max_start_distance_m <= 0:
+                    raise ParkingConfigError(f"phase {ph.name!r}: max_start_distance_m must be positive")
 
     def replace(self, **changes: Any) -> ParkingEnvConfig:
         """A copy with top-level fields replaced (rules are re-derived if the layout changes)."""

@@ -153,7 +153,7 @@ class ParkingEnv(gym.Env):
         else:
             n_npvs = 0
         sc = sample_scenario(cfg.layout, rng, n_npvs, cfg.vehicle, self.rules, cfg.sim.spawn_clearance_m,
-                             options.get("target_index"))
+                             options.get("target_index"), ph.max_start_distance_m)
         if "npv_slots" in options:
             slots = tuple(sorted(int(i) for i in options["npv_slots"]))
             if sc.target_index in slots:

@@ -189,15 +189,22 @@ def _area_weights(layout: str) -> np.ndarray:
 
 
 def _spawn(geom: LayoutGeometry, rng: np.random.Generator, target: Slot, obstacles: np.ndarray,
-           vehicle: VehicleConfig, rules: LayoutRules, clearance: float) -> tuple[tuple[float, float, float], int]:
-    """Ego start pose per §4.2.1 (perpendicular) and §4.3.1 (skewed, parallel), rejection-sampled."""
+           vehicle: VehicleConfig, rules: LayoutRules, clearance: float,
+           max_distance: float | None = None) -> tuple[tuple[float, float, float], int]:
+    """Ego start pose per §4.2.1 (perpendicular) and §4.3.1 (skewed, parallel), rejection-sampled;
+    ``max_distance`` keeps a perpendicular start within that radius of the target's centre."""
     noise = rules.lateral_spawn_noise_m
     side = 0
     if geom.name == "parallel":
         side = -1 if rng.random() < 0.5 else 1  # §4.3.1: "randomized between the left and right side"
     for _ in range(_MAX_SPAWN_TRIES):
         yaw = float(rng.uniform(-math.pi, math.pi))  # random heading (§4.2.1, §4.3.1: 0°-360°)
-        if geom.name == "perpendicular":
+        if geom.name == "perpendicular" and max_distance is not None:
+            r, angle = max_distance * math.sqrt(float(rng.random())), float(rng.uniform(-math.pi, math.pi))
+            x, y = target.cx + r * math.cos(angle), target.cy + r * math.sin(angle)
+            if not any(x0 <= x <= x1 and y0 <= y <= y1 for x0, y0, x1, y1 in geom.drivable):
+                continue
+        elif geom.name == "perpendicular":
             # §4.2.1: "starting point and orientation chosen randomly within the drivable area"
             k = int(rng.choice(len(geom.drivable), p=_area_weights(geom.name)))
             x0, y0, x1, y1 = geom.drivable[k]
@@ -221,10 +228,11 @@ def _spawn(geom: LayoutGeometry, rng: np.random.Generator, target: Slot, obstacl
 
 def sample_scenario(layout: str, rng: np.random.Generator, n_npvs: int, vehicle: VehicleConfig | None = None,
                     rules: LayoutRules | None = None, clearance: float = 0.3,
-                    target_index: int | None = None) -> Scenario:
+                    target_index: int | None = None, max_start_distance: float | None = None) -> Scenario:
     """Draw target, NPV slots and a collision-free ego pose (§4.2.1, §4.3.1).
 
-    ``n_npvs`` is clipped to the NPV pool; ``target_index`` fixes the target (parallel: always the centre).
+    ``n_npvs`` is clipped to the NPV pool; ``target_index`` fixes the target (parallel: always the centre);
+    ``max_start_distance`` [m] keeps a perpendicular start near the target.
     """
     geom = build_geometry(layout)
     vehicle = vehicle or VehicleConfig()
@@ -243,7 +251,7 @@ def sample_scenario(layout: str, rng: np.random.Generator, n_npvs: int, vehicle:
     chosen = rng.choice(len(others), size=n, replace=False) if n else np.zeros(0, dtype=int)
     npv_slots = tuple(sorted(others[int(i)].index for i in chosen))
     obstacles = np.concatenate([geom.walls, npv_corners(geom, npv_slots, vehicle)], axis=0)
-    pose, side = _spawn(geom, rng, target, obstacles, vehicle, rules, clearance)
+    pose, side = _spawn(geom, rng, target, obstacles, vehicle, rules, clearance, max_start_distance)
     return Scenario(layout, target_index, npv_slots, pose, side)
 
 

@@ -225,6 +225,26 @@ def test_reset_seed_draws_different_scenarios_and_never_overlaps() -> None:
         assert len(targets) > (1 if layout != "parallel" else 0)
 
 
+def _start_distances(overrides: dict | None = None) -> list[float]:
+    env = ParkingEnv(phase=1, overrides=overrides or {})
+    out = []
+    for seed in range(40):
+        env.reset(seed=seed)
+        target, (x, y, _) = env.unwrapped.geometry.slots[env.scenario.target_index], env.scenario.ego_pose
+        assert not env.sim.query_overlaps()
+        out.append(math.hypot(x - target.cx, y - target.cy))
+    return out
+
+
+def test_a_start_distance_phase_spawns_near_the_target_and_the_default_anywhere() -> None:
+    assert max(_start_distances({"phases.1.max_start_distance_m": 8.0})) <= 8.0
+    assert max(_start_distances()) > 20.0  # §4.2.1: anywhere in the 50 x 50 m drivable area
+    with pytest.raises(ValueError, match="perpendicular layout only"):
+        ParkingEnv(layout="skewed", overrides={"phases.1.max_start_distance_m": 8.0})
+    with pytest.raises(ValueError, match="must be positive"):
+        ParkingEnv(overrides={"phases.1.max_start_distance_m": 0.0})
+
+
 # ------------------------------------------------------------------------------------------- API checks
 @pytest.mark.parametrize("env_id", list(parking.ENV_IDS.values()))
 def test_check_env_passes(env_id: str) -> None:
