@@ -54,7 +54,8 @@ class ExecutorProfile:
 # maneuvers"): with left-only overtaking it settled in the fast left lane and changed lanes less than standard
 # (Table 3.4 at commit aadf27b: 1.00 / 1.73 against 1.78 / 2.60 left / right changes); passing on both sides,
 # pilots on seeds 0 and 1 (300 greedy episodes each, not in results/) drove 2.3 / 1.0% collisions,
-# 30.7 / 31.0 m/s, 2.52 / 2.10 left and 3.26 / 2.87 right changes.
+# 30.7 / 31.0 m/s, 2.52 / 2.10 left and 3.26 / 2.87 right changes; Table 3.4 over 3 seeds (results/highway):
+# 1.3%, 30.2 m/s, 1.91 / 2.56 (seed 2 collapsed late in training to 29.2 m/s, 0.92 / 1.50).
 STYLE_EXECUTORS: dict[str, ExecutorProfile] = {
     "comfort": ExecutorProfile(overtake_control="acc", lane_change_safe_decel=4.0),
     "standard": ExecutorProfile(overtake_control="acc", lane_change_safe_decel=4.0),
