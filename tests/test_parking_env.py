@@ -230,7 +230,7 @@ def _start_distances(overrides: dict | None = None) -> list[float]:
     out = []
     for seed in range(40):
         env.reset(seed=seed)
-        target, (x, y, _) = env.unwrapped.geometry.slots[env.scenario.target_index], env.scenario.ego_pose
+        target, (x, y, _) = env.geometry.slots[env.scenario.target_index], env.scenario.ego_pose
         assert not env.sim.query_overlaps()
         out.append(math.hypot(x - target.cx, y - target.cy))
     return out

@@ -63,6 +63,12 @@ STYLE_EXECUTORS: dict[str, ExecutorProfile] = {
 }
 
 
+def _check_choice(name: str, value: str | None, choices: Any) -> None:
+    """Refuse a setting outside its Literal's values (None: the style's executor decides)."""
+    if value is not None and value not in get_args(choices):
+        raise ToolkitError(f"{name} must be {' or '.join(map(repr, get_args(choices)))}, got {value!r}")
+
+
 def style_weights(style: str) -> RewardWeights:
     try:
         return STYLES[style]
@@ -170,12 +176,8 @@ class HighwayConfig:
             style_weights(self.style)
         if self.actions not in ACTION_SPACES:
             raise ToolkitError(f"unknown action space {self.actions!r}; choose one of {', '.join(ACTION_SPACES)}")
-        if self.ego.overtake_control is not None and self.ego.overtake_control not in get_args(OvertakeControl):
-            choices = " or ".join(map(repr, get_args(OvertakeControl)))
-            raise ToolkitError(f"ego.overtake_control must be {choices}, got {self.ego.overtake_control!r}")
-        if self.ego.overtake_sides is not None and self.ego.overtake_sides not in get_args(OvertakeSides):
-            choices = " or ".join(map(repr, get_args(OvertakeSides)))
-            raise ToolkitError(f"ego.overtake_sides must be {choices}, got {self.ego.overtake_sides!r}")
+        _check_choice("ego.overtake_control", self.ego.overtake_control, OvertakeControl)
+        _check_choice("ego.overtake_sides", self.ego.overtake_sides, OvertakeSides)
         if self.ego.lane_change_safe_decel is not None and self.ego.lane_change_safe_decel < 0:
             raise ToolkitError(f"ego.lane_change_safe_decel must be >= 0 (0: blind spot only), got "
                                f"{self.ego.lane_change_safe_decel}")
