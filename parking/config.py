@@ -115,15 +115,22 @@ class ObservationConfig:
     # cos/sin) to each frame, as a localized valet-parking car knows it; with it the policy can learn the
     # fixed lot's aisles, which the 5 m lidar cannot see (parking rows are paint).
     lot_pose: bool = False
+    # Not in the thesis, 0 = off: append the target offset (x, y, in the frame of ``mode``) once more, divided
+    # by this many metres and clipped to [-1, 1]. Scaled by the 50 m lot, the ±0.30 m lengthwise tolerance of
+    # success (a 4.90 m car in a 5 m slot, plus rules.slot_margin_m) is ±0.006 of the input; this channel
+    # resolves it 50/near_target_m times finer.
+    near_target_m: float = 0.0
 
     def validate(self) -> None:
-        """Refuse an unknown mode."""
+        """Refuse an unknown mode or an impossible size."""
         if self.mode not in OBSERVATION_MODES:
             raise ParkingConfigError(
                 f"unknown observation mode {self.mode!r}; valid options: {', '.join(OBSERVATION_MODES)}"
             )
         if self.n_stack < 1:
             raise ParkingConfigError(f"obs.n_stack must be >= 1, got {self.n_stack}")
+        if self.near_target_m < 0:
+            raise ParkingConfigError(f"obs.near_target_m must be >= 0 m (0: off), got {self.near_target_m}")
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,8 @@ velocity (x, y) / v_max, acceleration (x, y) / a_brake, yaw rate / max yaw rate 
 5 frames stacked oldest first = 340 floats in [-1, 1]. ``obs.mode="ego_frame"`` replaces the world-frame
 vectors by ego-frame ones and adds the slot's axis relative to the ego heading (70 per frame, 350 total).
 ``obs.lot_pose`` (either mode) appends the ego's pose in the lot: x, y about the centre / half size, cos/sin
-of the heading (+4 per frame).
+of the heading (+4 per frame); ``obs.near_target_m`` > 0 appends the target offset x, y once more, in metres
+over that size (+2 per frame: a fine-resolution copy for the last metres into the slot).
 
 Reward (Table 4.11), every component in ``info["reward_components"]`` each step: distance and heading in
 [-0.1, 0] (dense), collision (-phase penalty on each decision with a contact), goal (15, or 0 on a misaligned
@@ -88,7 +89,9 @@ class ParkingEnv(gym.Env):
         self._n_rays = cfg.lidar.n_rays
         self._ego_frame = cfg.obs.mode == "ego_frame"
         self._lot_pose = cfg.obs.lot_pose
-        per_frame = self._n_rays + (9 if self._ego_frame else 7) + (4 if self._lot_pose else 0)
+        self._near_scale = cfg.obs.near_target_m
+        per_frame = (self._n_rays + (9 if self._ego_frame else 7) + (4 if self._lot_pose else 0)
+                     + (2 if self._near_scale else 0))
         self._frames = np.zeros((cfg.obs.n_stack, per_frame), dtype=np.float32)
         self.observation_space = spaces.Box(-1.0, 1.0, shape=(cfg.obs.n_stack * per_frame,), dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
@@ -392,6 +395,9 @@ class ParkingEnv(gym.Env):
         if self._lot_pose:
             hw, hh = self._lot_half
             tail += ((x - hw) / hw, (y - hh) / hh, math.cos(yaw), math.sin(yaw))
+        if self._near_scale:
+            k = ps / self._near_scale
+            tail += (tail[0] * k, tail[1] * k)
         n = self._n_rays
         np.multiply(lidar, self._inv_range, out=row[:n], casting="unsafe")  # lidar is within [0, range]
         row[n:] = [-1.0 if v < -1.0 else (1.0 if v > 1.0 else v) for v in tail]

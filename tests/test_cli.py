@@ -38,6 +38,7 @@ def test_smoke_training_gives_a_loadable_model_and_tables(tmp_path):
     assert code == 0
     train = json.loads((out / "seed0" / "train.json").read_text())
     assert train["resumed_from"] == 4096 and train["timesteps"] == 8192
+    assert train["git_commit"] == meta["git_commit"]  # each seed records the commit it was trained at
     episodes = pd.concat([pd.read_csv(p) for p in out.glob("seed0/eval/chunk*/episodes.csv")])
     assert len(episodes) == 4  # the longer-trained model is evaluated afresh, its predecessor's rows dropped
 

@@ -285,6 +285,24 @@ def test_lot_pose_option_appends_the_ego_pose_in_the_lot(layout: str) -> None:
     assert not np.allclose(obs.reshape(5, 74)[0, -4:], latest[-4:])  # the car moved between frames
 
 
+def test_near_target_option_appends_the_ego_frame_offset_at_fine_scale() -> None:
+    env = parking.make_env("perpendicular", observation_mode="ego_frame", overrides={"obs.near_target_m": 2.0})
+    assert env.observation_space.shape == (5 * 72,)
+    base, resolved = env.unwrapped, 0
+    for seed in range(20):  # some starts lie within 2 m of the target on one axis, most do not
+        obs, _ = env.reset(seed=seed)
+        x, y, yaw = base.sim.pose
+        dx, dy = base._tx - x, base._ty - y
+        lon, lat = np.cos(yaw) * dx + np.sin(yaw) * dy, -np.sin(yaw) * dx + np.cos(yaw) * dy
+        latest = obs.reshape(5, 72)[-1]
+        np.testing.assert_allclose(latest[-2:], np.clip([lon / 2.0, lat / 2.0], -1, 1), atol=1e-6)
+        np.testing.assert_allclose(latest[61:63], [lon / 50.0, lat / 50.0], atol=1e-6)  # the coarse copy
+        resolved += bool((np.abs(latest[-2:]) < 1).any())
+    assert resolved >= 3
+    with pytest.raises(ValueError, match="near_target_m must be >= 0"):
+        parking.make_env("perpendicular", overrides={"obs.near_target_m": -1.0})
+
+
 def test_bad_layout_and_config_are_refused_with_the_valid_options() -> None:
     with pytest.raises(ValueError, match="perpendicular, skewed, parallel"):
         ParkingEnv(layout="diagonal")

@@ -45,12 +45,16 @@ def machine() -> dict[str, Any]:
     }
 
 
+def utc_now() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+
+
 def write_metadata(path: Path, **fields: Any) -> None:
     """Write ``run.json``; the command line and environment facts are added to ``fields``."""
     info = {
         "command": " ".join(["toolkit", *sys.argv[1:]]) if Path(sys.argv[0]).name == "toolkit" else " ".join(sys.argv),
         "git_commit": fields.pop("git_commit", None) or git_commit(),
-        "finished_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "finished_utc": utc_now(),
         **fields,
         "machine": machine(),
     }

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+import shutil
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -10,6 +12,7 @@ import pandas as pd
 
 from toolkit.errors import ToolkitError
 from toolkit.evaluation import EpisodeMetrics, read_episodes, record_episodes, sb3_policy
+from toolkit.runinfo import git_commit, utc_now
 
 EVAL_CHUNK = 100  # episodes per evaluation chunk: fixed seed ranges, so a resume never repeats one
 
@@ -33,6 +36,15 @@ def check_run_options(
 def seed_path(path: Path | None, seed: int) -> Path | None:
     """``--model``/``--from-model`` may hold ``{seed}``: each training seed gets its own file."""
     return Path(str(path).format(seed=seed)) if path else None
+
+
+def record_training(seed_dir: Path, info: dict[str, Any]) -> dict[str, Any]:
+    """Write a finished training's ``train.json`` (with its commit: a run folder can mix seeds trained at
+    different commits) and drop the evaluation rows of any older model of this seed."""
+    info = {**info, "git_commit": git_commit(), "finished_utc": utc_now()}
+    (seed_dir / "train.json").write_text(json.dumps(info, indent=2) + "\n")
+    shutil.rmtree(seed_dir / "eval", ignore_errors=True)
+    return info
 
 
 def check_writable(out: Path) -> None:

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import json
 import logging
-import shutil
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -38,6 +37,7 @@ from toolkit.experiments.common import (
     check_writable,
     collect_episodes,
     evaluate_chunk,
+    record_training,
     seed_path,
 )
 from toolkit.highway import ENV_ID, HighwayConfig
@@ -183,9 +183,7 @@ def _train_seed(run: HighwayRun, seed: int, seed_dir: Path) -> dict[str, Any]:
         "from_model": str(seed_path(run.from_model, seed)) if run.from_model else None,
         "steps_to_collision_free": steps_to_collision_free(seed_dir / "training_episodes.csv"),
     }
-    done_file.write_text(json.dumps(info, indent=2) + "\n")
-    shutil.rmtree(seed_dir / "eval", ignore_errors=True)  # rows of an older model of this seed are stale
-    return info
+    return record_training(seed_dir, info)
 
 
 def _evaluate(run: HighwayRun, models: dict[int, Path], out: Path) -> None:

@@ -14,7 +14,6 @@ another layout's agent in the final phase (the ODD-expansion recipe of §4.3.1).
 from __future__ import annotations
 
 import json
-import shutil
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -35,6 +34,7 @@ from toolkit.experiments.common import (
     check_writable,
     collect_episodes,
     evaluate_chunk,
+    record_training,
     seed_path,
 )
 from toolkit.parallel import run_jobs
@@ -193,9 +193,7 @@ def _train_seed(run: ParkingRun, seed: int) -> dict[str, Any]:
         "phase_switches": json.loads(state_file.read_text())["switches"] if state_file.is_file() else [],
         "final_phase": curriculum.phase,
     }
-    done_file.write_text(json.dumps(info, indent=2) + "\n")
-    shutil.rmtree(seed_dir / "eval", ignore_errors=True)  # rows of an older model of this seed are stale
-    return info
+    return record_training(seed_dir, info)
 
 
 class CurriculumLog(CurriculumCallback):
