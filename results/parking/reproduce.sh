@@ -98,4 +98,11 @@ toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_t
     --timesteps 2500000 --eval-layouts perpendicular --out "$out/perpendicular-egoframe-64x64-10kmh-terminal-lidar20"
 toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10.json" \
     --timesteps 2000000 --seed 1 --eval-layouts perpendicular --out "$lidar10-seed1"
+# Seed 1 again with a fine copy of the target offset (obs.near_target_m 2.5), then continued to 4M in a copy.
+near="$lidar10-near-target-seed1"
+toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_near_target.json" \
+    --timesteps 2000000 --seed 1 --eval-layouts perpendicular --out "$near"
+copy_run "$near" "$near-4M"
+toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_near_target.json" \
+    --timesteps 4000000 --seed 1 --eval-layouts perpendicular --out "$near-4M" --resume
 toolkit report parking
