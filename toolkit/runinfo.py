@@ -17,13 +17,15 @@ PACKAGES = ("torch", "stable-baselines3", "gymnasium", "libsumo", "eclipse-sumo"
 
 
 def git_commit() -> str:
+    """HEAD, with ``-dirty`` when tracked files outside ``results/`` differ from it (runs rewrite results)."""
     root = Path(__file__).resolve().parents[1]
     try:
         commit = subprocess.run(
             ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True
         ).stdout.strip()
         dirty = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"], cwd=root, capture_output=True, text=True
+            ["git", "status", "--porcelain", "--untracked-files=no", "--", ".", ":!results"],
+            cwd=root, capture_output=True, text=True,
         ).stdout.strip()
         return commit + ("-dirty" if dirty else "")
     except (OSError, subprocess.CalledProcessError):
