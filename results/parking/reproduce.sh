@@ -102,6 +102,8 @@ toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_t
 near="$lidar10-near-target-seed1"
 toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_near_target.json" \
     --timesteps 2000000 --seed 1 --eval-layouts perpendicular --out "$near"
+toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_near_target.json" \
+    --timesteps 2000000 --seed 2 --eval-layouts perpendicular --out "${near%seed1}seed2"
 copy_run "$near" "$near-4M"
 toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_near_target.json" \
     --timesteps 4000000 --seed 1 --eval-layouts perpendicular --out "$near-4M" --resume
