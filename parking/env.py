@@ -89,9 +89,9 @@ class ParkingEnv(gym.Env):
         self._n_rays = cfg.lidar.n_rays
         self._ego_frame = cfg.obs.mode == "ego_frame"
         self._lot_pose = cfg.obs.lot_pose
-        self._near_scale = cfg.obs.near_target_m
+        self._near_target = cfg.obs.near_target_m > 0
         per_frame = (self._n_rays + (9 if self._ego_frame else 7) + (4 if self._lot_pose else 0)
-                     + (2 if self._near_scale else 0))
+                     + (2 if self._near_target else 0))
         self._frames = np.zeros((cfg.obs.n_stack, per_frame), dtype=np.float32)
         self.observation_space = spaces.Box(-1.0, 1.0, shape=(cfg.obs.n_stack * per_frame,), dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
@@ -103,6 +103,7 @@ class ParkingEnv(gym.Env):
         self._w_scale = max_yaw_rate(v)
         self._inv_range = 1.0 / cfg.lidar.range_m
         self._lot_half = (0.5 * self.geometry.width_m, 0.5 * self.geometry.height_m)  # obs.lot_pose
+        self._near_gain = self._pos_scale / cfg.obs.near_target_m if self._near_target else 0.0
         # Distance from the lidar (the body's centre) to the ego's outline along each ray.
         ang = self.lidar.angles
         with np.errstate(divide="ignore"):
@@ -395,9 +396,8 @@ class ParkingEnv(gym.Env):
         if self._lot_pose:
             hw, hh = self._lot_half
             tail += ((x - hw) / hw, (y - hh) / hh, math.cos(yaw), math.sin(yaw))
-        if self._near_scale:
-            k = ps / self._near_scale
-            tail += (tail[0] * k, tail[1] * k)
+        if self._near_target:
+            tail += (tail[0] * self._near_gain, tail[1] * self._near_gain)
         n = self._n_rays
         np.multiply(lidar, self._inv_range, out=row[:n], casting="unsafe")  # lidar is within [0, range]
         row[n:] = [-1.0 if v < -1.0 else (1.0 if v > 1.0 else v) for v in tail]

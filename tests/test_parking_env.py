@@ -292,7 +292,7 @@ def test_near_target_option_appends_the_ego_frame_offset_at_fine_scale() -> None
     for seed in range(20):  # some starts lie within 2 m of the target on one axis, most do not
         obs, _ = env.reset(seed=seed)
         x, y, yaw = base.sim.pose
-        dx, dy = base._tx - x, base._ty - y
+        dx, dy = base.target.cx - x, base.target.cy - y
         lon, lat = np.cos(yaw) * dx + np.sin(yaw) * dy, -np.sin(yaw) * dx + np.cos(yaw) * dy
         latest = obs.reshape(5, 72)[-1]
         np.testing.assert_allclose(latest[-2:], np.clip([lon / 2.0, lat / 2.0], -1, 1), atol=1e-6)

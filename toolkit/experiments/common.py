@@ -12,7 +12,7 @@ import pandas as pd
 
 from toolkit.errors import ToolkitError
 from toolkit.evaluation import EpisodeMetrics, read_episodes, record_episodes, sb3_policy
-from toolkit.runinfo import git_commit, utc_now
+from toolkit.runinfo import utc_now
 
 EVAL_CHUNK = 100  # episodes per evaluation chunk: fixed seed ranges, so a resume never repeats one
 
@@ -38,10 +38,10 @@ def seed_path(path: Path | None, seed: int) -> Path | None:
     return Path(str(path).format(seed=seed)) if path else None
 
 
-def record_training(seed_dir: Path, info: dict[str, Any]) -> dict[str, Any]:
-    """Write a finished training's ``train.json`` (with its commit: a run folder can mix seeds trained at
-    different commits) and drop the evaluation rows of any older model of this seed."""
-    info = {**info, "git_commit": git_commit(), "finished_utc": utc_now()}
+def record_training(seed_dir: Path, info: dict[str, Any], commit: str) -> dict[str, Any]:
+    """Write a finished training's ``train.json`` with ``commit``, the code it ran (a run folder can mix seeds
+    trained at different commits), and drop the evaluation rows of any older model of this seed."""
+    info = {**info, "git_commit": commit, "finished_utc": utc_now()}
     (seed_dir / "train.json").write_text(json.dumps(info, indent=2) + "\n")
     shutil.rmtree(seed_dir / "eval", ignore_errors=True)
     return info

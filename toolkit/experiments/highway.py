@@ -116,7 +116,7 @@ def run_highway(run: HighwayRun) -> pd.DataFrame:
     check_writable(out)
     t0 = time.perf_counter()
     results = run_jobs(
-        _train_seed, [(run, seed, out / f"seed{seed}") for seed in run.seeds],
+        _train_seed, [(run, seed, out / f"seed{seed}", commit) for seed in run.seeds],
         workers=1, use_ray=run.ray, cpus_per_job=run.n_envs,  # locally one seed at a time: it uses n_envs cores
     )
     trainings = dict(zip(run.seeds, results, strict=True))
@@ -158,7 +158,7 @@ def run_highway(run: HighwayRun) -> pd.DataFrame:
     return table
 
 
-def _train_seed(run: HighwayRun, seed: int, seed_dir: Path) -> dict[str, Any]:
+def _train_seed(run: HighwayRun, seed: int, seed_dir: Path, commit: str) -> dict[str, Any]:
     if run.model is not None:
         return {"model": str(seed_path(run.model, seed)), "timesteps": None, "wall_time_s": 0.0}
     done_file = seed_dir / "train.json"
@@ -183,7 +183,7 @@ def _train_seed(run: HighwayRun, seed: int, seed_dir: Path) -> dict[str, Any]:
         "from_model": str(seed_path(run.from_model, seed)) if run.from_model else None,
         "steps_to_collision_free": steps_to_collision_free(seed_dir / "training_episodes.csv"),
     }
-    return record_training(seed_dir, info)
+    return record_training(seed_dir, info, commit)
 
 
 def _evaluate(run: HighwayRun, models: dict[int, Path], out: Path) -> None:

@@ -113,7 +113,7 @@ class ParkingRun:
 
 def run_parking(run: ParkingRun) -> pd.DataFrame:
     """Train (or load) one agent per seed, evaluate it on the evaluation layouts, write the tables."""
-    commit = git_commit()
+    commit = git_commit()  # the code that runs, even if the tree changes before the run ends
     if run.ray:
         run = replace(run, out=run.out_dir.absolute())
     for seed in run.seeds:
@@ -123,7 +123,7 @@ def run_parking(run: ParkingRun) -> pd.DataFrame:
     out = run.out_dir
     check_writable(out)
     t0 = time.perf_counter()
-    results = run_jobs(_train_seed, [(run, seed) for seed in run.seeds], workers=1, use_ray=run.ray,
+    results = run_jobs(_train_seed, [(run, seed, commit) for seed in run.seeds], workers=1, use_ray=run.ray,
                        cpus_per_job=2)
     trainings = dict(zip(run.seeds, results, strict=True))
     layouts = run.eval_layouts or (run.layout,)
@@ -157,7 +157,7 @@ def run_parking(run: ParkingRun) -> pd.DataFrame:
     return table
 
 
-def _train_seed(run: ParkingRun, seed: int) -> dict[str, Any]:
+def _train_seed(run: ParkingRun, seed: int, commit: str) -> dict[str, Any]:
     if run.model is not None:
         return {"model": str(seed_path(run.model, seed))}
     seed_dir = run.out_dir / f"seed{seed}"
@@ -193,7 +193,7 @@ def _train_seed(run: ParkingRun, seed: int) -> dict[str, Any]:
         "phase_switches": json.loads(state_file.read_text())["switches"] if state_file.is_file() else [],
         "final_phase": curriculum.phase,
     }
-    return record_training(seed_dir, info)
+    return record_training(seed_dir, info, commit)
 
 
 class CurriculumLog(CurriculumCallback):
