@@ -200,8 +200,12 @@ class ParkingEnv(gym.Env):
         self._min_lidar = float(lid.min())
         self._write_frame(self._frames[-1], lid, x, y, yaw, 0.0, 0.0)
         self._frames[:-1] = self._frames[-1]
-        info = {"phase": self._phase, "target_index": sc.target_index, "n_npvs": len(sc.npv_slots),
-                "spawn_side": sc.spawn_side}
+        # How hard the scenario is, for breaking evaluation results down (repeated in the final step's info).
+        self._scenario_info = {"n_npvs": len(sc.npv_slots),
+                               "start_distance_m": math.hypot(x - t.cx, y - t.cy),
+                               "start_clearance_m": self._clearance_in_range(lid)}
+        info = {"phase": self._phase, "target_index": sc.target_index, "spawn_side": sc.spawn_side,
+                **self._scenario_info}
         return self._frames.flatten(), info
 
     def _apply_phase_rules(self, ph: Any) -> None:
@@ -353,10 +357,16 @@ class ParkingEnv(gym.Env):
                 "path_length_m": self._path,
                 "min_lidar_distance_m": self._min_lidar,
                 "collision_steps": self._collision_steps,
+                **self._scenario_info,
             })
         return fr.flatten(), reward, terminated, truncated, info
 
     # --------------------------------------------------------------------------------------------- helpers
+    def _clearance_in_range(self, lid: np.ndarray) -> float:
+        """The nearest lidar hit beyond the ego's outline; the lidar range if no ray hits anything."""
+        hit = lid < self.lidar.range_m
+        return float((lid[hit] - self._outline[hit]).min()) if hit.any() else float(self.lidar.range_m)
+
     def _in_target(self, x: float, y: float, yaw: float) -> bool:
         """All four ego corners inside the target slot grown by the margin (pure math: runs every tick)."""
         c, s = self._tc, self._ts

@@ -14,6 +14,7 @@ from parking.env import REWARD_COMPONENTS
 
 Row = dict[str, float | int | bool | str]
 
+SCENARIO_KEYS: tuple[str, ...] = ("n_npvs", "start_distance_m", "start_clearance_m")
 _DECISION_DT_S = 0.2  # SimConfig default 4 ticks / 20 Hz (§4.2.2), used only if the env did not report it
 
 
@@ -28,6 +29,8 @@ class ParkingEpisodeMetrics:
     - ``final_alignment_error_deg``, ``final_distance_m``: ego vs target slot at the last step.
     - ``gear_changes``: forward/reverse gear switches (Table 4.4's "gear inversions").
     - ``path_length_m``, ``min_lidar_distance_m`` (from the vehicle centre), ``collision_steps``.
+    - ``n_npvs``, ``start_distance_m`` (ego centre to slot centre), ``start_clearance_m`` (the nearest lidar
+      hit beyond the ego's outline): the spawn, to break results down by how hard the scenario was.
     - ``return`` and ``reward_<name>`` for every reward component (sums over the episode).
 
     The final step's info (which the env fills with the episode totals) takes precedence; without it
@@ -57,6 +60,9 @@ class ParkingEpisodeMetrics:
             "path_length_m",
             "min_lidar_distance_m",
             "collision_steps",
+            "n_npvs",
+            "start_distance_m",
+            "start_clearance_m",
             "return",
             *(f"reward_{name}" for name in self.reward_components),
         )
@@ -119,6 +125,7 @@ class ParkingEpisodeMetrics:
             "min_lidar_distance_m": float(f.get("min_lidar_distance_m",
                                                 self._min_lidar if self._steps else math.nan)),
             "collision_steps": int(f.get("collision_steps", self._collision_steps)),
+            **{key: f.get(key, math.nan) for key in SCENARIO_KEYS},
             "return": self._return,
         }
         row.update({f"reward_{name}": value for name, value in self._components.items()})

@@ -295,6 +295,17 @@ def test_resume_with_other_columns_is_refused(tmp_path):
         list(record_episodes(make_env(), constant_policy(0), METRICS, 1, run_dir=tmp_path / "file" / "run"))
 
 
+def test_a_finished_log_with_older_columns_is_left_as_it_is(tmp_path):
+    """A rerun of a finished evaluation whose metrics gained a column since: nothing to record, no error."""
+    record(tmp_path, make_env(), n=3)
+    before = (tmp_path / EPISODES_FILE).read_bytes()
+    wider = HighwayEpisodeMetrics(reward_components=("collision", "right_lane", "high_speed"))
+    assert list(record_episodes(make_env(), constant_policy(0), wider, 3, run_dir=tmp_path)) == []
+    assert (tmp_path / EPISODES_FILE).read_bytes() == before
+    with pytest.raises(ToolkitError, match="has columns"):  # a fourth episode would mix the two headers
+        record_episodes(make_env(), constant_policy(0), wider, 4, run_dir=tmp_path)
+
+
 def test_max_steps_caps_an_episode():
     rows = record(None, make_env(), n=2, policy=scripted_policy([0, 1], cycle=True), max_steps=4)
     assert [r["steps"] for r in rows] == [4, 4]

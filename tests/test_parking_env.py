@@ -14,6 +14,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 import parking
 from parking.env import REWARD_COMPONENTS, ParkingEnv
 from parking.layouts import build_geometry
+from parking.metrics import SCENARIO_KEYS, ParkingEpisodeMetrics
 
 THROTTLE = np.array([1.0, 0.0, -1.0, -1.0], dtype=np.float32)  # full throttle, straight, no brake, forward
 REVERSE = np.array([1.0, 0.0, -1.0, 1.0], dtype=np.float32)
@@ -56,6 +57,24 @@ def test_wall_collision_terminates_in_phase_3() -> None:
     assert sum(i["step_collision"] for i in infos) == 1  # the terminal step is the first contact
     x = last["min_lidar_distance_m"]  # centre-to-wall distance at contact: half the car length, ~no overlap
     assert 2.45 - 0.26 <= x <= 2.45 + 0.01  # at most one tick (v*dt = 25 cm) of overshoot
+
+
+def test_spawn_descriptors_reach_the_episode_row() -> None:
+    """Facing the west wall from x = 4 m: the front bumper (half length 2.45 m) is 1.55 m from it."""
+    env = gym.make("parking/Perpendicular-v0")
+    _, info = env.reset(seed=0, options={"ego_pose": (4.0, 25.0, math.pi), "npv_slots": [20, 21],
+                                         "target_index": 0})
+    target = env.unwrapped.target
+    assert info["n_npvs"] == 2
+    assert info["start_distance_m"] == pytest.approx(math.hypot(4.0 - target.cx, 25.0 - target.cy))
+    assert info["start_clearance_m"] == pytest.approx(4.0 - 2.45, abs=1e-6)
+    metrics = ParkingEpisodeMetrics()
+    for step_info in _drive(env, THROTTLE, 60):
+        metrics.update(step_info, 0.0)
+    row = metrics.finish()
+    assert row["collision"] and all(row[k] == info[k] for k in SCENARIO_KEYS)
+    _, info = env.reset(seed=0, options={"ego_pose": (12.0, 25.0, math.pi), "npv_slots": []})
+    assert info["start_clearance_m"] == env.unwrapped.lidar.range_m  # nothing within the 5 m lidar
 
 
 def test_wall_collision_does_not_terminate_in_phase_1_or_2() -> None:

@@ -85,9 +85,9 @@ def record_episodes(
             )
     columns = (*constants, *RECORDER_COLUMNS, *metrics.columns, ERROR_COLUMN)
     log = EpisodeLog(run_dir, columns) if run_dir is not None else None
-    if log is not None:
-        log.check()
     seeds = range(base_seed, base_seed + n_episodes)
+    if log is not None and _pending(log, constants, seeds):
+        log.check()
     return _record(env, policy, metrics, seeds, base_seed, log, constants, max_steps)
 
 
@@ -103,11 +103,10 @@ def _record(
 ) -> Iterator[RecordedRow]:
     factory = None if isinstance(env_source, gym.Env) else env_source
     env: gym.Env | None = env_source if factory is None else None
-    key_columns = (*constants, "seed")
+    todo = _pending(log, constants, seeds) if log is not None else list(seeds)
+    if log is not None and not todo:
+        return  # all recorded: the log is left as it is, even one written with other columns by older code
     with log if log is not None else contextlib.nullcontext():
-        done = log.recorded(key_columns) if log is not None else set()
-        constant_key = tuple(format_cell(v) for v in constants.values())
-        todo = [seed for seed in seeds if (*constant_key, str(seed)) not in done]
         if len(todo) < len(seeds):
             logger.info(
                 "%s: %d of %d episodes already recorded, recording the other %d",
@@ -134,6 +133,16 @@ def _record(
         finally:
             if factory is not None and env is not None:
                 _close_quietly(env)
+
+
+def _pending(log: EpisodeLog, constants: dict[str, Scalar], seeds: range) -> list[int]:
+    """The seeds of ``seeds`` not yet in ``log`` for these constants (all of them if the log cannot say)."""
+    try:
+        done = log.recorded((*constants, "seed"))
+    except KeyError:  # a log with other columns: check() refuses it
+        return list(seeds)
+    constant_key = tuple(format_cell(v) for v in constants.values())
+    return [seed for seed in seeds if (*constant_key, str(seed)) not in done]
 
 
 def _play_episode(

@@ -1,4 +1,5 @@
-"""Parking figures from run folders: the training success rate with the curriculum's phase switches (Fig. 4.14)."""
+"""Parking figures and tables from run folders: the training success rate with the curriculum's phase switches
+(Fig. 4.14), Table 4.13's rows, and the success rate broken down by how many parked cars the lot held."""
 
 from __future__ import annotations
 
@@ -10,8 +11,12 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from toolkit.errors import ToolkitError
+from toolkit.evaluation.stats import wilson_interval
+from toolkit.experiments.parking import collect_parking_episodes
 
 WINDOW = 100  # episodes in the rolling success rate, as the curriculum's switch criterion
+# Parked cars per episode: §4.2.1 draws 0-20 on perpendicular (§4.3.1: 0-10 skewed, 0-2 parallel).
+NPV_BINS = ((0, 5), (6, 10), (11, 15), (16, 20))
 
 
 def plot_training_success(seed_dir: Path, path: Path) -> Path:
@@ -38,20 +43,49 @@ def plot_training_success(seed_dir: Path, path: Path) -> Path:
     return path
 
 
+def success_by_parked_cars(episodes: pd.DataFrame) -> str:
+    """Markdown: success and collision rate per evaluation layout and number of parked cars (Wilson 95% CI).
+
+    Episodes recorded before the env reported ``n_npvs`` give an empty string.
+    """
+    if "n_npvs" not in episodes or episodes["n_npvs"].isna().all():
+        return ""
+    lines = ["| Environment | parked cars | episodes | success [%] | collision [%] |", "|---|---|---|---|---|"]
+    for layout, group in episodes.groupby("layout_eval"):
+        for lo, hi in NPV_BINS:
+            rows = group[group["n_npvs"].between(lo, hi)]
+            if rows.empty:
+                continue
+            ok = wilson_interval(int(rows["success"].sum()), len(rows))
+            crash = 100.0 * rows["collision"].mean()
+            lines.append(f"| {layout} | {lo}–{hi} | {len(rows)} | {100 * ok.mean:.1f} "
+                         f"[{100 * ok.low:.1f}, {100 * ok.high:.1f}] | {crash:.1f} |")
+    return "\n".join(lines)
+
+
 def build_parking_report(results: Path, out: Path) -> list[Path]:
-    """Fig. 4.14 for every trained seed and every run's Table 4.13 rows, gathered in ``out``."""
+    """Fig. 4.14 for every trained seed, every run's Table 4.13 rows and its success by parked cars, in ``out``."""
     out.mkdir(parents=True, exist_ok=True)
     written = []
     tables = []
+    breakdowns = []
     for run in sorted(p for p in results.iterdir() if (p / "run.json").is_file()):
         for seed_dir in sorted(run.glob("seed*")):
             if (seed_dir / "training_episodes.csv").is_file():
                 written.append(plot_training_success(seed_dir, out / f"fig_4_14_{run.name}_{seed_dir.name}.png"))
         if (run / "table.md").is_file():
             tables.append(f"## {run.name}\n\n" + (run / "table.md").read_text())
+            breakdown = success_by_parked_cars(collect_parking_episodes(run))
+            if breakdown:
+                breakdowns.append(f"## {run.name}\n\n{breakdown}\n")
     if tables:
         table = out / "table_4_13.md"
         table.write_text("\n".join(tables))
+        written.append(table)
+    if breakdowns:
+        table = out / "success_by_parked_cars.md"
+        table.write_text("Success of the greedy policy by the number of parked cars in the episode's lot "
+                         "(95% Wilson CI over episodes).\n\n" + "\n".join(breakdowns))
         written.append(table)
     if not written:
         raise ToolkitError(f"no finished parking runs under {results}")

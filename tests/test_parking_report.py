@@ -1,0 +1,28 @@
+"""The parking report's breakdown of success by the number of parked cars."""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from toolkit.evaluation.stats import wilson_interval
+from toolkit.experiments.parking_report import success_by_parked_cars
+
+
+def test_success_is_broken_down_by_parked_cars() -> None:
+    episodes = pd.DataFrame({
+        "layout_eval": ["perpendicular"] * 10,
+        "n_npvs": [2, 2, 2, 2, 18, 18, 18, 18, 18, 18],
+        "success": [True, True, True, False, True, True, False, False, False, False],
+        "collision": [False, False, False, True, False, False, True, True, True, False],
+    })
+    lines = success_by_parked_cars(episodes).splitlines()
+    assert len(lines) == 4  # header, rule, and only the two bins that hold episodes
+    dense = wilson_interval(2, 6)
+    assert lines[2] == "| perpendicular | 0–5 | 4 | 75.0 [30.1, 95.4] | 25.0 |"
+    assert lines[3] == (f"| perpendicular | 16–20 | 6 | 33.3 [{100 * dense.low:.1f}, {100 * dense.high:.1f}] "
+                        "| 50.0 |")
+
+
+def test_episodes_recorded_without_parked_car_counts_give_no_table() -> None:
+    episodes = pd.DataFrame({"layout_eval": ["skewed"], "success": [True], "collision": [False]})
+    assert success_by_parked_cars(episodes) == ""
