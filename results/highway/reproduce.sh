@@ -4,10 +4,10 @@
 # Extra arguments (e.g. --n-envs 8 --no-progress) are passed to every training command.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-seeds=(0 1 2)
+seeds=(0 1 2 3 4)
 out=results/highway
 for style in standard comfort aggressive; do          # Table 3.4: from scratch, 200k steps each, 5 seeds
-    toolkit highway --style "$style" --seed "${seeds[@]}" 3 4 --out "$out/$style-maneuver" "$@"
+    toolkit highway --style "$style" --seed "${seeds[@]}" --out "$out/$style-maneuver" "$@"
 done
 for style in comfort aggressive; do                   # Table 3.5: fine-tuned from standard, 100k steps
     toolkit highway --style "$style" --seed "${seeds[@]}" --out "$out/$style-maneuver-curriculum" \
