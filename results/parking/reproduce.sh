@@ -107,4 +107,8 @@ toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_t
 copy_run "$near" "$near-4M"
 toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_near_target.json" \
     --timesteps 4000000 --seed 1 --eval-layouts perpendicular --out "$near-4M" --resume
+# The 10M lidar10 agent evaluated again (same 1000 episodes, same outcomes) to record each spawn's parked cars,
+# start distance and clearance, which the first evaluation predates (report/success_by_parked_cars.md).
+toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10.json" \
+    --model "$lidar10-10M/seed0/model.zip" --eval-layouts perpendicular --out "$lidar10-10M-spawns"
 toolkit report parking
