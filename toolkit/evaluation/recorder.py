@@ -59,6 +59,7 @@ def record_episodes(
     ``env`` is a built gymnasium env (caller closes it) or a zero-argument factory (the recorder builds,
     rebuilds after a simulator error, and closes it). ``constants`` are columns copied into every row
     (e.g. ``style``, ``model_id``, ``training_seed``) and, with the seed, identify an episode on resume.
+    A log with other columns is refused, unless it already holds every requested episode (nothing to add).
     ``max_steps`` caps an episode's length for envs without a time limit. Nothing runs until the
     iterator is consumed, e.g. ``rows = list(record_episodes(...))``; the arguments are checked at once.
     Rows have the columns ``(*constants, "episode", "seed", "steps", *metrics.columns, "error")``.
