@@ -107,6 +107,17 @@ toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_t
 copy_run "$near" "$near-4M"
 toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_near_target.json" \
     --timesteps 4000000 --seed 1 --eval-layouts perpendicular --out "$near-4M" --resume
+# The same recipe with the thesis's 2x512 MLP (§4.2.1) on seeds 1 and 2, 2M steps, each continued to 4M in a copy.
+big="$out/perpendicular-egoframe-512x512-10kmh-terminal-lidar10-near-target"
+for seed in 1 2; do
+    toolkit parking --layout perpendicular --observation ego_frame --net 512,512 --no-progress \
+        --config "$out/low_speed_terminal_lidar10_near_target.json" --timesteps 2000000 --seed "$seed" \
+        --eval-layouts perpendicular --out "$big-seed$seed"
+    copy_run "$big-seed$seed" "$big-seed$seed-4M"
+    toolkit parking --layout perpendicular --observation ego_frame --net 512,512 --no-progress \
+        --config "$out/low_speed_terminal_lidar10_near_target.json" --timesteps 4000000 --seed "$seed" \
+        --eval-layouts perpendicular --out "$big-seed$seed-4M" --resume
+done
 # The 10M lidar10 agent evaluated again (same 1000 episodes, same outcomes) to record each spawn's parked cars,
 # start distance and clearance, which the first evaluation predates (report/success_by_parked_cars.md).
 toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10.json" \
