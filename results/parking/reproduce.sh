@@ -108,6 +108,8 @@ copy_run "$near" "$near-4M"
 toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_near_target.json" \
     --timesteps 4000000 --seed 1 --eval-layouts perpendicular --out "$near-4M" --resume
 # The same recipe with the thesis's 2x512 MLP (§4.2.1) on seeds 1 and 2, 2M steps, each continued to 4M in a copy.
+# Their model files (11 MB) are not committed: to redo a run as recorded, delete its folders first (the 2M
+# one and its -4M copy); otherwise the committed episode tables are kept and the copies train from scratch.
 big="$out/perpendicular-egoframe-512x512-10kmh-terminal-lidar10-near-target"
 for seed in 1 2; do
     toolkit parking --layout perpendicular --observation ego_frame --net 512,512 --no-progress \
