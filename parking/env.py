@@ -42,6 +42,8 @@ from parking.sim import ParkingSim
 REWARD_COMPONENTS: tuple[str, ...] = ("distance", "heading", "collision", "goal", "alignment", "far_side",
                                       "forward_pass", "clearance")
 TERMINATION_REASONS: tuple[str, ...] = ("success", "collision", "misaligned_arrival", "far_side", "timeout")
+# The spawn, in the reset's and the final step's info: parked cars, start distance and clearance [m].
+SCENARIO_KEYS: tuple[str, ...] = ("n_npvs", "start_distance_m", "start_clearance_m")
 
 
 class ParkingEnv(gym.Env):

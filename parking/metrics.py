@@ -10,11 +10,10 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from parking.env import REWARD_COMPONENTS
+from parking.env import REWARD_COMPONENTS, SCENARIO_KEYS
 
 Row = dict[str, float | int | bool | str]
 
-SCENARIO_KEYS: tuple[str, ...] = ("n_npvs", "start_distance_m", "start_clearance_m")
 _DECISION_DT_S = 0.2  # SimConfig default 4 ticks / 20 Hz (§4.2.2), used only if the env did not report it
 
 
@@ -60,9 +59,7 @@ class ParkingEpisodeMetrics:
             "path_length_m",
             "min_lidar_distance_m",
             "collision_steps",
-            "n_npvs",
-            "start_distance_m",
-            "start_clearance_m",
+            *SCENARIO_KEYS,
             "return",
             *(f"reward_{name}" for name in self.reward_components),
         )

@@ -12,9 +12,9 @@ from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import parking
-from parking.env import REWARD_COMPONENTS, ParkingEnv
+from parking.env import REWARD_COMPONENTS, SCENARIO_KEYS, ParkingEnv
 from parking.layouts import build_geometry
-from parking.metrics import SCENARIO_KEYS, ParkingEpisodeMetrics
+from parking.metrics import ParkingEpisodeMetrics
 
 THROTTLE = np.array([1.0, 0.0, -1.0, -1.0], dtype=np.float32)  # full throttle, straight, no brake, forward
 REVERSE = np.array([1.0, 0.0, -1.0, 1.0], dtype=np.float32)

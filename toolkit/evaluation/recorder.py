@@ -87,9 +87,10 @@ def record_episodes(
     columns = (*constants, *RECORDER_COLUMNS, *metrics.columns, ERROR_COLUMN)
     log = EpisodeLog(run_dir, columns) if run_dir is not None else None
     seeds = range(base_seed, base_seed + n_episodes)
-    if log is not None and _pending(log, constants, seeds):
+    todo = _pending(log, constants, seeds) if log is not None else list(seeds)
+    if log is not None and todo:
         log.check()
-    return _record(env, policy, metrics, seeds, base_seed, log, constants, max_steps)
+    return _record(env, policy, metrics, seeds, todo, base_seed, log, constants, max_steps)
 
 
 def _record(
@@ -97,6 +98,7 @@ def _record(
     policy: Policy,
     metrics: EpisodeMetrics,
     seeds: range,
+    todo: list[int],
     base_seed: int,
     log: EpisodeLog | None,
     constants: dict[str, Scalar],
@@ -104,7 +106,6 @@ def _record(
 ) -> Iterator[RecordedRow]:
     factory = None if isinstance(env_source, gym.Env) else env_source
     env: gym.Env | None = env_source if factory is None else None
-    todo = _pending(log, constants, seeds) if log is not None else list(seeds)
     if log is not None and not todo:
         return  # all recorded: the log is left as it is, even one written with other columns by older code
     with log if log is not None else contextlib.nullcontext():
