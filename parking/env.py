@@ -35,7 +35,7 @@ from gymnasium import spaces
 from parking.config import ParkingEnvConfig, check_phase, max_yaw_rate
 from parking.errors import ParkingConfigError
 from parking.geometry import axis_error, wrap_angle
-from parking.layouts import Scenario, build_geometry, npv_corners, sample_scenario
+from parking.layouts import Scenario, adjacent_slots, build_geometry, npv_corners, sample_scenario
 from parking.lidar import Lidar
 from parking.sim import ParkingSim
 
@@ -44,6 +44,8 @@ REWARD_COMPONENTS: tuple[str, ...] = ("distance", "heading", "collision", "goal"
 TERMINATION_REASONS: tuple[str, ...] = ("success", "collision", "misaligned_arrival", "far_side", "timeout")
 # The spawn, in the reset's and the final step's info: parked cars, start distance and clearance [m].
 SCENARIO_KEYS: tuple[str, ...] = ("n_npvs", "start_distance_m", "start_clearance_m")
+# What the first contact of an episode was with ("" if none): where the collisions come from.
+COLLISION_OBJECTS: tuple[str, ...] = ("wall", "adjacent_car", "parked_car")
 
 
 class ParkingEnv(gym.Env):
@@ -194,6 +196,7 @@ class ParkingEnv(gym.Env):
         self._gear_changes = 0
         self._path = 0.0
         self._collision_steps = 0
+        self._collision_object = ""
         self._best_pass = 0.0
         self._vx_prev, self._vy_prev = self.sim.velocity
         self.trajectory = [(x, y, yaw, False)]
@@ -247,6 +250,8 @@ class ParkingEnv(gym.Env):
             x, y = xn, yn
             if hit:
                 contact = True
+                if not self._collision_object:
+                    self._collision_object = self._contacted_object()
                 if self._collision_terminal:
                     reason = "collision"
                     break
@@ -359,11 +364,19 @@ class ParkingEnv(gym.Env):
                 "path_length_m": self._path,
                 "min_lidar_distance_m": self._min_lidar,
                 "collision_steps": self._collision_steps,
+                "collision_object": self._collision_object,
                 **self._scenario_info,
             })
         return fr.flatten(), reward, terminated, truncated, info
 
     # --------------------------------------------------------------------------------------------- helpers
+    def _contacted_object(self) -> str:
+        """One of ``COLLISION_OBJECTS`` for the sim's last contact."""
+        npv = self.sim.contacted_npv()
+        if npv is None:
+            return "wall"
+        return "adjacent_car" if npv in adjacent_slots(self.config.layout, self.scenario.target_index) else "parked_car"
+
     def _clearance_in_range(self, lid: np.ndarray) -> float:
         """The nearest lidar hit beyond the ego's outline; the lidar range if no ray hits anything."""
         hit = lid < self.lidar.range_m

@@ -155,6 +155,19 @@ def _npv_table(layout: str, length: float, width: float) -> np.ndarray:
     return table
 
 
+@functools.cache
+def adjacent_slots(layout: str, index: int) -> frozenset[int]:
+    """The slots whose outline touches slot ``index`` (side by side, back to back or corner to corner)."""
+    slots = build_geometry(layout).slots
+    own = slots[index]
+    eps = 1e-6
+
+    def touches(a: Slot, b: Slot) -> bool:
+        return any(points_in_rect(p[None], a.cx, a.cy, a.yaw, a.length + eps, a.width + eps) for p in b.corners)
+
+    return frozenset(s.index for s in slots if s.index != index and (touches(own, s) or touches(s, own)))
+
+
 def npv_corners(geom: LayoutGeometry, npv_slots: tuple[int, ...], vehicle: VehicleConfig) -> np.ndarray:
     """Footprints (N, 4, 2) of car-sized NPV boxes centred in the given slots."""
     if not npv_slots:

@@ -28,6 +28,8 @@ class ParkingEpisodeMetrics:
     - ``final_alignment_error_deg``, ``final_distance_m``: ego vs target slot at the last step.
     - ``gear_changes``: forward/reverse gear switches (Table 4.4's "gear inversions").
     - ``path_length_m``, ``min_lidar_distance_m`` (from the vehicle centre), ``collision_steps``.
+    - ``collision_object``: what the episode's first contact was with (``parking.env.COLLISION_OBJECTS``:
+      a wall, a car in a slot adjacent to the target, another parked car), "" without contact.
     - ``n_npvs``, ``start_distance_m`` (ego centre to slot centre), ``start_clearance_m`` (the nearest lidar
       hit beyond the ego's outline): the spawn, to break results down by how hard the scenario was.
     - ``return`` and ``reward_<name>`` for every reward component (sums over the episode).
@@ -59,6 +61,7 @@ class ParkingEpisodeMetrics:
             "path_length_m",
             "min_lidar_distance_m",
             "collision_steps",
+            "collision_object",
             *SCENARIO_KEYS,
             "return",
             *(f"reward_{name}" for name in self.reward_components),
@@ -122,6 +125,7 @@ class ParkingEpisodeMetrics:
             "min_lidar_distance_m": float(f.get("min_lidar_distance_m",
                                                 self._min_lidar if self._steps else math.nan)),
             "collision_steps": int(f.get("collision_steps", self._collision_steps)),
+            "collision_object": str(f.get("collision_object", "")),
             **{key: f.get(key, math.nan) for key in SCENARIO_KEYS},
             "return": self._return,
         }

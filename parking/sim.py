@@ -53,6 +53,8 @@ class ParkingSim:
         self._npv_pool: dict[int, tuple[pymunk.Body, pymunk.Shape]] = {}
         self._space.on_collision(EGO_COLLISION_TYPE, OBSTACLE_COLLISION_TYPE, pre_solve=self._on_contact)
         self._contact = False
+        self._npv_key_of_shape: dict[pymunk.Shape, int | None] = {}
+        self.contact_shape: pymunk.Shape | None = None  # the obstacle of the last contact
         # Fast path: call Chipmunk directly for the per-tick velocity set / step / pose read. Safe because the
         # only callback (pre_solve) never adds or removes objects, which is what Space.step guards against.
         self._fast = bool(fast and _FAST)
@@ -78,6 +80,11 @@ class ParkingSim:
 
     def _on_contact(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
         self._contact = True
+        self.contact_shape = arbiter.shapes[1]  # shapes come in the order of on_collision's types
+
+    def contacted_npv(self) -> int | None:
+        """Key of the parked car the last contact was with (see ``set_npvs``); None for a wall or no contact."""
+        return self._npv_key_of_shape.get(self.contact_shape) if self.contact_shape is not None else None
 
     def set_npvs(self, polygons: np.ndarray, keys: tuple[int, ...] | None = None) -> None:
         """Replace the parked cars by static boxes with the given corners (N, 4, 2).
@@ -88,6 +95,7 @@ class ParkingSim:
         for body, shape in self._npv:
             self._space.remove(shape, body)
         self._npv = []
+        self._npv_key_of_shape = {}
         for i, poly in enumerate(polygons):
             key = None if keys is None else keys[i]
             pair = self._npv_pool.get(key) if key is not None else None
@@ -100,6 +108,7 @@ class ParkingSim:
                     self._npv_pool[key] = pair
             self._space.add(*pair)
             self._npv.append(pair)
+            self._npv_key_of_shape[pair[1]] = i if key is None else key
 
     def _make_ego(self, x: float, y: float, yaw: float) -> None:
         """(Re)create the ego body. A fresh body carries no solver state: Chipmunk keeps the position-correction
@@ -130,6 +139,7 @@ class ParkingSim:
         self.speed = float(speed)
         self.steer = 0.0
         self._contact = False
+        self.contact_shape = None
 
     def tick(self, throttle: float, steer: float, brake: float, reverse: bool) -> bool:
         """Advance one physics tick; returns whether the ego touched a wall or NPV during it.

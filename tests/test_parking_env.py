@@ -13,7 +13,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import parking
 from parking.env import REWARD_COMPONENTS, SCENARIO_KEYS, ParkingEnv
-from parking.layouts import build_geometry
+from parking.layouts import adjacent_slots, build_geometry
 from parking.metrics import ParkingEpisodeMetrics
 
 THROTTLE = np.array([1.0, 0.0, -1.0, -1.0], dtype=np.float32)  # full throttle, straight, no brake, forward
@@ -75,6 +75,26 @@ def test_spawn_descriptors_reach_the_episode_row() -> None:
     assert row["collision"] and all(row[k] == info[k] for k in SCENARIO_KEYS)
     _, info = env.reset(seed=0, options={"ego_pose": (12.0, 25.0, math.pi), "npv_slots": []})
     assert info["start_clearance_m"] == env.unwrapped.lidar.range_m  # nothing within the 5 m lidar
+
+
+def _side_on_into_the_car_in_slot_7(target_index: int) -> dict:
+    env = gym.make("parking/Perpendicular-v0")
+    slot = build_geometry("perpendicular").slots[7]
+    env.reset(seed=1, options={"npv_slots": [7], "target_index": target_index,
+                               "ego_pose": (slot.cx - 9.0, slot.cy, 0.0)})
+    return _drive(env, THROTTLE, 60)[-1]
+
+
+def test_the_first_contact_says_what_it_was_with() -> None:
+    assert adjacent_slots("perpendicular", 7) == {6, 8}  # south row: the wall is behind it
+    assert adjacent_slots("perpendicular", 20) == {19, 21, 34, 35, 36}  # a middle row's back-to-back row too
+    assert _into_west_wall(3)[-1]["collision_object"] == "wall"
+    assert _side_on_into_the_car_in_slot_7(8)["collision_object"] == "adjacent_car"
+    last = _side_on_into_the_car_in_slot_7(30)
+    assert last["collision"] and last["collision_object"] == "parked_car"
+    metrics = ParkingEpisodeMetrics()
+    metrics.update(last, 0.0)
+    assert metrics.finish()["collision_object"] == "parked_car"
 
 
 def test_wall_collision_does_not_terminate_in_phase_1_or_2() -> None:
@@ -153,6 +173,7 @@ def test_scripted_nose_in_parking_is_success_perpendicular() -> None:
     infos = _cruise(env, 2.0)
     last = infos[-1]
     assert last["success"] and last["termination_reason"] == "success" and not last["collision"]
+    assert last["collision_object"] == ""
     assert last["reward_components"]["goal"] == 15.0
     assert last["reward_components"]["alignment"] == pytest.approx(10.0, abs=1e-6)
     assert last["final_alignment_error_deg"] < 1e-6

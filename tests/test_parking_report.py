@@ -1,11 +1,11 @@
-"""The parking report's breakdown of success by the number of parked cars."""
+"""The parking report's breakdowns: success by the number of parked cars, collisions by what was hit."""
 
 from __future__ import annotations
 
 import pandas as pd
 
 from toolkit.evaluation.stats import wilson_interval
-from toolkit.experiments.parking_report import success_by_parked_cars
+from toolkit.experiments.parking_report import collisions_by_object, success_by_parked_cars
 
 
 def test_success_is_broken_down_by_parked_cars() -> None:
@@ -26,3 +26,15 @@ def test_success_is_broken_down_by_parked_cars() -> None:
 def test_episodes_recorded_without_parked_car_counts_give_no_table() -> None:
     episodes = pd.DataFrame({"layout_eval": ["skewed"], "success": [True], "collision": [False]})
     assert success_by_parked_cars(episodes) == ""
+
+
+def test_collisions_are_broken_down_by_what_was_hit() -> None:
+    episodes = pd.DataFrame({
+        "layout_eval": ["perpendicular"] * 8 + ["skewed"] * 2,
+        "collision_object": ["", "", "", "", "wall", "parked_car", "parked_car", "adjacent_car", "", float("nan")],
+    })
+    lines = collisions_by_object(episodes).splitlines()
+    assert lines[0] == "| Environment | episodes | collision [%] | wall [%] | adjacent car [%] | parked car [%] |"
+    assert lines[2] == "| perpendicular | 8 | 50.0 | 12.5 | 12.5 | 25.0 |"
+    assert lines[3] == "| skewed | 2 | 0.0 | 0.0 | 0.0 | 0.0 |"  # an empty CSV cell reads back as NaN
+    assert collisions_by_object(episodes.drop(columns="collision_object")) == ""

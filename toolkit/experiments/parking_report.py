@@ -1,5 +1,6 @@
 """Parking figures and tables from run folders: the training success rate with the curriculum's phase switches
-(Fig. 4.14), Table 4.13's rows, and the success rate broken down by how many parked cars the lot held."""
+(Fig. 4.14), Table 4.13's rows, the success rate broken down by how many parked cars the lot held, and what
+the collisions were with."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import pandas as pd
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from parking.env import COLLISION_OBJECTS
 from toolkit.errors import ToolkitError
 from toolkit.evaluation.stats import wilson_interval
 from toolkit.experiments.parking import collect_parking_episodes
@@ -63,21 +65,43 @@ def success_by_parked_cars(episodes: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
+def collisions_by_object(episodes: pd.DataFrame) -> str:
+    """Markdown: per evaluation layout, the share of episodes whose first contact was with each object.
+
+    Episodes recorded before the env reported ``collision_object`` give an empty string.
+    """
+    if "collision_object" not in episodes or episodes["collision_object"].isna().all():
+        return ""
+    objects = episodes["collision_object"].fillna("")
+    header = " | ".join(f"{name.replace('_', ' ')} [%]" for name in COLLISION_OBJECTS)
+    lines = [f"| Environment | episodes | collision [%] | {header} |",
+             "|---|---|---|" + "---|" * len(COLLISION_OBJECTS)]
+    for layout, group in objects.groupby(episodes["layout_eval"]):
+        shares = " | ".join(f"{100 * (group == name).mean():.1f}" for name in COLLISION_OBJECTS)
+        lines.append(f"| {layout} | {len(group)} | {100 * (group != '').mean():.1f} | {shares} |")
+    return "\n".join(lines)
+
+
 def build_parking_report(results: Path, out: Path) -> list[Path]:
     """Fig. 4.14 for every trained seed, every run's Table 4.13 rows and its success by parked cars, in ``out``."""
     out.mkdir(parents=True, exist_ok=True)
     written = []
     tables = []
     breakdowns = []
+    collisions = []
     for run in sorted(p for p in results.iterdir() if (p / "run.json").is_file()):
         for seed_dir in sorted(run.glob("seed*")):
             if (seed_dir / "training_episodes.csv").is_file():
                 written.append(plot_training_success(seed_dir, out / f"fig_4_14_{run.name}_{seed_dir.name}.png"))
         if (run / "table.md").is_file():
             tables.append(f"## {run.name}\n\n" + (run / "table.md").read_text())
-            breakdown = success_by_parked_cars(collect_parking_episodes(run))
+            episodes = collect_parking_episodes(run)
+            breakdown = success_by_parked_cars(episodes)
             if breakdown:
                 breakdowns.append(f"## {run.name}\n\n{breakdown}\n")
+            by_object = collisions_by_object(episodes)
+            if by_object:
+                collisions.append(f"## {run.name}\n\n{by_object}\n")
     if tables:
         table = out / "table_4_13.md"
         table.write_text("\n".join(tables))
@@ -86,6 +110,12 @@ def build_parking_report(results: Path, out: Path) -> list[Path]:
         table = out / "success_by_parked_cars.md"
         table.write_text("Success of the greedy policy by the number of parked cars in the episode's lot "
                          "(95% Wilson CI over episodes).\n\n" + "\n".join(breakdowns))
+        written.append(table)
+    if collisions:
+        table = out / "collisions_by_object.md"
+        table.write_text("What the greedy policy's first contact of each episode was with, as a share of the "
+                         "episodes: a wall, a car parked in a slot touching the target, another parked car.\n\n"
+                         + "\n".join(collisions))
         written.append(table)
     if not written:
         raise ToolkitError(f"no finished parking runs under {results}")
