@@ -124,4 +124,32 @@ done
 # start distance and clearance, which the first evaluation predates (report/success_by_parked_cars.md).
 toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10.json" \
     --model "$lidar10-10M/seed0/model.zip" --eval-layouts perpendicular --out "$lidar10-10M-spawns"
+# ... and once more for what each first contact was with (report/collisions_by_object.md).
+toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10.json" \
+    --model "$lidar10-10M/seed0/model.zip" --eval-layouts perpendicular --out "$lidar10-10M-objects"
+# Fine-tunes in lots of 10-20 (and 15-20) parked cars, phase 3's npv_range in low_speed_terminal_lidar10_dense*.json,
+# beside a control in the recipe's 0-20 lots (2026-12-17; trained under runs/, then moved here). A run's own
+# evaluation uses its own lots; each dense agent is evaluated again in the standard 0-20 lots (<run>-eval).
+# 2M steps from the 10M agent, continued to 4M in a copy; 4M from the 6M agent, which keeps the recipe within
+# the 10M-step budget; skewed and parallel fine-tuned 1M steps from the 10M + 2M dense agent.
+ft="$out/perpendicular-finetuned-egoframe-64x64-10kmh-terminal-lidar10"
+finetune_perpendicular() {  # FROM_RUN CONFIG STEPS OUT
+    toolkit parking --layout perpendicular "${common[@]}" --config "$out/$2.json" --timesteps "$3" \
+        --from-model "$1/seed0/model.zip" --eval-layouts perpendicular --out "$4" --resume
+}
+evaluate_in_standard_lots() {  # RUN EVAL_LAYOUTS
+    toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10.json" \
+        --model "$1/seed0/model.zip" --eval-layouts "$2" --out "$1-eval"
+}
+finetune_perpendicular "$lidar10-10M" low_speed_terminal_lidar10 2000000 "$ft-10M-control"
+finetune_perpendicular "$lidar10-10M" low_speed_terminal_lidar10_dense 2000000 "$ft-10M-dense"
+evaluate_in_standard_lots "$ft-10M-dense" all
+copy_run "$ft-10M-dense" "$ft-10M-dense-4M"
+finetune_perpendicular "$lidar10-10M" low_speed_terminal_lidar10_dense 4000000 "$ft-10M-dense-4M"
+evaluate_in_standard_lots "$ft-10M-dense-4M" perpendicular
+for lots in dense dense15; do
+    finetune_perpendicular "$lidar10-6M" "low_speed_terminal_lidar10_$lots" 4000000 "$ft-6M-$lots"
+    evaluate_in_standard_lots "$ft-6M-$lots" perpendicular
+done
+finetune_lidar10 "$ft-10M-dense" lidar10-10M-dense
 toolkit report parking
