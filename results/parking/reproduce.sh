@@ -133,17 +133,21 @@ toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_t
 # 2M steps from the 10M agent, continued to 4M in a copy; 4M from the 6M agent, which keeps the recipe within
 # the 10M-step budget; skewed and parallel fine-tuned 1M steps from the 10M + 2M dense agent.
 ft="$out/perpendicular-finetuned-egoframe-64x64-10kmh-terminal-lidar10"
-finetune_perpendicular() {  # FROM_RUN CONFIG STEPS OUT
+finetune_perpendicular() {  # FROM_RUN CONFIG STEPS OUT [TRAINING_SEED]
     toolkit parking --layout perpendicular "${common[@]}" --config "$out/$2.json" --timesteps "$3" \
-        --from-model "$1/seed0/model.zip" --eval-layouts perpendicular --out "$4" --resume
+        --from-model "$1/seed0/model.zip" --seed "${5:-0}" --eval-layouts perpendicular --out "$4" --resume
 }
-evaluate_in_standard_lots() {  # RUN EVAL_LAYOUTS
+evaluate_in_standard_lots() {  # RUN EVAL_LAYOUTS [TRAINING_SEED]
     toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10.json" \
-        --model "$1/seed0/model.zip" --eval-layouts "$2" --out "$1-eval"
+        --model "$1/seed${3:-0}/model.zip" --eval-layouts "$2" --out "$1-eval"
 }
 finetune_perpendicular "$lidar10-10M" low_speed_terminal_lidar10 2000000 "$ft-10M-control"
 finetune_perpendicular "$lidar10-10M" low_speed_terminal_lidar10_dense 2000000 "$ft-10M-dense"
 evaluate_in_standard_lots "$ft-10M-dense" all
+# The same pair on training seed 1 (the fine-tune's own randomness; the same 10M agent to start from).
+finetune_perpendicular "$lidar10-10M" low_speed_terminal_lidar10 2000000 "$ft-10M-control-seed1" 1
+finetune_perpendicular "$lidar10-10M" low_speed_terminal_lidar10_dense 2000000 "$ft-10M-dense-seed1" 1
+evaluate_in_standard_lots "$ft-10M-dense-seed1" perpendicular 1
 copy_run "$ft-10M-dense" "$ft-10M-dense-4M"
 finetune_perpendicular "$lidar10-10M" low_speed_terminal_lidar10_dense 4000000 "$ft-10M-dense-4M"
 evaluate_in_standard_lots "$ft-10M-dense-4M" perpendicular
