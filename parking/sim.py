@@ -53,7 +53,7 @@ class ParkingSim:
         self._npv_pool: dict[int, tuple[pymunk.Body, pymunk.Shape]] = {}
         self._space.on_collision(EGO_COLLISION_TYPE, OBSTACLE_COLLISION_TYPE, pre_solve=self._on_contact)
         self._contact = False
-        self._npv_key_of_shape: dict[pymunk.Shape, int | None] = {}
+        self._npv_key_of_shape: dict[pymunk.Shape, int] = {}
         self.contact_shape: pymunk.Shape | None = None  # the obstacle of the last contact
         # Fast path: call Chipmunk directly for the per-tick velocity set / step / pose read. Safe because the
         # only callback (pre_solve) never adds or removes objects, which is what Space.step guards against.
