@@ -144,10 +144,12 @@ evaluate_in_standard_lots() {  # RUN EVAL_LAYOUTS [TRAINING_SEED]
 finetune_perpendicular "$lidar10-10M" low_speed_terminal_lidar10 2000000 "$ft-10M-control"
 finetune_perpendicular "$lidar10-10M" low_speed_terminal_lidar10_dense 2000000 "$ft-10M-dense"
 evaluate_in_standard_lots "$ft-10M-dense" all
-# The same pair on training seed 1 (the fine-tune's own randomness; the same 10M agent to start from).
-finetune_perpendicular "$lidar10-10M" low_speed_terminal_lidar10 2000000 "$ft-10M-control-seed1" 1
-finetune_perpendicular "$lidar10-10M" low_speed_terminal_lidar10_dense 2000000 "$ft-10M-dense-seed1" 1
-evaluate_in_standard_lots "$ft-10M-dense-seed1" perpendicular 1
+# The same pair on training seeds 1 and 2 (the fine-tune's own randomness; the same 10M agent to start from).
+for seed in 1 2; do
+    finetune_perpendicular "$lidar10-10M" low_speed_terminal_lidar10 2000000 "$ft-10M-control-seed$seed" "$seed"
+    finetune_perpendicular "$lidar10-10M" low_speed_terminal_lidar10_dense 2000000 "$ft-10M-dense-seed$seed" "$seed"
+    evaluate_in_standard_lots "$ft-10M-dense-seed$seed" perpendicular "$seed"
+done
 copy_run "$ft-10M-dense" "$ft-10M-dense-4M"
 finetune_perpendicular "$lidar10-10M" low_speed_terminal_lidar10_dense 4000000 "$ft-10M-dense-4M"
 evaluate_in_standard_lots "$ft-10M-dense-4M" perpendicular
