@@ -157,5 +157,9 @@ for lots in dense dense15; do
     finetune_perpendicular "$lidar10-6M" "low_speed_terminal_lidar10_$lots" 4000000 "$ft-6M-$lots"
     evaluate_in_standard_lots "$ft-6M-$lots" perpendicular
 done
+for seed in 1 2; do
+    finetune_perpendicular "$lidar10-6M" low_speed_terminal_lidar10_dense 4000000 "$ft-6M-dense-seed$seed" "$seed"
+    evaluate_in_standard_lots "$ft-6M-dense-seed$seed" perpendicular "$seed"
+done
 finetune_lidar10 "$ft-10M-dense" lidar10-10M-dense
 toolkit report parking
