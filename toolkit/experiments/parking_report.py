@@ -82,13 +82,21 @@ def collisions_by_object(episodes: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
+# Per-run breakdowns of the evaluation episodes, one file each: name, first line, markdown of one run's episodes.
+BREAKDOWNS = (
+    ("success_by_parked_cars.md", "Success of the greedy policy by the number of parked cars in the episode's lot "
+     "(95% Wilson CI over episodes).", success_by_parked_cars),
+    ("collisions_by_object.md", "What the greedy policy's first contact of each episode was with, as a share of "
+     "the episodes: a wall, a car parked in a slot touching the target, another parked car.", collisions_by_object),
+)
+
+
 def build_parking_report(results: Path, out: Path) -> list[Path]:
-    """Fig. 4.14 for every trained seed, every run's Table 4.13 rows and its success by parked cars, in ``out``."""
+    """Fig. 4.14 for every trained seed, every run's Table 4.13 rows and its ``BREAKDOWNS``, in ``out``."""
     out.mkdir(parents=True, exist_ok=True)
     written = []
     tables = []
-    breakdowns = []
-    collisions = []
+    sections: dict[str, list[str]] = {name: [] for name, _, _ in BREAKDOWNS}
     for run in sorted(p for p in results.iterdir() if (p / "run.json").is_file()):
         for seed_dir in sorted(run.glob("seed*")):
             if (seed_dir / "training_episodes.csv").is_file():
@@ -96,27 +104,18 @@ def build_parking_report(results: Path, out: Path) -> list[Path]:
         if (run / "table.md").is_file():
             tables.append(f"## {run.name}\n\n" + (run / "table.md").read_text())
             episodes = collect_parking_episodes(run)
-            breakdown = success_by_parked_cars(episodes)
-            if breakdown:
-                breakdowns.append(f"## {run.name}\n\n{breakdown}\n")
-            by_object = collisions_by_object(episodes)
-            if by_object:
-                collisions.append(f"## {run.name}\n\n{by_object}\n")
+            for name, _, breakdown in BREAKDOWNS:
+                if text := breakdown(episodes):
+                    sections[name].append(f"## {run.name}\n\n{text}\n")
     if tables:
         table = out / "table_4_13.md"
         table.write_text("\n".join(tables))
         written.append(table)
-    if breakdowns:
-        table = out / "success_by_parked_cars.md"
-        table.write_text("Success of the greedy policy by the number of parked cars in the episode's lot "
-                         "(95% Wilson CI over episodes).\n\n" + "\n".join(breakdowns))
-        written.append(table)
-    if collisions:
-        table = out / "collisions_by_object.md"
-        table.write_text("What the greedy policy's first contact of each episode was with, as a share of the "
-                         "episodes: a wall, a car parked in a slot touching the target, another parked car.\n\n"
-                         + "\n".join(collisions))
-        written.append(table)
+    for name, intro, _ in BREAKDOWNS:
+        if sections[name]:
+            table = out / name
+            table.write_text(f"{intro}\n\n" + "\n".join(sections[name]))
+            written.append(table)
     if not written:
         raise ToolkitError(f"no finished parking runs under {results}")
     return written
