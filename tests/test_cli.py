@@ -135,13 +135,15 @@ def test_parking_smoke_run_ppo_settings_finetune_curriculum_state_and_table(tmp_
     assert (model.learning_rate, model.target_kl, model.n_epochs) == (1e-4, 0.02, 10)  # the rest: THESIS_PPO
     assert json.loads((out / "run.json").read_text())["ppo"]["target_kl"] == 0.02
     # fine-tuning trains with its own --ppo settings, not those saved with the model it starts from
-    ppo.write_text('{"learning_rate": 5e-5, "n_epochs": 3}')
+    ppo.write_text('{"learning_rate": 5e-5, "learning_rate_end": 0, "n_epochs": 3}')
     tuned = tmp_path / "tuned"
     assert main(["parking", "--layout", "skewed", "--from-model", str(out / "seed0" / "model.zip"), "--timesteps",
                  "4096", "--net", "32,32", "--n-envs", "4", "--eval-episodes", "1", "--ppo", str(ppo), "--out",
                  str(tuned), "--no-progress"]) == 0
     model = load_model(tuned / "seed0" / "model.zip")
-    assert (model.learning_rate, model.n_epochs, model.target_kl) == (5e-5, 3, None)
+    assert (model.n_epochs, model.target_kl) == (3, None)
+    assert model.lr_schedule(1.0) == 5e-5 and model.lr_schedule(0.5) == 2.5e-5  # annealed over the fine-tune
+    assert model.policy.optimizer.param_groups[0]["lr"] == 0.0  # its one update came after all 4096 steps
     assert json.loads((out / "seed0" / "curriculum.json").read_text())["phase"] == 1  # starts in phase 1
     log = pd.read_csv(out / "seed0" / "training_episodes.csv")
     assert {"success", "collided", "reward_goal"} <= set(log.columns) and len(log) > 0
@@ -160,6 +162,7 @@ def test_parking_smoke_run_ppo_settings_finetune_curriculum_state_and_table(tmp_
         (["parking", "--config", "CONFIG"], "unknown config key reward.'goal'"),
         (["parking", "--ppo", "CONFIG"], "unknown PPO setting(s) reward.goal; valid: batch_size"),
         (["highway", "--ppo", "BAD_PPO"], "learning_rate must be positive, got -0.001"),
+        (["parking", "--ppo", "BAD_END"], "learning_rate_end must be in [0, learning_rate = 0.0003], got 0.001"),
     ],
 )
 def test_parking_and_ppo_bad_input_is_refused(args, message, capsys, tmp_path):
@@ -167,6 +170,8 @@ def test_parking_and_ppo_bad_input_is_refused(args, message, capsys, tmp_path):
     config.write_text('{"reward.goal": 20}')
     bad_ppo = tmp_path / "ppo.json"
     bad_ppo.write_text('{"learning_rate": -1e-3}')
-    paths = {"CONFIG": str(config), "BAD_PPO": str(bad_ppo)}
+    bad_end = tmp_path / "end.json"
+    bad_end.write_text('{"learning_rate_end": 1e-3}')
+    paths = {"CONFIG": str(config), "BAD_PPO": str(bad_ppo), "BAD_END": str(bad_end)}
     assert main([paths.get(a, a) for a in args]) == 2
     assert message in capsys.readouterr().err

@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
+from stable_baselines3.common.utils import LinearSchedule
+
 from toolkit.errors import ToolkitError
 
 
@@ -16,6 +18,9 @@ class PPOConfig:
     ent_coef: float = 0.1  # §3.2
     net_arch: tuple[int, ...] = (64, 64)  # §3.2: highway-env's default 2-layer MLP, 64 units
     learning_rate: float = 3e-4  # SB3 default (the thesis does not change it)
+    # None: constant (SB3's default). A value: the rate falls linearly from learning_rate to it over the run,
+    # as CleanRL's PPO (anneal_lr, to 0) does; a fine-tune anneals over its own steps.
+    learning_rate_end: float | None = None
     n_epochs: int = 10  # SB3 default
     gae_lambda: float = 0.95  # SB3 default
     clip_range: float = 0.2  # SB3 default
@@ -31,6 +36,9 @@ class PPOConfig:
             value = getattr(self, name)
             if value is not None and not value > 0:
                 raise ToolkitError(f"{name} must be positive, got {value!r}")
+        if self.learning_rate_end is not None and not 0 <= self.learning_rate_end <= self.learning_rate:
+            bound = f"[0, learning_rate = {self.learning_rate}]"
+            raise ToolkitError(f"learning_rate_end must be in {bound}, got {self.learning_rate_end!r}")
 
     def with_overrides(self, values: dict[str, Any]) -> PPOConfig:
         """A copy with the fields in ``values`` (e.g. a ``--ppo`` JSON) replaced; unknown names are refused."""
@@ -54,7 +62,9 @@ class PPOConfig:
             "batch_size": self.batch_size,
             "gamma": self.gamma,
             "ent_coef": self.ent_coef,
-            "learning_rate": self.learning_rate,
+            "learning_rate": self.learning_rate
+            if self.learning_rate_end is None
+            else LinearSchedule(self.learning_rate, self.learning_rate_end, end_fraction=1.0),
             "n_epochs": self.n_epochs,
             "gae_lambda": self.gae_lambda,
             "clip_range": self.clip_range,
