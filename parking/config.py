@@ -168,6 +168,12 @@ class RewardConfig:
     # before the last decision that can still avoid a contact. A car centred in a 2.5 m slot beside a parked
     # NPV has 2.5 - 1.93 = 0.57 m to it (§4.2.1 slot, Audi e-tron width): ~0.04 x weight per decision in the slot.
     clearance_margin_m: float = 1.0
+    # What the distance and heading terms measure. "line_of_sight" = Table 4.11: the straight line to the
+    # target. "free_space_path" (not in the thesis): the shortest path through cells with half the car's
+    # width of clearance, and the bearing to a point guidance_lookahead_m ahead on it (parking.guidance).
+    guidance: Literal["line_of_sight", "free_space_path"] = "line_of_sight"
+    guidance_resolution_m: float = 0.5  # design choice: ~5 ms per episode; a free cell still fits a 2.5 m slot
+    guidance_lookahead_m: float = 2.0  # design choice: under half the car's 5.3 m turning radius
 
     def validate(self) -> None:
         """Refuse negative magnitudes (signs are applied by the env)."""
@@ -179,6 +185,11 @@ class RewardConfig:
             raise ParkingConfigError("reward.alignment_zero_error_deg must be > 0")
         if self.clearance_margin_m <= 0:
             raise ParkingConfigError("reward.clearance_margin_m must be > 0")
+        if self.guidance not in ("line_of_sight", "free_space_path"):
+            raise ParkingConfigError(
+                f"reward.guidance must be 'line_of_sight' or 'free_space_path', got {self.guidance!r}")
+        if self.guidance_resolution_m <= 0 or self.guidance_lookahead_m <= 0:
+            raise ParkingConfigError("reward.guidance_resolution_m and reward.guidance_lookahead_m must be > 0")
 
 
 @dataclass(frozen=True)

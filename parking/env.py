@@ -35,6 +35,7 @@ from gymnasium import spaces
 from parking.config import ParkingEnvConfig, check_phase, max_yaw_rate
 from parking.errors import ParkingConfigError
 from parking.geometry import axis_error, wrap_angle
+from parking.guidance import PathGuide
 from parking.layouts import Scenario, adjacent_slots, build_geometry, npv_corners, sample_scenario
 from parking.lidar import Lidar
 from parking.sim import ParkingSim
@@ -187,6 +188,12 @@ class ParkingEnv(gym.Env):
         self.target = t
         self._tx, self._ty, self._tyaw = t.cx, t.cy, t.yaw
         self._tc, self._ts = math.cos(t.yaw), math.sin(t.yaw)
+        rw = cfg.reward
+        self._guide = None
+        if rw.guidance == "free_space_path":
+            g = self.geometry
+            self._guide = PathGuide(npvs, g.width_m, g.height_m, (t.cx, t.cy), 0.5 * cfg.vehicle.width_m,
+                                    rw.guidance_resolution_m, rw.guidance_lookahead_m)
         m = self.rules.slot_margin_m
         self._half_len_lim = 0.5 * t.length + m
         self._half_wid_lim = 0.5 * t.width + m
@@ -274,6 +281,9 @@ class ParkingEnv(gym.Env):
         rw = cfg.reward
         dx, dy = self._tx - x, self._ty - y
         dist = math.hypot(dx, dy)
+        if self._guide is not None:
+            dist, ax, ay = self._guide.query(x, y)
+            dx, dy = ax - x, ay - y
         r_distance = -rw.distance_weight * min(dist / self._dist_scale, 1.0)
         if dist > rw.heading_min_distance_m:
             ang = abs(wrap_angle(math.atan2(dy, dx) - yaw))

@@ -1,0 +1,75 @@
+"""Free-space path guidance of the dense reward terms: detours round full rows, exact blocked cells."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import parking  # noqa: F401  (registers the envs)
+from parking.distance_field import DistanceField
+from parking.errors import ParkingConfigError
+from parking.guidance import _free_cells
+
+HOLD = np.array([0.0, 0.0, 1.0, -1.0], dtype=np.float32)  # full brake: the ego stays where it was placed
+# Slot 22 sits in the lower half of the middle double row (entered from y < 20); slots 30-44 are the upper
+# half (y 25-30). The ego waits in the upper aisle straight above slot 22, 15 m from its centre.
+TARGET, EGO = 22, (25.0, 37.5)
+UPPER_HALF_ROW = list(range(30, 45))
+
+
+def _guided(guidance: str = "free_space_path") -> gym.Env:
+    return gym.make("parking/Perpendicular-v0", observation_mode="ego_frame", overrides={"reward.guidance": guidance})
+
+
+def _bearing_deg(env: gym.Env) -> tuple[float, float]:
+    dist, ax, ay = env.unwrapped._guide.query(*EGO)
+    return dist, math.degrees(math.atan2(ay - EGO[1], ax - EGO[0]))
+
+
+def test_empty_row_path_is_the_straight_line():
+    env = _guided()
+    env.reset(seed=0, options={"target_index": TARGET, "npv_slots": [], "ego_pose": (*EGO, -math.pi / 2)})
+    dist, bearing = _bearing_deg(env)
+    assert dist == pytest.approx(15.0, abs=0.5)
+    assert bearing == pytest.approx(-90.0, abs=10.0)
+
+
+def test_full_row_forces_a_detour_and_the_heading_term_follows_it():
+    options = {"target_index": TARGET, "npv_slots": UPPER_HALF_ROW, "ego_pose": (*EGO, 0.0)}  # facing east
+    env = _guided()
+    env.reset(seed=0, options=options)
+    dist, bearing = _bearing_deg(env)
+    # Round the east end of the row (x > 43.75) and back west along the empty lower half: ~48 m, not 15.
+    assert 44.0 < dist < 52.0
+    assert -60.0 < bearing < 0.0  # east-south-east, towards the row's end, not south through the cars
+    guided = env.step(HOLD)[4]["reward_components"]
+    plain = _guided("line_of_sight")
+    plain.reset(seed=0, options=options)
+    straight = plain.step(HOLD)[4]["reward_components"]
+    assert straight["heading"] == pytest.approx(-0.1 * 90 / 180, abs=2e-3)  # the thesis: 90° off the target
+    assert guided["heading"] == pytest.approx(-0.1 * abs(bearing) / 180, abs=2e-3)
+    assert guided["distance"] < straight["distance"]  # the detour is the longer way
+
+
+@pytest.mark.parametrize("layout", ["Perpendicular", "Skewed", "Parallel"])
+def test_blocked_cells_match_the_exact_clearance_field(layout):
+    env = gym.make(f"parking/{layout}-v0", observation_mode="ego_frame")
+    geometry = env.unwrapped.geometry
+    res, clearance = 0.5, 0.965
+    nx, ny = math.ceil(geometry.width_m / res), math.ceil(geometry.height_m / res)
+    for seed in range(5):
+        env.reset(seed=seed, options={"n_npvs": 20 if layout != "Parallel" else 2})
+        polys = env.unwrapped.npv_polygons
+        exact = DistanceField(polys, geometry.width_m, geometry.height_m, res, cap_m=2.0).grid >= clearance
+        fast = _free_cells(polys, geometry.width_m, geometry.height_m, nx, ny, res, clearance)
+        assert (exact == fast).all()
+        assert (~fast).sum() > (~_free_cells(polys[:0], geometry.width_m, geometry.height_m, nx, ny, res,
+                                             clearance)).sum()  # the cars block cells beyond the walls'
+
+
+def test_unknown_guidance_is_refused():
+    with pytest.raises(ParkingConfigError, match="reward.guidance must be 'line_of_sight' or 'free_space_path'"):
+        _guided("shortest")
