@@ -120,6 +120,10 @@ class ObservationConfig:
     # success (a 4.90 m car in a 5 m slot, plus rules.slot_margin_m) is ±0.006 of the input; this channel
     # resolves it 50/near_target_m times finer.
     near_target_m: float = 0.0
+    # Not in the thesis: append the route, as a parking assistant's map would give it: the point
+    # reward.guidance_lookahead_m ahead on the shortest free-space path (parking.guidance), in the frame of
+    # ``mode`` over that lookahead plus a cell, and the path's length over the lot size (+3 per frame).
+    path_ahead: bool = False
 
     def validate(self) -> None:
         """Refuse an unknown mode or an impossible size."""

@@ -10,7 +10,8 @@ velocity (x, y) / v_max, acceleration (x, y) / a_brake, yaw rate / max yaw rate 
 vectors by ego-frame ones and adds the slot's axis relative to the ego heading (70 per frame, 350 total).
 ``obs.lot_pose`` (either mode) appends the ego's pose in the lot: x, y about the centre / half size, cos/sin
 of the heading (+4 per frame); ``obs.near_target_m`` > 0 appends the target offset x, y once more, in metres
-over that size (+2 per frame: a fine-resolution copy for the last metres into the slot).
+over that size (+2 per frame: a fine-resolution copy for the last metres into the slot); ``obs.path_ahead``
+appends the point a few metres ahead on the free-space path to the target (x, y) and the path's length (+3).
 
 Reward (Table 4.11), every component in ``info["reward_components"]`` each step: distance and heading in
 [-0.1, 0] (dense), collision (-phase penalty on each decision with a contact), goal (15, or 0 on a misaligned
@@ -96,7 +97,7 @@ class ParkingEnv(gym.Env):
         self._lot_pose = cfg.obs.lot_pose
         self._near_target = cfg.obs.near_target_m > 0
         per_frame = (self._n_rays + (9 if self._ego_frame else 7) + (4 if self._lot_pose else 0)
-                     + (2 if self._near_target else 0))
+                     + (2 if self._near_target else 0) + (3 if cfg.obs.path_ahead else 0))
         self._frames = np.zeros((cfg.obs.n_stack, per_frame), dtype=np.float32)
         self.observation_space = spaces.Box(-1.0, 1.0, shape=(cfg.obs.n_stack * per_frame,), dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
@@ -109,6 +110,7 @@ class ParkingEnv(gym.Env):
         self._inv_range = 1.0 / cfg.lidar.range_m
         self._lot_half = (0.5 * self.geometry.width_m, 0.5 * self.geometry.height_m)  # obs.lot_pose
         self._near_gain = self._pos_scale / cfg.obs.near_target_m if self._near_target else 0.0
+        self._ahead_scale = cfg.reward.guidance_lookahead_m + cfg.reward.guidance_resolution_m  # obs.path_ahead
         # Distance from the lidar (the body's centre) to the ego's outline along each ray.
         ang = self.lidar.angles
         with np.errstate(divide="ignore"):
@@ -190,7 +192,7 @@ class ParkingEnv(gym.Env):
         self._tc, self._ts = math.cos(t.yaw), math.sin(t.yaw)
         rw = cfg.reward
         self._guide = None
-        if rw.guidance == "free_space_path":
+        if rw.guidance == "free_space_path" or cfg.obs.path_ahead:
             g = self.geometry
             self._guide = PathGuide(npvs, g.width_m, g.height_m, (t.cx, t.cy), 0.5 * cfg.vehicle.width_m,
                                     rw.guidance_resolution_m, rw.guidance_lookahead_m)
@@ -281,7 +283,7 @@ class ParkingEnv(gym.Env):
         rw = cfg.reward
         dx, dy = self._tx - x, self._ty - y
         dist = math.hypot(dx, dy)
-        if self._guide is not None:
+        if self._guide is not None and rw.guidance == "free_space_path":
             dist, ax, ay = self._guide.query(x, y)
             dx, dy = ax - x, ay - y
         r_distance = -rw.distance_weight * min(dist / self._dist_scale, 1.0)
@@ -433,6 +435,13 @@ class ParkingEnv(gym.Env):
             tail += ((x - hw) / hw, (y - hh) / hh, math.cos(yaw), math.sin(yaw))
         if self._near_target:
             tail += (tail[0] * self._near_gain, tail[1] * self._near_gain)
+        if self._guide is not None and self.config.obs.path_ahead:
+            length, px, py = self._guide.query(x, y)
+            px, py = (px - x) / self._ahead_scale, (py - y) / self._ahead_scale
+            if self._ego_frame:
+                c, s = math.cos(yaw), math.sin(yaw)
+                px, py = c * px + s * py, -s * px + c * py
+            tail += (px, py, length / ps)
         n = self._n_rays
         np.multiply(lidar, self._inv_range, out=row[:n], casting="unsafe")  # lidar is within [0, range]
         row[n:] = [-1.0 if v < -1.0 else (1.0 if v > 1.0 else v) for v in tail]

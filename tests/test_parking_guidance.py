@@ -7,6 +7,7 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
+from gymnasium.utils.env_checker import check_env
 
 import parking  # noqa: F401  (registers the envs)
 from parking.distance_field import DistanceField
@@ -73,3 +74,20 @@ def test_blocked_cells_match_the_exact_clearance_field(layout):
 def test_unknown_guidance_is_refused():
     with pytest.raises(ParkingConfigError, match="reward.guidance must be 'line_of_sight' or 'free_space_path'"):
         _guided("shortest")
+
+
+def test_path_ahead_observation_gives_the_route_in_the_ego_frame():
+    env = gym.make("parking/Perpendicular-v0", observation_mode="ego_frame", overrides={"obs.path_ahead": True})
+    assert env.observation_space.shape == (5 * (70 + 3),)
+    options = {"target_index": TARGET, "npv_slots": UPPER_HALF_ROW, "ego_pose": (*EGO, math.pi / 2)}  # facing north
+    obs, _ = env.reset(seed=0, options=options)
+    ahead_x, ahead_y, length = obs[-3:]
+    # The route leads east-south-east: behind-right of a car facing north, so x < 0 (behind), y < 0 (right).
+    dist, bearing = _bearing_deg(env)
+    rel = math.radians(bearing) - math.pi / 2
+    hop = math.dist(EGO, env.unwrapped._guide.query(*EGO)[1:])
+    assert (ahead_x, ahead_y) == pytest.approx((hop * math.cos(rel) / 2.5, hop * math.sin(rel) / 2.5), abs=1e-5)
+    assert ahead_x < 0 and ahead_y < 0
+    assert length == pytest.approx(dist / 50.0, abs=1e-6)
+    assert env.unwrapped.config.reward.guidance == "line_of_sight"  # the reward is still the thesis's
+    check_env(env.unwrapped)
