@@ -133,12 +133,12 @@ toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_t
 # 2M steps from the 10M agent, continued to 4M in a copy; 4M from the 6M agent, which keeps the recipe within
 # the 10M-step budget; skewed and parallel fine-tuned 1M steps from the 10M + 2M dense agent.
 ft="$out/perpendicular-finetuned-egoframe-64x64-10kmh-terminal-lidar10"
-finetune_perpendicular() {  # FROM_RUN CONFIG STEPS OUT [TRAINING_SEED]
+finetune_perpendicular() {  # FROM_RUN CONFIG STEPS OUT [TRAINING_SEED [MORE_OPTIONS...]]
     toolkit parking --layout perpendicular "${common[@]}" --config "$out/$2.json" --timesteps "$3" \
-        --from-model "$1/seed0/model.zip" --seed "${5:-0}" --eval-layouts perpendicular --out "$4" --resume
+        --from-model "$1/seed0/model.zip" --seed "${5:-0}" --eval-layouts perpendicular --out "$4" --resume "${@:6}"
 }
-evaluate_in_standard_lots() {  # RUN EVAL_LAYOUTS [TRAINING_SEED]
-    toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10.json" \
+evaluate_in_standard_lots() {  # RUN EVAL_LAYOUTS [TRAINING_SEED [CONFIG]]
+    toolkit parking --layout perpendicular "${common[@]}" --config "$out/${4:-low_speed_terminal_lidar10}.json" \
         --model "$1/seed${3:-0}/model.zip" --eval-layouts "$2" --out "$1-eval"
 }
 finetune_perpendicular "$lidar10-10M" low_speed_terminal_lidar10 2000000 "$ft-10M-control"
@@ -162,4 +162,26 @@ for seed in 1 2; do
     evaluate_in_standard_lots "$ft-6M-dense-seed$seed" perpendicular "$seed"
 done
 finetune_lidar10 "$ft-10M-dense" lidar10-10M-dense
+# 2026-12-17, third session (trained under runs/, then moved here). The learning rate annealed linearly to 0
+# over a fine-tune (ppo_anneal_lr.json, CleanRL's anneal_lr): from the 10M + 2M dense agent, and from the 6M agent.
+anneal=(--ppo "$out/ppo_anneal_lr.json")
+finetune_perpendicular "$ft-10M-dense" low_speed_terminal_lidar10_dense 2000000 "$ft-10M-dense-anneal" 0 "${anneal[@]}"
+evaluate_in_standard_lots "$ft-10M-dense-anneal" all
+finetune_perpendicular "$lidar10-6M" low_speed_terminal_lidar10_dense 4000000 "$ft-6M-dense-anneal" 0 "${anneal[@]}"
+evaluate_in_standard_lots "$ft-6M-dense-anneal" perpendicular
+# The dense and heading terms along the free-space path to the target (reward.guidance), reward only.
+finetune_perpendicular "$ft-10M-dense" low_speed_terminal_lidar10_dense_path 2000000 "$ft-10M-dense-path"
+evaluate_in_standard_lots "$ft-10M-dense-path" perpendicular
+# The route in the observation too (obs.path_ahead), from scratch: seed 0 for 10M steps (its 4M and 6M
+# checkpoints evaluated on perpendicular), seed 1 for 2M.
+path="$lidar10-path"
+toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_path.json" \
+    --timesteps 10000000 --eval-layouts all --out "$path" --resume
+for steps in 4000000 6000000; do
+    toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_path.json" \
+        --model "$path/seed0/checkpoints/ppo_${steps}_steps.zip" --eval-layouts perpendicular \
+        --out "$path-$((steps / 1000000))M-eval"
+done
+toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_path.json" \
+    --timesteps 2000000 --seed 1 --eval-layouts perpendicular --out "$path-seed1"
 toolkit report parking
