@@ -167,6 +167,9 @@ finetune_lidar10 "$ft-10M-dense" lidar10-10M-dense
 anneal=(--ppo "$out/ppo_anneal_lr.json")
 finetune_perpendicular "$ft-10M-dense" low_speed_terminal_lidar10_dense 2000000 "$ft-10M-dense-anneal" 0 "${anneal[@]}"
 evaluate_in_standard_lots "$ft-10M-dense-anneal" all
+toolkit parking --layout parallel "${common[@]}" --config "$out/low_speed_terminal_lidar10.json" --timesteps 1000000 \
+    --from-model "$ft-10M-dense-anneal/seed0/model.zip" \
+    --out "$out/parallel-finetuned-egoframe-64x64-10kmh-terminal-lidar10-10M-dense-anneal"
 finetune_perpendicular "$lidar10-6M" low_speed_terminal_lidar10_dense 4000000 "$ft-6M-dense-anneal" 0 "${anneal[@]}"
 evaluate_in_standard_lots "$ft-6M-dense-anneal" perpendicular
 # The dense and heading terms along the free-space path to the target (reward.guidance), reward only.
