@@ -1,10 +1,11 @@
-"""Distance and direction to the target along the shortest path a car fits through (``reward.guidance``).
+"""The route to the target: the shortest path a car fits through (``reward.guidance``, ``obs.path_ahead``).
 
 Table 4.11's dense terms measure the straight line to the target: the heading term pays, every decision,
 for pointing at the target. Across a parking row that line runs through parked cars, and the best agents
 here collide mostly there, crossing the rows (``parking/README.md``). With ``"free_space_path"`` the same
 two terms use the shortest path through free space instead: its length, and the bearing to a point a few
 metres ahead on it, so driving round a full row along the aisle is not charged as pointing away.
+``obs.path_ahead`` shows the agent that point and the path's length, as a parking assistant's map would.
 
 The path is an 8-connected Dijkstra from the target over grid cells whose clearance to walls and parked
 cars is at least half the car's width (a car centred there fits sideways), computed once per episode.
@@ -74,7 +75,6 @@ class PathGuide:
     def __init__(self, npv_polygons: np.ndarray, width: float, height: float, target_xy: tuple[float, float],
                  clearance_m: float, resolution_m: float, lookahead_m: float) -> None:
         self.res = resolution_m
-        self.target = target_xy
         nx, ny = int(math.ceil(width / resolution_m)), int(math.ceil(height / resolution_m))
         self.nx, self.ny = nx, ny
         free = _free_cells(npv_polygons, width, height, nx, ny, resolution_m, clearance_m)
