@@ -187,4 +187,15 @@ for steps in 4000000 6000000; do
 done
 toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_path.json" \
     --timesteps 2000000 --seed 1 --eval-layouts perpendicular --out "$path-seed1"
+# Skewed and parallel fine-tuned 1M steps from its 10M agent; its 6M checkpoint + 4M steps in dense lots with the
+# annealed learning rate (the 10M-step budget), evaluated again in the standard lots.
+for layout in skewed parallel; do
+    toolkit parking --layout "$layout" "${common[@]}" --config "$out/low_speed_terminal_lidar10_path.json" \
+        --timesteps 1000000 --from-model "$path/seed0/model.zip" \
+        --out "$out/$layout-finetuned-egoframe-64x64-10kmh-terminal-lidar10-path"
+done
+toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_path_dense.json" \
+    "${anneal[@]}" --timesteps 4000000 --from-model "$path/seed0/checkpoints/ppo_6000000_steps.zip" \
+    --eval-layouts perpendicular --out "$ft-path-6M-dense-anneal" --resume
+evaluate_in_standard_lots "$ft-path-6M-dense-anneal" all 0 low_speed_terminal_lidar10_path
 toolkit report parking
