@@ -198,11 +198,7 @@ toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_t
     "${anneal[@]}" --timesteps 4000000 --from-model "$path/seed0/checkpoints/ppo_6000000_steps.zip" \
     --eval-layouts perpendicular --out "$ft-path-6M-dense-anneal" --resume
 evaluate_in_standard_lots "$ft-path-6M-dense-anneal" all 0 low_speed_terminal_lidar10_path
-# That agent: 2M more annealed steps in dense lots (12M in all), and skewed and parallel fine-tuned 1M steps from it.
-toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_path_dense.json" \
-    "${anneal[@]}" --timesteps 2000000 --from-model "$ft-path-6M-dense-anneal/seed0/model.zip" \
-    --eval-layouts perpendicular --out "$ft-path-6M-dense-anneal-12M" --resume
-evaluate_in_standard_lots "$ft-path-6M-dense-anneal-12M" perpendicular 0 low_speed_terminal_lidar10_path
+# Skewed and parallel fine-tuned 1M steps from that agent.
 for layout in skewed parallel; do
     toolkit parking --layout "$layout" "${common[@]}" --config "$out/low_speed_terminal_lidar10_path.json" \
         --timesteps 1000000 --from-model "$ft-path-6M-dense-anneal/seed0/model.zip" \
