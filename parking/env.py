@@ -96,8 +96,10 @@ class ParkingEnv(gym.Env):
         self._ego_frame = cfg.obs.mode == "ego_frame"
         self._lot_pose = cfg.obs.lot_pose
         self._near_target = cfg.obs.near_target_m > 0
+        self._path_ahead = cfg.obs.path_ahead
+        self._path_reward = cfg.reward.guidance == "free_space_path"
         per_frame = (self._n_rays + (9 if self._ego_frame else 7) + (4 if self._lot_pose else 0)
-                     + (2 if self._near_target else 0) + (3 if cfg.obs.path_ahead else 0))
+                     + (2 if self._near_target else 0) + (3 if self._path_ahead else 0))
         self._frames = np.zeros((cfg.obs.n_stack, per_frame), dtype=np.float32)
         self.observation_space = spaces.Box(-1.0, 1.0, shape=(cfg.obs.n_stack * per_frame,), dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
@@ -192,7 +194,7 @@ class ParkingEnv(gym.Env):
         self._tc, self._ts = math.cos(t.yaw), math.sin(t.yaw)
         rw = cfg.reward
         self._guide = None
-        if rw.guidance == "free_space_path" or cfg.obs.path_ahead:
+        if self._path_reward or self._path_ahead:
             g = self.geometry
             self._guide = PathGuide(npvs, g.width_m, g.height_m, (t.cx, t.cy), 0.5 * cfg.vehicle.width_m,
                                     rw.guidance_resolution_m, rw.guidance_lookahead_m)
@@ -283,7 +285,7 @@ class ParkingEnv(gym.Env):
         rw = cfg.reward
         dx, dy = self._tx - x, self._ty - y
         dist = math.hypot(dx, dy)
-        if self._guide is not None and rw.guidance == "free_space_path":
+        if self._path_reward:
             dist, ax, ay = self._guide.query(x, y)
             dx, dy = ax - x, ay - y
         r_distance = -rw.distance_weight * min(dist / self._dist_scale, 1.0)
@@ -435,7 +437,7 @@ class ParkingEnv(gym.Env):
             tail += ((x - hw) / hw, (y - hh) / hh, math.cos(yaw), math.sin(yaw))
         if self._near_target:
             tail += (tail[0] * self._near_gain, tail[1] * self._near_gain)
-        if self._guide is not None and self.config.obs.path_ahead:
+        if self._path_ahead:
             length, px, py = self._guide.query(x, y)
             px, py = (px - x) / self._ahead_scale, (py - y) / self._ahead_scale
             if self._ego_frame:

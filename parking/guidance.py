@@ -41,6 +41,22 @@ def _grid_edges(nx: int, ny: int, res: float) -> tuple[np.ndarray, np.ndarray, n
     return r[order], c[order], w[order]
 
 
+def grid_dijkstra(free: np.ndarray, source: tuple[int, int], res: float) -> tuple[np.ndarray, np.ndarray]:
+    """8-connected path lengths [m] from ``source`` through the ``free`` cells of an (nx, ny) grid.
+
+    Returns the flat arrays of lengths (inf where unreachable) and of each cell's predecessor towards the
+    source (negative at the source and where unreachable). ``source`` counts as free.
+    """
+    nx, ny = free.shape
+    flat = free.ravel().copy()
+    flat[source[0] * ny + source[1]] = True
+    rows, cols, weights = _grid_edges(nx, ny, res)
+    keep = flat[rows] & flat[cols]
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(rows[keep], minlength=nx * ny))])
+    graph = csr_matrix((weights[keep], cols[keep], indptr), shape=(nx * ny, nx * ny))
+    return dijkstra(graph, directed=True, indices=source[0] * ny + source[1], return_predecessors=True)
+
+
 def _free_cells(npv_polygons: np.ndarray, width: float, height: float, nx: int, ny: int, res: float,
                 clearance_m: float) -> np.ndarray:
     """Cells whose centre is at least ``clearance_m`` from the walls and from every parked car's rectangle."""
@@ -80,14 +96,7 @@ class PathGuide:
         free = _free_cells(npv_polygons, width, height, nx, ny, resolution_m, clearance_m)
         ti = min(max(int(target_xy[0] / resolution_m), 0), nx - 1)
         tj = min(max(int(target_xy[1] / resolution_m), 0), ny - 1)
-        free[ti, tj] = True
-        idx = np.arange(nx * ny).reshape(nx, ny)
-        rows, cols, weights = _grid_edges(nx, ny, resolution_m)
-        flat = free.ravel()
-        keep = flat[rows] & flat[cols]
-        indptr = np.concatenate([[0], np.cumsum(np.bincount(rows[keep], minlength=nx * ny))])
-        graph = csr_matrix((weights[keep], cols[keep], indptr), shape=(nx * ny, nx * ny))
-        dist, pred = dijkstra(graph, directed=True, indices=int(idx[ti, tj]), return_predecessors=True)
+        dist, pred = grid_dijkstra(free, (ti, tj), resolution_m)
         reachable = np.isfinite(dist)
         # The cell ``lookahead_m`` further along the path (the target's cell once the path is shorter).
         ahead = np.arange(nx * ny)
@@ -95,13 +104,12 @@ class PathGuide:
             nxt = pred[ahead]
             ahead = np.where(nxt >= 0, nxt, ahead)
         centres = (np.stack(np.unravel_index(ahead, (nx, ny)), axis=-1) + 0.5) * resolution_m
-        centres[ahead == idx[ti, tj]] = target_xy
+        centres[ahead == ti * ny + tj] = target_xy
         # Cells off the free space (the ego's centre closer than half its width to a car or wall, or an
         # enclosed pocket) take their nearest reachable cell's values, plus the straight step to it.
-        _, (ni, nj) = ndimage.distance_transform_edt(~reachable.reshape(nx, ny), return_indices=True)
+        step, (ni, nj) = ndimage.distance_transform_edt(~reachable.reshape(nx, ny), return_indices=True)
         nearest = (ni * ny + nj).ravel()
-        step = np.hypot(ni.ravel() - idx.ravel() // ny, nj.ravel() - idx.ravel() % ny) * resolution_m
-        self.distance = (dist[nearest] + step).reshape(nx, ny)
+        self.distance = dist[nearest].reshape(nx, ny) + step * resolution_m
         self.ahead = centres[nearest].reshape(nx, ny, 2)
 
     def query(self, x: float, y: float) -> tuple[float, float, float]:

@@ -29,6 +29,7 @@ import numpy as np
 from parking.config import VehicleConfig
 from parking.distance_field import DistanceField
 from parking.geometry import wrap_angle
+from parking.guidance import grid_dijkstra
 from parking.planning.reeds_shepp import RSPath, integrate, shortest_paths
 
 
@@ -123,23 +124,10 @@ class HybridAStarPlanner:
         ys = (np.arange(ny) + 0.5) * res
         gx, gy = np.meshgrid(xs, ys, indexing="ij")
         free = field_.lookup(np.stack([gx, gy], axis=2)) > 0.5 * self.vehicle.width_m * 0.8
-        dist = np.full((nx, ny), np.inf)
         sx = min(max(int(goal_xy[0] / res), 0), nx - 1)
         sy = min(max(int(goal_xy[1] / res), 0), ny - 1)
-        free[sx, sy] = True
-        dist[sx, sy] = 0.0
-        heap = [(0.0, sx, sy)]
-        moves = [(dx, dy, res * math.hypot(dx, dy)) for dx in (-1, 0, 1) for dy in (-1, 0, 1) if dx or dy]
-        while heap:
-            d, i, j = heapq.heappop(heap)
-            if d > dist[i, j]:
-                continue
-            for dx, dy, w in moves:
-                a, b = i + dx, j + dy
-                if 0 <= a < nx and 0 <= b < ny and free[a, b] and d + w < dist[a, b]:
-                    dist[a, b] = d + w
-                    heapq.heappush(heap, (d + w, a, b))
-        return dist, res
+        dist, _ = grid_dijkstra(free, (sx, sy), res)
+        return dist.reshape(nx, ny), res
 
     # --------------------------------------------------------------------------------------------- search
     def plan(self, env: Any) -> PlannedPath:
