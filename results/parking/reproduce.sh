@@ -204,4 +204,15 @@ for layout in skewed parallel; do
         --timesteps 1000000 --from-model "$ft-path-6M-dense-anneal/seed0/model.zip" \
         --out "$out/$layout-finetuned-egoframe-64x64-10kmh-terminal-lidar10-path-6M-dense-anneal"
 done
+# 2026-12-17, fourth session: the 84.8% recipe (route, 6M from scratch + 4M dense annealed) on training seeds 1
+# and 2. Seed 1's 6M resumed the 2M run above (its checkpoints copied into the new folder); --resume with no
+# checkpoint trains from scratch, so the same command reproduces it.
+for seed in 1 2; do
+    toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_path.json" \
+        --timesteps 6000000 --seed "$seed" --eval-layouts perpendicular --out "$path-seed$seed-6M" --resume
+    toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_path_dense.json" \
+        "${anneal[@]}" --timesteps 4000000 --from-model "$path-seed$seed-6M/seed$seed/model.zip" --seed "$seed" \
+        --eval-layouts perpendicular --out "$ft-path-6M-dense-anneal-seed$seed" --resume
+    evaluate_in_standard_lots "$ft-path-6M-dense-anneal-seed$seed" all "$seed" low_speed_terminal_lidar10_path
+done
 toolkit report parking
