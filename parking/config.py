@@ -178,6 +178,12 @@ class RewardConfig:
     guidance: Literal["line_of_sight", "free_space_path"] = "line_of_sight"
     guidance_resolution_m: float = 0.5  # design choice: ~5 ms per episode; a free cell still fits a 2.5 m slot
     guidance_lookahead_m: float = 2.0  # design choice: under half the car's 5.3 m turning radius
+    # Not in the thesis, 0 = off: the route's cost per metre through a cell with less than
+    # guidance_narrow_margin_m to spare beyond half the car's width rises to 1 + this weight (parking.guidance),
+    # so it crosses a row through a one-slot gap (0.57 m to spare at its centre line: 2 slots of 2.5 m minus the
+    # 1.93 m car, halved, minus its half width) only where that saves several times the gap's length.
+    guidance_narrow_weight: float = 0.0
+    guidance_narrow_margin_m: float = 1.0  # design choice: the clearance_margin_m of the clearance term
 
     def validate(self) -> None:
         """Refuse negative magnitudes (signs are applied by the env)."""
@@ -192,8 +198,9 @@ class RewardConfig:
         if self.guidance not in ("line_of_sight", "free_space_path"):
             raise ParkingConfigError(
                 f"reward.guidance must be 'line_of_sight' or 'free_space_path', got {self.guidance!r}")
-        if self.guidance_resolution_m <= 0 or self.guidance_lookahead_m <= 0:
-            raise ParkingConfigError("reward.guidance_resolution_m and reward.guidance_lookahead_m must be > 0")
+        if self.guidance_resolution_m <= 0 or self.guidance_lookahead_m <= 0 or self.guidance_narrow_margin_m <= 0:
+            raise ParkingConfigError("reward.guidance_resolution_m, reward.guidance_lookahead_m and "
+                                     "reward.guidance_narrow_margin_m must be > 0")
 
 
 @dataclass(frozen=True)

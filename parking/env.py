@@ -197,7 +197,8 @@ class ParkingEnv(gym.Env):
         if self._path_reward or self._path_ahead:
             g = self.geometry
             self._guide = PathGuide(npvs, g.width_m, g.height_m, (t.cx, t.cy), 0.5 * cfg.vehicle.width_m,
-                                    rw.guidance_resolution_m, rw.guidance_lookahead_m)
+                                    rw.guidance_resolution_m, rw.guidance_lookahead_m,
+                                    rw.guidance_narrow_weight, rw.guidance_narrow_margin_m)
         m = self.rules.slot_margin_m
         self._half_len_lim = 0.5 * t.length + m
         self._half_wid_lim = 0.5 * t.width + m

@@ -12,7 +12,7 @@ from gymnasium.utils.env_checker import check_env
 import parking  # noqa: F401  (registers the envs)
 from parking.distance_field import DistanceField
 from parking.errors import ParkingConfigError
-from parking.guidance import _free_cells
+from parking.guidance import _free_cells, _tree_lengths, grid_dijkstra
 
 HOLD = np.array([0.0, 0.0, 1.0, -1.0], dtype=np.float32)  # full brake: the ego stays where it was placed
 # Slot 22 sits in the lower half of the middle double row (entered from y < 20); slots 30-44 are the upper
@@ -69,6 +69,39 @@ def test_blocked_cells_match_the_exact_clearance_field(layout):
         assert (exact == fast).all()
         assert (~fast).sum() > (~_free_cells(polys[:0], geometry.width_m, geometry.height_m, nx, ny, res,
                                              clearance)).sum()  # the cars block cells beyond the walls'
+
+
+def test_narrow_weight_takes_the_aisle_round_a_one_slot_gap():
+    # The upper half row is full but for the slot back to back with the target: a one-slot gap, 0.57 m to
+    # spare on each side of the car. The shortest route squeezes through it; the weighted one goes round.
+    options = {"target_index": TARGET, "npv_slots": [s for s in UPPER_HALF_ROW if s != TARGET + 15],
+               "ego_pose": (*EGO, 0.0)}
+    routes = {}
+    for weight in (0.0, 20.0):
+        env = gym.make("parking/Perpendicular-v0", observation_mode="ego_frame",
+                       overrides={"reward.guidance": "free_space_path", "reward.guidance_narrow_weight": weight})
+        env.reset(seed=0, options=options)
+        routes[weight] = _bearing_deg(env)
+    assert routes[0.0][0] == pytest.approx(15.0, abs=0.5)
+    assert routes[0.0][1] == pytest.approx(-90.0, abs=10.0)
+    assert 44.0 < routes[20.0][0] < 52.0  # metres along the detour, as round the full row, not its cost
+    assert -60.0 < routes[20.0][1] < 0.0
+
+
+def test_route_lengths_along_the_tree_equal_dijkstra_lengths():
+    env = gym.make("parking/Perpendicular-v0", observation_mode="ego_frame")
+    env.reset(seed=3, options={"n_npvs": 20})
+    polys = env.unwrapped.npv_polygons
+    free = _free_cells(polys, 50.0, 50.0, 100, 100, 0.5, 0.965)
+    dist, pred = grid_dijkstra(free, (50, 45), 0.5)
+    reachable = np.isfinite(dist)
+    assert reachable.sum() > 5000
+    assert _tree_lengths(pred, 100, 100, 0.5)[reachable] == pytest.approx(dist[reachable], abs=1e-9)
+
+
+def test_bad_narrow_margin_is_refused():
+    with pytest.raises(ParkingConfigError, match="guidance_narrow_margin_m must be > 0"):
+        gym.make("parking/Perpendicular-v0", overrides={"reward.guidance_narrow_margin_m": 0.0})
 
 
 def test_unknown_guidance_is_refused():
