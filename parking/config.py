@@ -181,7 +181,8 @@ class RewardConfig:
     # Not in the thesis, 0 = off: the route's cost per metre through a cell with less than
     # guidance_narrow_margin_m to spare beyond half the car's width rises to 1 + this weight (parking.guidance),
     # so it crosses a row through a one-slot gap (0.57 m to spare at its centre line: 2 slots of 2.5 m minus the
-    # 1.93 m car, halved, minus its half width) only where that saves several times the gap's length.
+    # 1.93 m car, halved, minus its half width) only where going round is far longer (weight 20: 15 m through
+    # a gap cost 108 m against a 51 m detour, parking/README.md).
     guidance_narrow_weight: float = 0.0
     guidance_narrow_margin_m: float = 1.0  # design choice: the clearance_margin_m of the clearance term
 
