@@ -70,6 +70,26 @@ def test_smoke_training_gives_a_loadable_model_and_tables(tmp_path):
     assert "sampled from the policy" in (sampled / "table.md").read_text()
 
 
+def test_a_moved_run_folder_resumes_and_a_chunk_of_another_model_is_refused(tmp_path, monkeypatch, capsys):
+    args = ["parking", "--timesteps", "1024", "--net", "16,16", "--n-envs", "2", "--no-progress"]
+    monkeypatch.chdir(tmp_path)
+    assert main([*args, "--eval-episodes", "2", "--out", "runs/p"]) == 0
+    trained = (tmp_path / "runs" / "p" / "seed0" / "train.json").read_text()
+    shutil.move("runs/p", "moved")  # as runs trained in runs/ are moved under results/
+    assert main([*args, "--eval-episodes", "3", "--out", "moved"]) == 0
+    log = pd.read_csv(tmp_path / "moved" / "seed0" / "eval" / "perpendicular" / "chunk000" / "episodes.csv")
+    assert log["seed"].is_unique and len(log) == 3  # resumed: two old episodes, one new, none twice
+    assert log["model_id"].tolist() == ["runs/p/seed0/model.zip"] * 2 + ["moved/seed0/model.zip"]
+    assert (tmp_path / "moved" / "seed0" / "train.json").read_text() == trained  # not trained again
+    other = tmp_path / "other.zip"
+    assert main([*args, "--seed", "1", "--eval-episodes", "0", "--out", "b"]) == 0
+    shutil.copy(tmp_path / "b" / "seed1" / "model.zip", other)
+    capsys.readouterr()
+    assert main(["parking", "--model", str(other), "--eval-episodes", "4", "--out", "moved", "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "holds episodes of another model" in err and len(err.splitlines()) == 1
+
+
 @pytest.mark.parametrize(
     "args, message",
     [

@@ -184,6 +184,16 @@ def test_runs_differing_in_constants_share_a_folder(tmp_path):
     assert table.groupby("style").size().to_dict() == {"aggressive": 4, "comfort": 4}
 
 
+def test_constants_outside_the_resume_key_do_not_make_episodes_new(tmp_path):
+    record(tmp_path, make_env(), n=3, constants={"style": "comfort", "model_id": "runs/a.zip"})
+    rows = record(tmp_path, make_env(), n=4, constants={"style": "comfort", "model_id": "results/a.zip"},
+                  resume_key=["style"])
+    assert [(r["seed"], r["model_id"]) for r in rows] == [(3, "results/a.zip")]
+    assert read_episodes(tmp_path)["seed"].tolist() == [0, 1, 2, 3]
+    with pytest.raises(ToolkitError, match=r"resume_key \['model'\] are not constant columns"):
+        record(tmp_path, make_env(), n=4, constants={"style": "comfort"}, resume_key=["model"])
+
+
 def test_env_error_is_reported_and_run_goes_on(tmp_path, caplog):
     built = []
 

@@ -20,7 +20,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -53,12 +53,15 @@ def record_episodes(
     run_dir: str | os.PathLike[str] | None = None,
     constants: Mapping[str, Scalar] | None = None,
     max_steps: int | None = None,
+    resume_key: Sequence[str] | None = None,
 ) -> Iterator[RecordedRow]:
     """Yield one row per newly recorded episode (seeds ``base_seed .. base_seed + n_episodes - 1``).
 
     ``env`` is a built gymnasium env (caller closes it) or a zero-argument factory (the recorder builds,
     rebuilds after a simulator error, and closes it). ``constants`` are columns copied into every row
-    (e.g. ``style``, ``model_id``, ``training_seed``) and, with the seed, identify an episode on resume.
+    (e.g. ``style``, ``model_id``, ``training_seed``) and, with the seed, identify an episode on resume;
+    ``resume_key`` names the constants that do (default: all), so a column such as a file path that may
+    change between runs of the same episodes can be recorded without making them look new.
     A log with other columns is refused, unless it already holds every requested episode (nothing to add).
     ``max_steps`` caps an episode's length for envs without a time limit. Nothing runs until the
     iterator is consumed, e.g. ``rows = list(record_episodes(...))``; the arguments are checked at once.
@@ -84,10 +87,13 @@ def record_episodes(
             raise ToolkitError(
                 f"constant column {name!r} must be a str/int/float/bool, not {type(value).__name__}"
             )
+    key = constants if resume_key is None else {name: constants[name] for name in resume_key if name in constants}
+    if resume_key is not None and len(key) != len(resume_key):
+        raise ToolkitError(f"resume_key {sorted(set(resume_key) - set(constants))} are not constant columns")
     columns = (*constants, *RECORDER_COLUMNS, *metrics.columns, ERROR_COLUMN)
     log = EpisodeLog(run_dir, columns) if run_dir is not None else None
     seeds = range(base_seed, base_seed + n_episodes)
-    todo = _pending(log, constants, seeds) if log is not None else list(seeds)
+    todo = _pending(log, key, seeds) if log is not None else list(seeds)
     if log is not None and todo:
         log.check()
     return _record(env, policy, metrics, seeds, todo, base_seed, log, constants, max_steps)

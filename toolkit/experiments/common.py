@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import shutil
 from collections.abc import Mapping, Sequence
@@ -12,9 +13,11 @@ import pandas as pd
 
 from toolkit.errors import ToolkitError
 from toolkit.evaluation import EpisodeMetrics, read_episodes, record_episodes, sb3_policy
+from toolkit.evaluation.episode_log import EPISODES_FILE
 from toolkit.runinfo import utc_now
 
 EVAL_CHUNK = 100  # episodes per evaluation chunk: fixed seed ranges, so a resume never repeats one
+MODEL_STAMP = "model.sha256"  # in each chunk folder: the content hash of the model its episodes are of
 
 
 def check_run_options(
@@ -36,6 +39,20 @@ def check_run_options(
 def seed_path(path: Path | None, seed: int) -> Path | None:
     """``--model``/``--from-model`` may hold ``{seed}``: each training seed gets its own file."""
     return Path(str(path).format(seed=seed)) if path else None
+
+
+def finished_training(seed_dir: Path, timesteps: int) -> dict[str, Any] | None:
+    """The seed's ``train.json`` when its model of ``timesteps`` steps is in ``seed_dir``, else None.
+
+    Its ``model`` is the file's path now: the run folder may have moved since, or run from another directory.
+    """
+    from toolkit.training.trainer import MODEL_FILE
+
+    done_file, model = seed_dir / "train.json", seed_dir / MODEL_FILE
+    if not (done_file.is_file() and model.is_file()):
+        return None
+    done = json.loads(done_file.read_text())
+    return {**done, "model": str(model)} if done.get("requested_timesteps") == timesteps else None
 
 
 def record_training(seed_dir: Path, info: dict[str, Any], commit: str) -> dict[str, Any]:
@@ -68,7 +85,12 @@ def evaluate_chunk(
     constants: Mapping[str, Any],
     deterministic: bool = True,
 ) -> int:
-    """Record one chunk of a model's evaluation episodes (in a worker process: its own simulator)."""
+    """Record one chunk of a model's evaluation episodes (in a worker process: its own simulator).
+
+    The chunk's episodes are tied to the model file's content (``model.sha256``), not to its path, so a run
+    folder moved, or run from another directory, resumes instead of recording its episodes twice; a chunk
+    begun with another model is refused.
+    """
     import gymnasium as gym
     import torch
 
@@ -77,15 +99,35 @@ def evaluate_chunk(
     torch.set_num_threads(1)
     import_env_package(env_id)
     model = load_model(model_path)
+    _claim_chunk(chunk_dir, model_path)
     env = gym.make(env_id, **env_kwargs)
     try:
+        constants = {**constants, "model_id": str(model_path), "deterministic": deterministic}
         rows = record_episodes(
             env, sb3_policy(model, deterministic=deterministic), metrics, n_episodes, base_seed=base_seed,
-            run_dir=chunk_dir, constants={**constants, "model_id": str(model_path), "deterministic": deterministic},
+            run_dir=chunk_dir, constants=constants, resume_key=[c for c in constants if c != "model_id"],
         )
         return sum(1 for _ in rows)
     finally:
         env.close()
+
+
+def _claim_chunk(chunk_dir: Path, model_path: Path) -> None:
+    """Stamp a new chunk with the model's sha256; refuse a stamped chunk of another model.
+
+    Chunks recorded before the stamp existed carry none and resume unchecked.
+    """
+    digest = hashlib.sha256(model_path.read_bytes()).hexdigest()
+    stamp = chunk_dir / MODEL_STAMP
+    if stamp.exists():
+        recorded = stamp.read_text(encoding="utf-8").strip()
+        if recorded != digest:
+            raise ToolkitError(
+                f"{chunk_dir} holds episodes of another model (sha256 {recorded[:12]}; {model_path} is "
+                f"{digest[:12]}): evaluate into a new --out, or delete {chunk_dir.parent} to re-record")
+    elif not (chunk_dir / EPISODES_FILE).exists():
+        chunk_dir.mkdir(parents=True, exist_ok=True)
+        stamp.write_text(digest + "\n", encoding="utf-8")
 
 
 def collect_episodes(out: Path, pattern: str = "seed*/eval/chunk*") -> pd.DataFrame:

@@ -14,7 +14,6 @@ the number of worker processes, and chunks run in parallel processes (one libsum
 
 from __future__ import annotations
 
-import json
 import logging
 import time
 from dataclasses import dataclass, field, replace
@@ -37,6 +36,7 @@ from toolkit.experiments.common import (
     check_writable,
     collect_episodes,
     evaluate_chunk,
+    finished_training,
     record_training,
     seed_path,
 )
@@ -161,12 +161,10 @@ def run_highway(run: HighwayRun) -> pd.DataFrame:
 def _train_seed(run: HighwayRun, seed: int, seed_dir: Path, commit: str) -> dict[str, Any]:
     if run.model is not None:
         return {"model": str(seed_path(run.model, seed)), "timesteps": None, "wall_time_s": 0.0}
-    done_file = seed_dir / "train.json"
-    if done_file.is_file() and not run.resume:
-        done = json.loads(done_file.read_text())
-        if done.get("requested_timesteps") == run.total_timesteps and Path(done["model"]).is_file():
-            logger.info("seed %d already trained for %d steps: reusing %s", seed, run.total_timesteps, done["model"])
-            return done
+    done = None if run.resume else finished_training(seed_dir, run.total_timesteps)
+    if done is not None:
+        logger.info("seed %d already trained for %d steps: reusing %s", seed, run.total_timesteps, done["model"])
+        return done
     result = train(
         ENV_ID, run.env_kwargs, seed_dir, run.total_timesteps, seed=seed, n_envs=run.n_envs, ppo=run.ppo,
         from_model=seed_path(run.from_model, seed), resume=run.resume, progress_bar=run.progress,

@@ -34,6 +34,7 @@ from toolkit.experiments.common import (
     check_writable,
     collect_episodes,
     evaluate_chunk,
+    finished_training,
     record_training,
     seed_path,
 )
@@ -162,11 +163,9 @@ def _train_seed(run: ParkingRun, seed: int, commit: str) -> dict[str, Any]:
         return {"model": str(seed_path(run.model, seed))}
     seed_dir = run.out_dir / f"seed{seed}"
     seed_dir.mkdir(parents=True, exist_ok=True)
-    done_file = seed_dir / "train.json"
-    if done_file.is_file() and not run.resume:
-        done = json.loads(done_file.read_text())
-        if done.get("requested_timesteps") == run.total_timesteps and Path(done["model"]).is_file():
-            return done
+    done = None if run.resume else finished_training(seed_dir, run.total_timesteps)
+    if done is not None:
+        return done
     use_curriculum = run.curriculum and run.from_model is None
     state_file = seed_dir / "curriculum.json"
     start_phase = 1 if use_curriculum else 3
