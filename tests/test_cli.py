@@ -81,6 +81,9 @@ def test_a_moved_run_folder_resumes_and_a_chunk_of_another_model_is_refused(tmp_
     assert log["seed"].is_unique and len(log) == 3  # resumed: two old episodes, one new, none twice
     assert log["model_id"].tolist() == ["runs/p/seed0/model.zip"] * 2 + ["moved/seed0/model.zip"]
     assert (tmp_path / "moved" / "seed0" / "train.json").read_text() == trained  # not trained again
+    assert main([*args, "--eval-episodes", "3", "--out", "moved", "--resume"]) == 0  # as reproduce.sh reruns
+    assert (tmp_path / "moved" / "seed0" / "train.json").read_text() == trained  # its wall time kept
+    assert len(pd.read_csv(tmp_path / "moved" / "seed0" / "eval" / "perpendicular" / "chunk000" / "episodes.csv")) == 3
     other = tmp_path / "other.zip"
     assert main([*args, "--seed", "1", "--eval-episodes", "0", "--out", "b"]) == 0
     shutil.copy(tmp_path / "b" / "seed1" / "model.zip", other)

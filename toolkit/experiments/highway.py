@@ -161,7 +161,7 @@ def run_highway(run: HighwayRun) -> pd.DataFrame:
 def _train_seed(run: HighwayRun, seed: int, seed_dir: Path, commit: str) -> dict[str, Any]:
     if run.model is not None:
         return {"model": str(seed_path(run.model, seed)), "timesteps": None, "wall_time_s": 0.0}
-    done = None if run.resume else finished_training(seed_dir, run.total_timesteps)
+    done = finished_training(seed_dir, run.total_timesteps)  # also under --resume: nothing left to train
     if done is not None:
         logger.info("seed %d already trained for %d steps: reusing %s", seed, run.total_timesteps, done["model"])
         return done

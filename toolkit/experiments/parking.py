@@ -163,7 +163,7 @@ def _train_seed(run: ParkingRun, seed: int, commit: str) -> dict[str, Any]:
         return {"model": str(seed_path(run.model, seed))}
     seed_dir = run.out_dir / f"seed{seed}"
     seed_dir.mkdir(parents=True, exist_ok=True)
-    done = None if run.resume else finished_training(seed_dir, run.total_timesteps)
+    done = finished_training(seed_dir, run.total_timesteps)  # also under --resume: nothing left to train
     if done is not None:
         return done
     use_curriculum = run.curriculum and run.from_model is None
