@@ -20,5 +20,11 @@ for name in standard-maneuver comfort-maneuver aggressive-maneuver comfort-maneu
     toolkit highway --style "${name%%-*}" --model "$out/$name/seed{seed}/model.zip" --seed "${seeds[@]}" \
         --stochastic --out "$out/stochastic/$name" "$@"
 done
+# Table 3.4 again with ent_coef 0.01 (thesis §3.2: 0.1), 3 training seeds (2026-12-17).
+for style in standard aggressive comfort; do
+    toolkit highway --style "$style" --seed 0 1 2 --ppo "$out/ppo_ent_coef_0.01.json" \
+        --out "$out/ent_coef_0.01/$style-maneuver" "$@"
+done
 toolkit report highway                                              # tables and figures in results/highway/report
+toolkit report highway --results "$out/ent_coef_0.01" --out "$out/report/ent_coef_0.01"
 toolkit report highway --results "$out/stochastic" --out "$out/report/stochastic"

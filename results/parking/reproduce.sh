@@ -215,4 +215,13 @@ for seed in 1 2; do
         --eval-layouts perpendicular --out "$ft-path-6M-dense-anneal-seed$seed" --resume
     evaluate_in_standard_lots "$ft-path-6M-dense-anneal-seed$seed" all "$seed" low_speed_terminal_lidar10_path
 done
+# 2026-12-17, fifth session: the same 4M dense annealed fine-tune on seeds 0 and 2, the route kept to the aisles
+# round one-slot gaps (reward.guidance_narrow_weight 20), evaluated in the standard lots with the same route.
+for seed in 0 2; do
+    if [ "$seed" = 0 ]; then start="$path/seed0/checkpoints/ppo_6000000_steps.zip"; else start="$path-seed2-6M/seed2/model.zip"; fi
+    toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_path_narrow_dense.json" \
+        "${anneal[@]}" --timesteps 4000000 --from-model "$start" --seed "$seed" \
+        --eval-layouts perpendicular --out "$ft-path-narrow-6M-dense-anneal-seed$seed" --resume
+    evaluate_in_standard_lots "$ft-path-narrow-6M-dense-anneal-seed$seed" all "$seed" low_speed_terminal_lidar10_path_narrow
+done
 toolkit report parking
