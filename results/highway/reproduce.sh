@@ -20,9 +20,10 @@ for name in standard-maneuver comfort-maneuver aggressive-maneuver comfort-maneu
     toolkit highway --style "${name%%-*}" --model "$out/$name/seed{seed}/model.zip" --seed "${seeds[@]}" \
         --stochastic --out "$out/stochastic/$name" "$@"
 done
-# Table 3.4 again with ent_coef 0.01 (thesis §3.2: 0.1), 3 training seeds (2026-12-17).
+# Table 3.4 again with ent_coef 0.01 (thesis §3.2: 0.1), 2026-12-17: standard and aggressive 5 seeds, comfort 3.
 for style in standard aggressive comfort; do
-    toolkit highway --style "$style" --seed 0 1 2 --ppo "$out/ppo_ent_coef_0.01.json" \
+    if [ "$style" = comfort ]; then ent_seeds=(0 1 2); else ent_seeds=("${seeds[@]}"); fi
+    toolkit highway --style "$style" --seed "${ent_seeds[@]}" --ppo "$out/ppo_ent_coef_0.01.json" \
         --out "$out/ent_coef_0.01/$style-maneuver" "$@"
 done
 toolkit report highway                                              # tables and figures in results/highway/report
