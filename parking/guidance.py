@@ -107,12 +107,6 @@ def _clearance(npv_polygons: np.ndarray, width: float, height: float, nx: int, n
     return d2
 
 
-def _free_cells(npv_polygons: np.ndarray, width: float, height: float, nx: int, ny: int, res: float,
-                clearance_m: float) -> np.ndarray:
-    """Cells whose centre is at least ``clearance_m`` from the walls and from every parked car's rectangle."""
-    return _clearance(npv_polygons, width, height, nx, ny, res, clearance_m) >= clearance_m**2
-
-
 class PathGuide:
     """Per-cell path length to the target and the point ``lookahead_m`` further along the path."""
 
@@ -124,18 +118,17 @@ class PathGuide:
         self.nx, self.ny = nx, ny
         ti = min(max(int(target_xy[0] / resolution_m), 0), nx - 1)
         tj = min(max(int(target_xy[1] / resolution_m), 0), ny - 1)
+        # Each metre through a cell with less than narrow_margin_m to spare beyond clearance_m costs up to
+        # 1 + narrow_weight metres, so the route keeps to the aisles unless a gap saves that much. The
+        # distance it reports stays the route's length in metres.
+        reach = clearance_m + (narrow_margin_m if narrow_weight > 0 else 0.0)
+        d2 = _clearance(npv_polygons, width, height, nx, ny, resolution_m, reach)
+        free = d2 >= clearance_m**2
         if narrow_weight > 0:
-            # Each metre through a cell with less than narrow_margin_m to spare beyond clearance_m costs up to
-            # 1 + narrow_weight metres, so the route keeps to the aisles unless a gap saves that much. The
-            # distance it reports stays the route's length in metres.
-            reach = clearance_m + narrow_margin_m
-            c = np.sqrt(_clearance(npv_polygons, width, height, nx, ny, resolution_m, reach))
-            free = c >= clearance_m
-            cost = 1.0 + narrow_weight * np.clip((reach - c) / narrow_margin_m, 0.0, 1.0)
+            cost = 1.0 + narrow_weight * np.clip((reach - np.sqrt(d2)) / narrow_margin_m, 0.0, 1.0)
             cost_to_go, pred = grid_dijkstra(free, (ti, tj), resolution_m, cost)
             dist = np.where(np.isfinite(cost_to_go), _tree_lengths(pred, nx, ny, resolution_m), np.inf)
         else:
-            free = _free_cells(npv_polygons, width, height, nx, ny, resolution_m, clearance_m)
             dist, pred = grid_dijkstra(free, (ti, tj), resolution_m)
         reachable = np.isfinite(dist)
         # The cell ``lookahead_m`` further along the path (the target's cell once the path is shorter).

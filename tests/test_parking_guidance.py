@@ -12,13 +12,18 @@ from gymnasium.utils.env_checker import check_env
 import parking  # noqa: F401  (registers the envs)
 from parking.distance_field import DistanceField
 from parking.errors import ParkingConfigError
-from parking.guidance import _free_cells, _tree_lengths, grid_dijkstra
+from parking.guidance import _clearance, _tree_lengths, grid_dijkstra
 
 HOLD = np.array([0.0, 0.0, 1.0, -1.0], dtype=np.float32)  # full brake: the ego stays where it was placed
 # Slot 22 sits in the lower half of the middle double row (entered from y < 20); slots 30-44 are the upper
 # half (y 25-30). The ego waits in the upper aisle straight above slot 22, 15 m from its centre.
 TARGET, EGO = 22, (25.0, 37.5)
 UPPER_HALF_ROW = list(range(30, 45))
+
+
+def _free_cells(polys, width, height, nx, ny, res, clearance):
+    """The route's free cells, as PathGuide takes them: clearance to every wall and car at least ``clearance``."""
+    return _clearance(polys, width, height, nx, ny, res, clearance) >= clearance**2
 
 
 def _guided(guidance: str = "free_space_path") -> gym.Env:
