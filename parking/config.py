@@ -205,6 +205,28 @@ class RewardConfig:
 
 
 @dataclass(frozen=True)
+class BrakeAssistConfig:
+    """Not in the thesis: the automatic emergency braking of a parking assistant (``parking.brake_assist``).
+
+    Before each decision the commanded motion is predicted by the bicycle model for the decision and then
+    under full braking to rest; if the ego's outline grown by ``margin_m`` would touch a wall or parked car
+    it does not already touch, the decision's throttle is cut and the brake applied (steering and gear are
+    the agent's). Off by default: the thesis's agent drives unassisted.
+    """
+
+    enabled: bool = False
+    # Design choice: under half of the 0.28 m a 1.93 m car has on each side in a 2.5 m slot (§4.2.1), so a
+    # straight entry into a slot between two parked cars is never braked; the lidar and contacts are exact.
+    margin_m: float = 0.1
+
+    def validate(self) -> None:
+        """Refuse a margin the slot geometry cannot admit."""
+        if not 0 <= self.margin_m < 0.25:
+            raise ParkingConfigError(f"assist.margin_m must be in [0, 0.25) m (a slot leaves 0.28 m a side), "
+                                     f"got {self.margin_m!r}")
+
+
+@dataclass(frozen=True)
 class LayoutRules:
     """Per-layout task rules (spawn, NPVs, success) of §4.2.1 and §4.3.1."""
 
@@ -301,6 +323,7 @@ class ParkingEnvConfig:
     lidar: LidarConfig = field(default_factory=LidarConfig)
     obs: ObservationConfig = field(default_factory=ObservationConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
+    assist: BrakeAssistConfig = field(default_factory=BrakeAssistConfig)
     rules: LayoutRules | None = None  # None = default_rules(layout)
     phases: tuple[CurriculumPhase, ...] = THESIS_PHASES
     phase: int = 3  # evaluation condition = final phase (§4.2.1 / Table 4.13)
@@ -329,6 +352,7 @@ class ParkingEnvConfig:
         self.lidar.validate()
         self.obs.validate()
         self.reward.validate()
+        self.assist.validate()
         self.layout_rules.validate()
         if not self.phases:
             raise ParkingConfigError("at least one curriculum phase is required")
@@ -357,7 +381,7 @@ class ParkingEnvConfig:
         """
         top: dict[str, Any] = {}
         nested: dict[str, dict[str, Any]] = {}
-        sections = {"vehicle", "sim", "lidar", "obs", "reward", "rules", "phases"}
+        sections = {"vehicle", "sim", "lidar", "obs", "reward", "assist", "rules", "phases"}
         for key, value in overrides.items():
             if "." in key:
                 sec, sub = key.split(".", 1)

@@ -20,7 +20,8 @@ forward_pass (dense, [0, 0.1], new progress forward past the target slot). With
 ``reward.charge_dense_after_failure`` a terminal collision or far-side exit also carries the crash step's
 dense penalty for each remaining decision. ``reward.clearance_weight`` (not in the thesis, default 0) adds
 clearance, a dense penalty in [-weight, 0] as the lidar's nearest hit comes within ``clearance_margin_m`` of
-the ego's outline.
+the ego's outline. ``assist.enabled`` (not in the thesis, default off) turns a decision whose motion would
+bring the ego within ``assist.margin_m`` of an obstacle into a full stop (``parking.brake_assist``).
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from parking.brake_assist import BrakeAssist
 from parking.config import ParkingEnvConfig, check_phase, max_yaw_rate
 from parking.errors import ParkingConfigError
 from parking.geometry import axis_error, wrap_angle
@@ -92,6 +94,7 @@ class ParkingEnv(gym.Env):
         v = cfg.vehicle
         self.sim = ParkingSim(v, cfg.sim, self.geometry.walls)
         self.lidar = Lidar(cfg.lidar.n_rays, cfg.lidar.range_m)
+        self.assist = BrakeAssist(v.length_m, v.width_m, cfg.assist.margin_m) if cfg.assist.enabled else None
         self._n_rays = cfg.lidar.n_rays
         self._ego_frame = cfg.obs.mode == "ego_frame"
         self._lot_pose = cfg.obs.lot_pose
@@ -184,7 +187,10 @@ class ParkingEnv(gym.Env):
         npvs = npv_corners(self.geometry, sc.npv_slots, cfg.vehicle)
         self.npv_polygons = npvs
         self.sim.set_npvs(npvs, keys=sc.npv_slots)
-        self.lidar.set_polygons(np.concatenate([self.geometry.walls, npvs], axis=0))
+        obstacles = np.concatenate([self.geometry.walls, npvs], axis=0)
+        self.lidar.set_polygons(obstacles)
+        if self.assist is not None:
+            self.assist.set_obstacles(obstacles)
         x, y, yaw = sc.ego_pose
         self.sim.place_ego(x, y, yaw, float(options.get("ego_speed", 0.0)))
 
@@ -206,6 +212,7 @@ class ParkingEnv(gym.Env):
         self._steps = 0
         self._gear: bool | None = None
         self._gear_changes = 0
+        self._assist_brakes = 0
         self._path = 0.0
         self._collision_steps = 0
         self._collision_object = ""
@@ -249,11 +256,16 @@ class ParkingEnv(gym.Env):
         cfg = self.config
         rules = self.rules
         sim = self.sim
+        ticks = cfg.sim.decision_period
+        braked = self.assist is not None and self.assist.must_brake(
+            sim.pose, sim.predict(throttle, steer, brake, reverse, ticks))
+        if braked:
+            throttle, brake = 0.0, 1.0
+            self._assist_brakes += 1
         x0, y0, _ = sim.pose
         contact = False
         arrived = False
         reason: str | None = None
-        ticks = cfg.sim.decision_period
         x, y, yaw = x0, y0, 0.0
         for _ in range(ticks):
             hit = sim.tick(throttle, steer, brake, reverse)
@@ -361,6 +373,7 @@ class ParkingEnv(gym.Env):
             "clearance_m": clearance,
             "speed_mps": sim.speed,
             "reverse": reverse,
+            "assist_brake": braked,
             "step_path_m": math.hypot(x - x0, y - y0),
             "phase": self._phase,
         }
@@ -376,6 +389,7 @@ class ParkingEnv(gym.Env):
                 "final_alignment_error_deg": align_deg,
                 "final_distance_m": dist,
                 "gear_changes": self._gear_changes,
+                "assist_brakes": self._assist_brakes,
                 "path_length_m": self._path,
                 "min_lidar_distance_m": self._min_lidar,
                 "collision_steps": self._collision_steps,

@@ -27,6 +27,7 @@ class ParkingEpisodeMetrics:
       (parallel's terminal condition), ``termination_reason``.
     - ``final_alignment_error_deg``, ``final_distance_m``: ego vs target slot at the last step.
     - ``gear_changes``: forward/reverse gear switches (Table 4.4's "gear inversions").
+    - ``assist_brakes``: decisions the brake assist turned into a full stop (0 with it off).
     - ``path_length_m``, ``min_lidar_distance_m`` (from the vehicle centre), ``collision_steps``.
     - ``collision_object``: what the episode's first contact was with (``parking.env.COLLISION_OBJECTS``:
       a wall, a car in a slot adjacent to the target, another parked car), "" without contact.
@@ -58,6 +59,7 @@ class ParkingEpisodeMetrics:
             "final_alignment_error_deg",
             "final_distance_m",
             "gear_changes",
+            "assist_brakes",
             "path_length_m",
             "min_lidar_distance_m",
             "collision_steps",
@@ -77,6 +79,7 @@ class ParkingEpisodeMetrics:
         self._min_lidar = math.inf
         self._gear: bool | None = None
         self._gear_changes = 0
+        self._assist_brakes = 0
         self._last: Mapping[str, Any] = {}
         self._final: Mapping[str, Any] | None = None
 
@@ -94,6 +97,7 @@ class ParkingEpisodeMetrics:
             self._components[name] += float(value)
         self._collision_steps += bool(info.get("step_collision", False))
         self._path += float(info.get("step_path_m", 0.0))
+        self._assist_brakes += bool(info.get("assist_brake", False))
         self._min_lidar = min(self._min_lidar, float(info.get("min_lidar_m", math.inf)))
         rev = info.get("reverse")
         if rev is not None:
@@ -121,6 +125,7 @@ class ParkingEpisodeMetrics:
                                                      last.get("alignment_error_deg", math.nan))),
             "final_distance_m": float(f.get("final_distance_m", last.get("distance_to_target_m", math.nan))),
             "gear_changes": int(f.get("gear_changes", self._gear_changes)),
+            "assist_brakes": int(f.get("assist_brakes", self._assist_brakes)),
             "path_length_m": float(f.get("path_length_m", self._path)),
             "min_lidar_distance_m": float(f.get("min_lidar_distance_m",
                                                 self._min_lidar if self._steps else math.nan)),

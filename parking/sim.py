@@ -141,15 +141,9 @@ class ParkingSim:
         self._contact = False
         self.contact_shape = None
 
-    def tick(self, throttle: float, steer: float, brake: float, reverse: bool) -> bool:
-        """Advance one physics tick; returns whether the ego touched a wall or NPV during it.
-
-        ``throttle``, ``brake`` in [0, 1]; ``steer`` in [-1, 1] (fraction of the max wheel angle);
-        ``reverse`` selects the gear the throttle pushes in.
-        """
+    def _next_speed(self, v: float, throttle: float, brake: float, reverse: bool) -> float:
+        """V after one tick: drive force in the selected gear, then brake + rolling resistance towards rest."""
         dt = self.dt
-        v = self.speed
-        # Longitudinal: drive force in the selected gear, then brake + rolling resistance towards rest.
         v += (-throttle if reverse else throttle) * self._a_max * dt
         decel = (brake * self._b_max + self._roll) * dt
         if v > decel:
@@ -158,10 +152,41 @@ class ParkingSim:
             v += decel
         else:
             v = 0.0
-        if v > self._v_max:
-            v = self._v_max
-        elif v < -self._v_rev:
-            v = -self._v_rev
+        return min(max(v, -self._v_rev), self._v_max)
+
+    def predict(self, throttle: float, steer: float, brake: float, reverse: bool, ticks: int) -> np.ndarray:
+        """Poses (K, 3) the model reaches holding the command for ``ticks`` ticks, then braking fully to rest.
+
+        The same equations as :meth:`tick` without the physics: what the ego would do if nothing is in the way.
+        """
+        dt = self.dt
+        x, y, yaw = self.pose
+        v = self.speed
+        beta = math.atan(self._lr_over_l * math.tan(steer * self._max_steer))
+        turn = math.sin(beta) / self._lr
+        poses = []
+        k = 0
+        while k < ticks or v != 0.0:
+            if k >= ticks:
+                throttle, brake = 0.0, 1.0
+            v = self._next_speed(v, throttle, brake, reverse)
+            w = v * turn
+            heading = yaw + beta + 0.5 * w * dt
+            x += v * math.cos(heading) * dt
+            y += v * math.sin(heading) * dt
+            yaw += w * dt
+            poses.append((x, y, yaw))
+            k += 1
+        return np.array(poses, dtype=np.float64).reshape(-1, 3)
+
+    def tick(self, throttle: float, steer: float, brake: float, reverse: bool) -> bool:
+        """Advance one physics tick; returns whether the ego touched a wall or NPV during it.
+
+        ``throttle``, ``brake`` in [0, 1]; ``steer`` in [-1, 1] (fraction of the max wheel angle);
+        ``reverse`` selects the gear the throttle pushes in.
+        """
+        dt = self.dt
+        v = self._next_speed(self.speed, throttle, brake, reverse)
         delta = steer * self._max_steer
         self.steer = delta
         beta = math.atan(self._lr_over_l * math.tan(delta))

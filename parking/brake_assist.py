@@ -1,0 +1,82 @@
+"""Automatic emergency braking of a parking assistant (not in the thesis; ``ParkingEnvConfig.assist``).
+
+Parking assistants with automatic braking stop the car before it touches an obstacle in its path. Here
+the check is made once per decision, when the command is fixed for the decision's ticks: the bicycle model
+(``ParkingSim.predict``) rolls the command out over the decision and then under full braking to rest, and
+if the ego's outline, grown by a margin, would touch an obstacle at any of those poses, the decision is
+turned into a full stop. Obstacles the grown outline already touches (the ego beside a car in a slot) count
+only when the motion brings the ego nearer to them, so an assisted car can always drive away.
+
+The distance test is the separating-axis gap of two convex polygons, vectorised over poses and obstacles:
+the largest separation of their projections on the four edge normals of either box. It never exceeds the
+true distance (it equals it unless the nearest features are two corners), so the assist errs on the side
+of braking.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+_NEARER_TOL_M = 0.005  # gaps that shrink by less than this (numerical noise of a parallel move) do not count
+
+
+def _edge_normals(polygons: np.ndarray) -> np.ndarray:
+    """Unit normals (N, E, 2) of the edges of convex polygons (N, E, 2)."""
+    edges = np.roll(polygons, -1, axis=1) - polygons
+    normals = np.stack([-edges[..., 1], edges[..., 0]], axis=-1)
+    return normals / np.linalg.norm(normals, axis=-1, keepdims=True)
+
+
+class BrakeAssist:
+    """Decides, from the predicted poses of a command, whether the decision must brake instead."""
+
+    def __init__(self, length_m: float, width_m: float, margin_m: float) -> None:
+        self.half = np.array([0.5 * length_m, 0.5 * width_m])
+        self.margin = float(margin_m)
+        self._corners = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], dtype=np.float64) * self.half
+        self.set_obstacles(np.zeros((0, 4, 2)))
+
+    def set_obstacles(self, polygons: np.ndarray) -> None:
+        """The walls and parked cars (M, E, 2) of this episode, each a convex polygon."""
+        self._obstacles = np.asarray(polygons, dtype=np.float64)
+        self._centres = self._obstacles.mean(axis=1)
+        self._radii = np.linalg.norm(self._obstacles - self._centres[:, None], axis=-1).max(axis=1)
+        self._normals = _edge_normals(self._obstacles)
+        proj = np.einsum("mcd,med->mec", self._obstacles, self._normals)  # each on its own normals, per edge
+        self._own = (proj.min(axis=-1), proj.max(axis=-1))
+
+    def gaps(self, poses: np.ndarray, which: np.ndarray | None = None) -> np.ndarray:
+        """Separating-axis gap (K, M) [m] between the ego at each pose (K, 3) and each obstacle (or those of
+        ``which``); < 0 = overlap."""
+        obstacles, normals, (lo, hi) = self._obstacles, self._normals, self._own
+        if which is not None:
+            obstacles, normals, lo, hi = obstacles[which], normals[which], lo[which], hi[which]
+        k, (m, c, _), e = len(poses), obstacles.shape, normals.shape[1]
+        cos, sin = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+        axes = np.stack([cos, sin, -sin, cos], axis=-1).reshape(k, 2, 2)  # rows: the ego's length, width axes
+        centre = poses[:, :2]
+        corners = centre[:, None, :] + self._corners @ axes  # (K, 4, 2)
+        # On the ego's axes: its interval is centre ± half extent; the obstacle's from its corners.
+        ego_mid = np.einsum("kd,kad->ka", centre, axes)  # (K, 2)
+        obs_on_ego = (obstacles.reshape(m * c, 2) @ axes.reshape(2 * k, 2).T).reshape(m, c, k, 2)
+        gap_ego = np.maximum(obs_on_ego.min(axis=1) - (ego_mid + self.half),
+                             (ego_mid - self.half) - obs_on_ego.max(axis=1))
+        # On the obstacle's edge normals.
+        ego_on_obs = (corners.reshape(4 * k, 2) @ normals.reshape(m * e, 2).T).reshape(k, 4, m, e)
+        gap_obs = np.maximum(ego_on_obs.min(axis=1) - hi, lo - ego_on_obs.max(axis=1))  # (K, M, E)
+        return np.maximum(gap_ego.max(axis=-1).T, gap_obs.max(axis=-1))
+
+    def must_brake(self, current: tuple[float, float, float], predicted: np.ndarray) -> bool:
+        """Whether the predicted poses bring the grown outline onto an obstacle (see the module docstring)."""
+        if not len(self._obstacles) or not len(predicted):
+            return False
+        here = np.asarray(current[:2])
+        reach = np.sqrt(((predicted[:, :2] - here) ** 2).sum(axis=1).max()) + np.hypot(*self.half) + self.margin
+        near = np.flatnonzero(np.sqrt(((self._centres - here) ** 2).sum(axis=1)) < self._radii + reach)
+        if not len(near):
+            return False
+        gaps = self.gaps(np.vstack([np.asarray(current, dtype=np.float64)[None], predicted]), near)
+        now, ahead = gaps[0], gaps[1:].min(axis=0)
+        close = ahead < self.margin
+        already = now < self.margin
+        return bool(np.any(close & (~already | (ahead < now - _NEARER_TOL_M))))

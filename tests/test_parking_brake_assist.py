@@ -1,0 +1,77 @@
+"""The parking brake assist: it stops the car short of a wall, lets it drive away, and keeps out of a clean entry."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from parking.brake_assist import BrakeAssist
+from parking.errors import ParkingConfigError
+from parking.layouts import build_geometry
+
+THROTTLE = np.array([1.0, 0.0, -1.0, -1.0], dtype=np.float32)
+REVERSE = np.array([1.0, 0.0, -1.0, 1.0], dtype=np.float32)
+ASSIST = {"assist.enabled": True}
+HALF_LENGTH = 2.45  # the 4.90 m ego (§4.2.1)
+
+
+def test_the_gap_is_the_distance_between_facing_sides_and_negative_on_overlap() -> None:
+    assist = BrakeAssist(4.90, 1.93, 0.1)
+    assist.set_obstacles(np.array([[[10.0, -1.0], [12.0, -1.0], [12.0, 1.0], [10.0, 1.0]]]))
+    poses = np.array([[10.0 - HALF_LENGTH - 0.3, 0.0, 0.0],  # bumper 0.3 m short of the box
+                      [10.0 - HALF_LENGTH + 0.2, 0.0, 0.0],  # 0.2 m into it
+                      [11.0, -1.0 - 0.965 - 0.5, math.pi]])  # alongside, 0.5 m to its side, facing back
+    assert assist.gaps(poses)[:, 0] == pytest.approx([0.3, -0.2, 0.5])
+
+
+def _towards_west_wall(overrides: dict) -> tuple[gym.Env, list[dict]]:
+    env = gym.make("parking/Perpendicular-v0", overrides=overrides)
+    env.reset(seed=0, options={"ego_pose": (12.0, 12.5, math.pi), "npv_slots": []})
+    infos = []
+    for _ in range(40):
+        _, _, terminated, truncated, info = env.step(THROTTLE)
+        infos.append(info)
+        if terminated or truncated:
+            break
+    return env, infos
+
+
+def test_full_throttle_at_a_wall_stops_short_of_it_instead_of_colliding() -> None:
+    _, plain = _towards_west_wall({})
+    assert plain[-1]["termination_reason"] == "collision"  # the unassisted car hits it
+    env, infos = _towards_west_wall(ASSIST)
+    assert not any(i["step_collision"] for i in infos) and len(infos) == 40
+    assert infos[-1]["speed_mps"] == 0.0
+    braked = [i["assist_brake"] for i in infos]
+    assert not braked[0] and all(braked[-5:])  # it lets the car creep while it can still stop, then holds it
+    gap = infos[-1]["min_lidar_m"] - HALF_LENGTH  # the wall is dead ahead: the nearest ray meets the bumper
+    assert 0.1 - 1e-6 <= gap < 0.1 + 2.78 * 0.2 + 0.1  # at least the margin, within one decision's travel more
+    x0 = env.unwrapped.sim.pose[0]
+    _, _, _, _, info = env.step(REVERSE)  # backing away is never braked
+    assert not info["assist_brake"] and env.unwrapped.sim.pose[0] > x0
+
+
+def test_a_straight_entry_between_two_parked_cars_is_not_braked() -> None:
+    env = gym.make("parking/Perpendicular-v0", overrides=ASSIST)
+    slot = build_geometry("perpendicular").slots[20]  # a double row, facing +y; slot 35 behind it is free
+    # Parked in 19 and 21, 0.57 m from the ego's sides: inside the margin's reach only if the entry were skewed.
+    env.reset(seed=2, options={"target_index": 20, "npv_slots": [19, 21],
+                               "ego_pose": (slot.cx, slot.cy - 10.0, slot.yaw)})
+    infos = []
+    for _ in range(120):
+        throttle = 0.3 if env.unwrapped.sim.speed < 2.0 else -1.0
+        _, _, terminated, _, info = env.step(np.array([throttle, 0.0, -1.0, -1.0], dtype=np.float32))
+        infos.append(info)
+        if terminated:
+            break
+    assert infos[-1]["success"] and infos[-1]["assist_brakes"] == 0
+
+
+def test_the_assist_is_off_by_default_and_an_impossible_margin_is_refused() -> None:
+    _, plain = _towards_west_wall({})
+    assert not any(i["assist_brake"] for i in plain) and plain[-1]["assist_brakes"] == 0
+    with pytest.raises(ParkingConfigError, match="assist.margin_m"):
+        gym.make("parking/Perpendicular-v0", overrides={**ASSIST, "assist.margin_m": 0.3})
