@@ -39,8 +39,6 @@ class BrakeAssist:
     def set_obstacles(self, polygons: np.ndarray) -> None:
         """The walls and parked cars (M, E, 2) of this episode, each a convex polygon."""
         self._obstacles = np.asarray(polygons, dtype=np.float64)
-        self._centres = self._obstacles.mean(axis=1)
-        self._radii = np.linalg.norm(self._obstacles - self._centres[:, None], axis=-1).max(axis=1)
         self._normals = _edge_normals(self._obstacles)
         proj = np.einsum("mcd,med->mec", self._obstacles, self._normals)  # each on its own normals, per edge
         self._own = (proj.min(axis=-1), proj.max(axis=-1))
@@ -70,9 +68,13 @@ class BrakeAssist:
         """Whether the predicted poses bring the grown outline onto an obstacle (see the module docstring)."""
         if not len(self._obstacles) or not len(predicted):
             return False
+        # Only obstacles within reach of a circle round every pose (its centre here, its radius the travel plus
+        # the ego's half diagonal) on one of their own edge normals can be within the margin.
         here = np.asarray(current[:2])
         reach = np.sqrt(((predicted[:, :2] - here) ** 2).sum(axis=1).max()) + np.hypot(*self.half) + self.margin
-        near = np.flatnonzero(np.sqrt(((self._centres - here) ** 2).sum(axis=1)) < self._radii + reach)
+        along = self._normals @ here  # (M, E)
+        lo, hi = self._own
+        near = np.flatnonzero(np.maximum(along - hi, lo - along).max(axis=1) < reach)
         if not len(near):
             return False
         gaps = self.gaps(np.vstack([np.asarray(current, dtype=np.float64)[None], predicted]), near)
