@@ -16,6 +16,7 @@ import gymnasium as gym
 from parking.config import (
     LAYOUT_NAMES,
     THESIS_PHASES,
+    BrakeAssistConfig,
     CurriculumPhase,
     LayoutRules,
     LidarConfig,
@@ -78,6 +79,7 @@ __all__ = [
     "ENV_IDS",
     "LAYOUT_NAMES",
     "THESIS_PHASES",
+    "BrakeAssistConfig",
     "CurriculumPhase",
     "LayoutRules",
     "LidarConfig",
