@@ -218,9 +218,16 @@ class BrakeAssistConfig:
     # Design choice: under half of the 0.28 m a 1.93 m car has on each side in a 2.5 m slot (§4.2.1), so a
     # straight entry into a slot between two parked cars is never braked; the lidar and contacts are exact.
     margin_m: float = 0.1
+    # Reward "assist" per braked decision, applied as -penalty (0 = none). 0.1 is the thesis's price of a
+    # non-terminal contact (§4.2.1 phase 2): without it a car braked by the assist learns only from the
+    # timeout that pushing on does not pay.
+    brake_penalty: float = 0.0
 
     def validate(self) -> None:
-        """Refuse a margin the slot geometry cannot admit."""
+        """Refuse a margin the slot geometry cannot admit, or a negative penalty."""
+        if self.brake_penalty < 0:
+            raise ParkingConfigError(f"assist.brake_penalty must be >= 0 (applied as -penalty), "
+                                     f"got {self.brake_penalty!r}")
         if not 0 <= self.margin_m < 0.25:
             raise ParkingConfigError(f"assist.margin_m must be in [0, 0.25) m (a slot leaves 0.28 m a side), "
                                      f"got {self.margin_m!r}")

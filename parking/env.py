@@ -21,7 +21,8 @@ forward_pass (dense, [0, 0.1], new progress forward past the target slot). With
 dense penalty for each remaining decision. ``reward.clearance_weight`` (not in the thesis, default 0) adds
 clearance, a dense penalty in [-weight, 0] as the lidar's nearest hit comes within ``clearance_margin_m`` of
 the ego's outline. ``assist.enabled`` (not in the thesis, default off) turns a decision whose motion would
-bring the ego within ``assist.margin_m`` of an obstacle into a full stop (``parking.brake_assist``).
+bring the ego within ``assist.margin_m`` of an obstacle into a full stop (``parking.brake_assist``), charged
+-``assist.brake_penalty`` as the reward component assist.
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ from parking.lidar import Lidar
 from parking.sim import ParkingSim
 
 REWARD_COMPONENTS: tuple[str, ...] = ("distance", "heading", "collision", "goal", "alignment", "far_side",
-                                      "forward_pass", "clearance")
+                                      "forward_pass", "clearance", "assist")
 TERMINATION_REASONS: tuple[str, ...] = ("success", "collision", "misaligned_arrival", "far_side", "timeout")
 # The spawn, in the reset's and the final step's info: parked cars, start distance and clearance [m].
 SCENARIO_KEYS: tuple[str, ...] = ("n_npvs", "start_distance_m", "start_clearance_m")
@@ -348,7 +349,8 @@ class ParkingEnv(gym.Env):
         r_clear = 0.0
         if rw.clearance_weight and clearance < rw.clearance_margin_m:
             r_clear = -rw.clearance_weight * min(1.0 - clearance / rw.clearance_margin_m, 1.0)
-        reward = r_distance + r_heading + r_collision + r_goal + r_align + r_far + r_pass + r_clear
+        r_assist = -cfg.assist.brake_penalty if braked and cfg.assist.brake_penalty else 0.0
+        reward = r_distance + r_heading + r_collision + r_goal + r_align + r_far + r_pass + r_clear + r_assist
 
         if lid_min < self._min_lidar:
             self._min_lidar = lid_min
@@ -364,7 +366,7 @@ class ParkingEnv(gym.Env):
         info: dict[str, Any] = {
             "reward_components": {"distance": r_distance, "heading": r_heading, "collision": r_collision,
                                   "goal": r_goal, "alignment": r_align, "far_side": r_far,
-                                  "forward_pass": r_pass, "clearance": r_clear},
+                                  "forward_pass": r_pass, "clearance": r_clear, "assist": r_assist},
             "step_collision": contact,
             "in_slot": arrived,
             "distance_to_target_m": dist,

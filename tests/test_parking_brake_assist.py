@@ -54,6 +54,14 @@ def test_full_throttle_at_a_wall_stops_short_of_it_instead_of_colliding() -> Non
     assert not info["assist_brake"] and env.unwrapped.sim.pose[0] > x0
 
 
+def test_each_braked_decision_is_charged_the_brake_penalty() -> None:
+    _, infos = _towards_west_wall({**ASSIST, "assist.brake_penalty": 0.1})
+    charged = [i["reward_components"]["assist"] for i in infos]
+    assert charged == [-0.1 if i["assist_brake"] else 0.0 for i in infos] and sum(charged) < -0.5
+    _, free = _towards_west_wall(ASSIST)
+    assert all(i["reward_components"]["assist"] == 0.0 for i in free)
+
+
 def test_a_straight_entry_between_two_parked_cars_is_not_braked() -> None:
     env = gym.make("parking/Perpendicular-v0", overrides=ASSIST)
     slot = build_geometry("perpendicular").slots[20]  # a double row, facing +y; slot 35 behind it is free
@@ -75,3 +83,5 @@ def test_the_assist_is_off_by_default_and_an_impossible_margin_is_refused() -> N
     assert not any(i["assist_brake"] for i in plain) and plain[-1]["assist_brakes"] == 0
     with pytest.raises(ParkingConfigError, match="assist.margin_m"):
         gym.make("parking/Perpendicular-v0", overrides={**ASSIST, "assist.margin_m": 0.3})
+    with pytest.raises(ParkingConfigError, match="assist.brake_penalty"):
+        gym.make("parking/Perpendicular-v0", overrides={**ASSIST, "assist.brake_penalty": -0.1})

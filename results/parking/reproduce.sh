@@ -224,4 +224,17 @@ for seed in 0 2; do
         --eval-layouts perpendicular --out "$ft-path-narrow-6M-dense-anneal-seed$seed" --resume
     evaluate_in_standard_lots "$ft-path-narrow-6M-dense-anneal-seed$seed" all "$seed" low_speed_terminal_lidar10_path_narrow
 done
+# 2026-12-17, sixth session (trained under runs/, then moved here): the brake assist (assist.enabled). First the
+# route agents of seeds 0 and 2 (84.8%, 77.9%) evaluated with it, without retraining; then their recipe's 4M dense
+# annealed fine-tune with it on, from the same 6M checkpoints, evaluated in the standard lots with it on.
+for seed in 0 2; do
+    if [ "$seed" = 0 ]; then run="$ft-path-6M-dense-anneal"; start="$path/seed0/checkpoints/ppo_6000000_steps.zip"
+    else run="$ft-path-6M-dense-anneal-seed2"; start="$path-seed2-6M/seed2/model.zip"; fi
+    toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_path_assist.json" \
+        --model "$run/seed$seed/model.zip" --eval-layouts perpendicular --out "$run-assist-eval"
+    toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_path_dense_assist.json" \
+        "${anneal[@]}" --timesteps 4000000 --from-model "$start" --seed "$seed" \
+        --eval-layouts perpendicular --out "$ft-path-assist-6M-dense-anneal-seed$seed" --resume
+    evaluate_in_standard_lots "$ft-path-assist-6M-dense-anneal-seed$seed" all "$seed" low_speed_terminal_lidar10_path_assist
+done
 toolkit report parking

@@ -9,6 +9,8 @@ from pathlib import Path
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
+from toolkit.errors import ToolkitError
+
 
 class EpisodeStatsCallback(BaseCallback):
     """Sums ``info["reward_components"]`` per env and logs one row per finished training episode.
@@ -34,14 +36,37 @@ class EpisodeStatsCallback(BaseCallback):
         self._file = None
         self._writer = None
 
+    @property
+    def header(self) -> list[str]:
+        return ["timesteps", "episode_length", *self.flags, *(f"reward_{c}" for c in self.components)]
+
     def _on_training_start(self) -> None:
         self._sums = np.zeros((self.training_env.num_envs, len(self.components)))
         new = not self.csv_path.exists()
+        if not new:
+            self._upgrade_log()
         self._file = self.csv_path.open("a", newline="")
         self._writer = csv.writer(self._file)
         if new:
-            rewards = [f"reward_{c}" for c in self.components]
-            self._writer.writerow(["timesteps", "episode_length", *self.flags, *rewards])
+            self._writer.writerow(self.header)
+
+    def _upgrade_log(self) -> None:
+        """A log written before a reward component or flag existed gets its column, 0 in the old rows (the
+        component was not paid then), so the rows a resumed run appends line up with the header."""
+        with self.csv_path.open(newline="") as f:
+            rows = list(csv.reader(f))
+        header = self.header
+        if not rows or rows[0] == header:
+            return
+        old = rows[0]
+        unknown = sorted(set(old) - set(header))
+        if unknown:
+            raise ToolkitError(f"{self.csv_path} has columns {unknown} this run does not log: another run's log")
+        index = [old.index(name) if name in old else None for name in header]
+        with self.csv_path.open("w", newline="") as f:
+            writer = csv.writer(f)
+            writer.writerow(header)
+            writer.writerows([row[i] if i is not None else "0" for i in index] for row in rows[1:])
 
     def _on_step(self) -> bool:
         assert self._sums is not None and self._writer is not None and self._file is not None
