@@ -216,7 +216,7 @@ class BrakeAssistConfig:
 
     enabled: bool = False
     # Design choice: under half of the 0.28 m a 1.93 m car has on each side in a 2.5 m slot (§4.2.1), so a
-    # straight entry into a slot between two parked cars is never braked; the lidar and contacts are exact.
+    # straight entry into a slot between two parked cars is never braked.
     margin_m: float = 0.1
     # Reward "assist" per braked decision, applied as -penalty (0 = none). 0.1 is the thesis's price of a
     # non-terminal contact (§4.2.1 phase 2): without it a car braked by the assist learns only from the
