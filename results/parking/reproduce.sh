@@ -237,4 +237,9 @@ for seed in 0 2; do
         --eval-layouts perpendicular --out "$ft-path-assist-6M-dense-anneal-seed$seed" --resume
     evaluate_in_standard_lots "$ft-path-assist-6M-dense-anneal-seed$seed" all "$seed" low_speed_terminal_lidar10_path_assist
 done
+# The seed-0 fine-tune once more with each braked decision charged 0.1 (assist.brake_penalty).
+toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_path_dense_assist_penalty.json" \
+    "${anneal[@]}" --timesteps 4000000 --from-model "$path/seed0/checkpoints/ppo_6000000_steps.zip" --seed 0 \
+    --eval-layouts perpendicular --out "$ft-path-assist-penalty-6M-dense-anneal-seed0" --resume
+evaluate_in_standard_lots "$ft-path-assist-penalty-6M-dense-anneal-seed0" all 0 low_speed_terminal_lidar10_path_assist
 toolkit report parking
