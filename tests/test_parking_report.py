@@ -5,7 +5,11 @@ from __future__ import annotations
 import pandas as pd
 
 from toolkit.evaluation.stats import wilson_interval
-from toolkit.experiments.parking_report import collisions_by_object, success_by_parked_cars
+from toolkit.experiments.parking_report import (
+    collisions_by_object,
+    outcomes_with_the_brake_assist,
+    success_by_parked_cars,
+)
 
 
 def test_success_is_broken_down_by_parked_cars() -> None:
@@ -38,3 +42,16 @@ def test_collisions_are_broken_down_by_what_was_hit() -> None:
     assert lines[2] == "| perpendicular | 8 | 50.0 | 12.5 | 12.5 | 25.0 |"
     assert lines[3] == "| skewed | 2 | 0.0 | 0.0 | 0.0 | 0.0 |"  # an empty CSV cell reads back as NaN
     assert collisions_by_object(episodes.drop(columns="collision_object")) == ""
+
+
+def test_outcomes_with_the_assist_count_timeouts_and_braked_decisions() -> None:
+    episodes = pd.DataFrame({
+        "layout_eval": ["perpendicular"] * 4,
+        "termination_reason": ["success", "success", "timeout", "collision"],
+        "assist_brakes": [1, 0, 200, 3],
+    })
+    lines = outcomes_with_the_brake_assist(episodes).splitlines()
+    assert lines[0].startswith("| Environment | episodes | success [%] | collision [%] |")
+    assert lines[2] == "| perpendicular | 4 | 50.0 | 25.0 | 0.0 | 0.0 | 25.0 | 51.0 | 200.0 |"
+    unassisted = episodes.assign(assist_brakes=0)
+    assert outcomes_with_the_brake_assist(unassisted) == ""

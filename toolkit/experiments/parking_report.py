@@ -1,6 +1,6 @@
 """Parking figures and tables from run folders: the training success rate with the curriculum's phase switches
-(Fig. 4.14), Table 4.13's rows, the success rate broken down by how many parked cars the lot held, and what
-the collisions were with."""
+(Fig. 4.14), Table 4.13's rows, the success rate broken down by how many parked cars the lot held, what
+the collisions were with, and how episodes ended with the brake assist."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import pandas as pd
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from parking.env import COLLISION_OBJECTS
+from parking.env import COLLISION_OBJECTS, TERMINATION_REASONS
 from toolkit.errors import ToolkitError
 from toolkit.evaluation.stats import wilson_interval
 from toolkit.experiments.parking import collect_parking_episodes
@@ -82,12 +82,33 @@ def collisions_by_object(episodes: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
+def outcomes_with_the_brake_assist(episodes: pd.DataFrame) -> str:
+    """Markdown: per evaluation layout, how episodes ended and how often the brake assist braked.
+
+    Only runs evaluated with the assist on (some braked decision recorded) give a table.
+    """
+    if "assist_brakes" not in episodes or not (episodes["assist_brakes"].fillna(0) > 0).any():
+        return ""
+    header = " | ".join(f"{reason.replace('_', ' ')} [%]" for reason in TERMINATION_REASONS)
+    lines = [f"| Environment | episodes | {header} | braked decisions per episode | in timeouts |",
+             "|---|---|" + "---|" * len(TERMINATION_REASONS) + "---|---|"]
+    for layout, group in episodes.groupby("layout_eval"):
+        reasons = group["termination_reason"]
+        shares = " | ".join(f"{100 * (reasons == reason).mean():.1f}" for reason in TERMINATION_REASONS)
+        stuck = group.loc[reasons == "timeout", "assist_brakes"]
+        lines.append(f"| {layout} | {len(group)} | {shares} | {group['assist_brakes'].mean():.1f} | "
+                     f"{stuck.mean() if len(stuck) else float('nan'):.1f} |")
+    return "\n".join(lines)
+
+
 # Per-run breakdowns of the evaluation episodes, one file each: name, first line, markdown of one run's episodes.
 BREAKDOWNS = (
     ("success_by_parked_cars.md", "Success of the greedy policy by the number of parked cars in the episode's lot "
      "(95% Wilson CI over episodes).", success_by_parked_cars),
     ("collisions_by_object.md", "What the greedy policy's first contact of each episode was with, as a share of "
      "the episodes: a wall, a car parked in a slot touching the target, another parked car.", collisions_by_object),
+    ("outcomes_with_the_brake_assist.md", "How the greedy policy's episodes ended with the brake assist on "
+     "(assist.enabled), and how many of its decisions the assist braked.", outcomes_with_the_brake_assist),
 )
 
 
