@@ -42,7 +42,7 @@ class EpisodeStatsCallback(BaseCallback):
 
     def _on_training_start(self) -> None:
         self._sums = np.zeros((self.training_env.num_envs, len(self.components)))
-        new = not self.csv_path.exists()
+        new = not self.csv_path.exists() or self.csv_path.stat().st_size == 0
         if not new:
             self._upgrade_log()
         self._file = self.csv_path.open("a", newline="")
@@ -56,7 +56,7 @@ class EpisodeStatsCallback(BaseCallback):
         with self.csv_path.open(newline="") as f:
             rows = list(csv.reader(f))
         header = self.header
-        if not rows or rows[0] == header:
+        if rows[0] == header:
             return
         old = rows[0]
         unknown = sorted(set(old) - set(header))
