@@ -194,9 +194,14 @@ for layout in skewed parallel; do
         --timesteps 1000000 --from-model "$path/seed0/model.zip" \
         --out "$out/$layout-finetuned-egoframe-64x64-10kmh-terminal-lidar10-path"
 done
-toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_path_dense.json" \
-    "${anneal[@]}" --timesteps 4000000 --from-model "$path/seed0/checkpoints/ppo_6000000_steps.zip" \
-    --eval-layouts perpendicular --out "$ft-path-6M-dense-anneal" --resume
+route_6m() {  # TRAINING_SEED: the route agent's 6M-step model of that seed
+    if [ "$1" = 0 ]; then echo "$path/seed0/checkpoints/ppo_6000000_steps.zip"; else echo "$path-seed$1-6M/seed$1/model.zip"; fi
+}
+finetune_route_6m() {  # TRAINING_SEED CONFIG OUT: 4M annealed steps in dense lots from route_6m
+    toolkit parking --layout perpendicular "${common[@]}" --config "$out/$2.json" "${anneal[@]}" --timesteps 4000000 \
+        --from-model "$(route_6m "$1")" --seed "$1" --eval-layouts perpendicular --out "$3" --resume
+}
+finetune_route_6m 0 low_speed_terminal_lidar10_path_dense "$ft-path-6M-dense-anneal"
 evaluate_in_standard_lots "$ft-path-6M-dense-anneal" all 0 low_speed_terminal_lidar10_path
 # Skewed and parallel fine-tuned 1M steps from that agent.
 for layout in skewed parallel; do
@@ -210,36 +215,26 @@ done
 for seed in 1 2; do
     toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_path.json" \
         --timesteps 6000000 --seed "$seed" --eval-layouts perpendicular --out "$path-seed$seed-6M" --resume
-    toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_path_dense.json" \
-        "${anneal[@]}" --timesteps 4000000 --from-model "$path-seed$seed-6M/seed$seed/model.zip" --seed "$seed" \
-        --eval-layouts perpendicular --out "$ft-path-6M-dense-anneal-seed$seed" --resume
+    finetune_route_6m "$seed" low_speed_terminal_lidar10_path_dense "$ft-path-6M-dense-anneal-seed$seed"
     evaluate_in_standard_lots "$ft-path-6M-dense-anneal-seed$seed" all "$seed" low_speed_terminal_lidar10_path
 done
 # 2026-12-17, fifth session: the same 4M dense annealed fine-tune on seeds 0 and 2, the route kept to the aisles
 # round one-slot gaps (reward.guidance_narrow_weight 20), evaluated in the standard lots with the same route.
 for seed in 0 2; do
-    if [ "$seed" = 0 ]; then start="$path/seed0/checkpoints/ppo_6000000_steps.zip"; else start="$path-seed2-6M/seed2/model.zip"; fi
-    toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_path_narrow_dense.json" \
-        "${anneal[@]}" --timesteps 4000000 --from-model "$start" --seed "$seed" \
-        --eval-layouts perpendicular --out "$ft-path-narrow-6M-dense-anneal-seed$seed" --resume
+    finetune_route_6m "$seed" low_speed_terminal_lidar10_path_narrow_dense "$ft-path-narrow-6M-dense-anneal-seed$seed"
     evaluate_in_standard_lots "$ft-path-narrow-6M-dense-anneal-seed$seed" all "$seed" low_speed_terminal_lidar10_path_narrow
 done
 # 2026-12-17, sixth session (trained under runs/, then moved here): the brake assist (assist.enabled). First the
 # route agents of seeds 0 and 2 (84.8%, 77.9%) evaluated with it, without retraining; then their recipe's 4M dense
 # annealed fine-tune with it on, from the same 6M checkpoints, evaluated in the standard lots with it on.
 for seed in 0 2; do
-    if [ "$seed" = 0 ]; then run="$ft-path-6M-dense-anneal"; start="$path/seed0/checkpoints/ppo_6000000_steps.zip"
-    else run="$ft-path-6M-dense-anneal-seed2"; start="$path-seed2-6M/seed2/model.zip"; fi
+    run="$ft-path-6M-dense-anneal"; [ "$seed" = 0 ] || run="$run-seed$seed"
     toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_path_assist.json" \
         --model "$run/seed$seed/model.zip" --eval-layouts perpendicular --out "$run-assist-eval"
-    toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_path_dense_assist.json" \
-        "${anneal[@]}" --timesteps 4000000 --from-model "$start" --seed "$seed" \
-        --eval-layouts perpendicular --out "$ft-path-assist-6M-dense-anneal-seed$seed" --resume
+    finetune_route_6m "$seed" low_speed_terminal_lidar10_path_dense_assist "$ft-path-assist-6M-dense-anneal-seed$seed"
     evaluate_in_standard_lots "$ft-path-assist-6M-dense-anneal-seed$seed" all "$seed" low_speed_terminal_lidar10_path_assist
 done
 # The seed-0 fine-tune once more with each braked decision charged 0.1 (assist.brake_penalty).
-toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_path_dense_assist_penalty.json" \
-    "${anneal[@]}" --timesteps 4000000 --from-model "$path/seed0/checkpoints/ppo_6000000_steps.zip" --seed 0 \
-    --eval-layouts perpendicular --out "$ft-path-assist-penalty-6M-dense-anneal-seed0" --resume
+finetune_route_6m 0 low_speed_terminal_lidar10_path_dense_assist_penalty "$ft-path-assist-penalty-6M-dense-anneal-seed0"
 evaluate_in_standard_lots "$ft-path-assist-penalty-6M-dense-anneal-seed0" all 0 low_speed_terminal_lidar10_path_assist
 toolkit report parking
