@@ -97,7 +97,7 @@ def outcomes_with_the_brake_assist(episodes: pd.DataFrame) -> str:
         shares = " | ".join(f"{100 * (reasons == reason).mean():.1f}" for reason in TERMINATION_REASONS)
         stuck = group.loc[reasons == "timeout", "assist_brakes"]
         lines.append(f"| {layout} | {len(group)} | {shares} | {group['assist_brakes'].mean():.1f} | "
-                     f"{stuck.mean() if len(stuck) else float('nan'):.1f} |")
+                     f"{stuck.mean():.1f} |")  # nan without timeouts
     return "\n".join(lines)
 
 
