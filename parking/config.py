@@ -124,6 +124,12 @@ class ObservationConfig:
     # reward.guidance_lookahead_m ahead on the shortest free-space path (parking.guidance), in the frame of
     # ``mode`` over that lookahead plus a cell, and the path's length over the lot size (+3 per frame).
     path_ahead: bool = False
+    # Not in the thesis, needs assist.enabled: append, once after the stacked frames, whether the brake assist
+    # held the last decision and for how many decisions in a row, over ``assist_hold_scale`` and clipped to 1.
+    # Held, the car stands still and every frame repeats, so without it the deterministic policy repeats the
+    # braked action to the timeout (measured: the 88.8% agent's timeouts froze so after 30-90 decisions).
+    assist_hold: bool = False
+    assist_hold_scale: int = 25  # decisions: 5 s at the 5 Hz decision rate (§4.2.2)
 
     def validate(self) -> None:
         """Refuse an unknown mode or an impossible size."""
@@ -135,6 +141,8 @@ class ObservationConfig:
             raise ParkingConfigError(f"obs.n_stack must be >= 1, got {self.n_stack}")
         if self.near_target_m < 0:
             raise ParkingConfigError(f"obs.near_target_m must be >= 0 m (0: off), got {self.near_target_m}")
+        if self.assist_hold_scale < 1:
+            raise ParkingConfigError(f"obs.assist_hold_scale must be >= 1 decision, got {self.assist_hold_scale}")
 
 
 @dataclass(frozen=True)
@@ -360,6 +368,8 @@ class ParkingEnvConfig:
         self.obs.validate()
         self.reward.validate()
         self.assist.validate()
+        if self.obs.assist_hold and not self.assist.enabled:
+            raise ParkingConfigError("obs.assist_hold observes the brake assist: it needs assist.enabled")
         self.layout_rules.validate()
         if not self.phases:
             raise ParkingConfigError("at least one curriculum phase is required")
@@ -404,9 +414,9 @@ class ParkingEnvConfig:
             if key not in valid_top:
                 raise ParkingConfigError(f"unknown config key {key!r}; valid options: {', '.join(sorted(valid_top))}")
         cfg = self.replace(**top) if top else self
+        sections_changed: dict[str, Any] = {}  # applied at once: a check may span sections (obs.assist_hold)
         for sec, subs in nested.items():
             if sec == "phases":
-                cfg = cfg._with_phase_overrides(subs)
                 continue
             obj = getattr(cfg, sec) if sec != "rules" else cfg.layout_rules
             valid = {f.name for f in dataclasses.fields(obj)}
@@ -416,8 +426,10 @@ class ParkingEnvConfig:
                         f"unknown config key {sec}.{k!r}; valid options: {', '.join(sorted(valid))}"
                     )
             subs = {k: tuple(v) if isinstance(v, list) else v for k, v in subs.items()}
-            cfg = dataclasses.replace(cfg, **{sec: dataclasses.replace(obj, **subs)})
-        return cfg
+            sections_changed[sec] = dataclasses.replace(obj, **subs)
+        if sections_changed:
+            cfg = dataclasses.replace(cfg, **sections_changed)
+        return cfg._with_phase_overrides(nested["phases"]) if "phases" in nested else cfg
 
     def _with_phase_overrides(self, subs: Mapping[str, Any]) -> ParkingEnvConfig:
         phases = list(self.phases)

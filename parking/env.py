@@ -11,7 +11,9 @@ vectors by ego-frame ones and adds the slot's axis relative to the ego heading (
 ``obs.lot_pose`` (either mode) appends the ego's pose in the lot: x, y about the centre / half size, cos/sin
 of the heading (+4 per frame); ``obs.near_target_m`` > 0 appends the target offset x, y once more, in metres
 over that size (+2 per frame: a fine-resolution copy for the last metres into the slot); ``obs.path_ahead``
-appends the point a few metres ahead on the free-space path to the target (x, y) and the path's length (+3).
+appends the point a few metres ahead on the free-space path to the target (x, y) and the path's length (+3);
+``obs.assist_hold`` appends, once after the frames, whether the brake assist held the last decision and for
+how many in a row (+2).
 
 Reward (Table 4.11), every component in ``info["reward_components"]`` each step: distance and heading in
 [-0.1, 0] (dense), collision (-phase penalty on each decision with a contact), goal (15, or 0 on a misaligned
@@ -46,6 +48,7 @@ from parking.sim import ParkingSim
 
 REWARD_COMPONENTS: tuple[str, ...] = ("distance", "heading", "collision", "goal", "alignment", "far_side",
                                       "forward_pass", "clearance", "assist")
+ASSIST_HOLD_INPUTS = 2  # obs.assist_hold: held (0/1) and decisions held in a row / obs.assist_hold_scale
 TERMINATION_REASONS: tuple[str, ...] = ("success", "collision", "misaligned_arrival", "far_side", "timeout")
 # The spawn, in the reset's and the final step's info: parked cars, start distance and clearance [m].
 SCENARIO_KEYS: tuple[str, ...] = ("n_npvs", "start_distance_m", "start_clearance_m")
@@ -105,7 +108,9 @@ class ParkingEnv(gym.Env):
         per_frame = (self._n_rays + (9 if self._ego_frame else 7) + (4 if self._lot_pose else 0)
                      + (2 if self._near_target else 0) + (3 if self._path_ahead else 0))
         self._frames = np.zeros((cfg.obs.n_stack, per_frame), dtype=np.float32)
-        self.observation_space = spaces.Box(-1.0, 1.0, shape=(cfg.obs.n_stack * per_frame,), dtype=np.float32)
+        self._hold_scale = cfg.obs.assist_hold_scale if cfg.obs.assist_hold else 0  # 0: not observed
+        n_obs = cfg.obs.n_stack * per_frame + (ASSIST_HOLD_INPUTS if self._hold_scale else 0)
+        self.observation_space = spaces.Box(-1.0, 1.0, shape=(n_obs,), dtype=np.float32)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
 
         # Normalisation scales (see module docstring).
@@ -214,6 +219,7 @@ class ParkingEnv(gym.Env):
         self._gear: bool | None = None
         self._gear_changes = 0
         self._assist_brakes = 0
+        self._held = 0  # consecutive braked decisions (obs.assist_hold)
         self._path = 0.0
         self._collision_steps = 0
         self._collision_object = ""
@@ -231,7 +237,7 @@ class ParkingEnv(gym.Env):
                                "start_clearance_m": self._clearance_in_range(lid)}
         info = {"phase": self._phase, "target_index": sc.target_index, "spawn_side": sc.spawn_side,
                 **self._scenario_info}
-        return self._frames.flatten(), info
+        return self._observation(), info
 
     def _apply_phase_rules(self, ph: Any) -> None:
         self._collision_penalty = float(ph.collision_penalty)
@@ -263,6 +269,9 @@ class ParkingEnv(gym.Env):
         if braked:
             throttle, brake = 0.0, 1.0
             self._assist_brakes += 1
+            self._held += 1
+        else:
+            self._held = 0
         x0, y0, _ = sim.pose
         contact = False
         arrived = False
@@ -398,9 +407,17 @@ class ParkingEnv(gym.Env):
                 "collision_object": self._collision_object,
                 **self._scenario_info,
             })
-        return fr.flatten(), reward, terminated, truncated, info
+        return self._observation(), reward, terminated, truncated, info
 
     # --------------------------------------------------------------------------------------------- helpers
+    def _observation(self) -> np.ndarray:
+        """The stacked frames, then (obs.assist_hold) whether the assist held the last decision, and how long."""
+        obs = self._frames.flatten()
+        if not self._hold_scale:
+            return obs
+        held = self._held
+        return np.append(obs, np.float32((held > 0, min(held / self._hold_scale, 1.0))))
+
     def _contacted_object(self) -> str:
         """One of ``COLLISION_OBJECTS`` for the sim's last contact."""
         npv = self.sim.contacted_npv()

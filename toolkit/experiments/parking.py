@@ -24,7 +24,7 @@ import pandas as pd
 import parking
 from parking.config import ParkingEnvConfig
 from parking.curriculum import Curriculum, CurriculumCallback
-from parking.env import REWARD_COMPONENTS
+from parking.env import ASSIST_HOLD_INPUTS, REWARD_COMPONENTS
 from parking.metrics import ParkingEpisodeMetrics
 from toolkit.errors import ToolkitError
 from toolkit.evaluation import aggregate
@@ -88,9 +88,18 @@ class ParkingRun:
         for layout in (self.layout, *self.eval_layouts):
             if layout not in LAYOUTS:
                 raise ToolkitError(f"unknown layout {layout!r}; choose one of {', '.join(LAYOUTS)}")
-        # refuses an unknown observation mode, config key or value
-        ParkingEnvConfig(layout=self.layout).with_overrides({**self.env_overrides, "obs.mode": self.observation_mode})
+        self.env_config()  # refuses an unknown observation mode, config key or value
         check_run_options(self.timesteps, self.n_envs, self.eval_episodes, self.seeds, self.model, self.from_model)
+
+    def env_config(self) -> ParkingEnvConfig:
+        """The training layout's env config with this run's overrides (validated)."""
+        return ParkingEnvConfig(layout=self.layout).with_overrides(
+            {**self.env_overrides, "obs.mode": self.observation_mode})
+
+    @property
+    def appended_inputs(self) -> int:
+        """Observation values a ``from_model`` agent may not have had: the brake assist's hold."""
+        return ASSIST_HOLD_INPUTS if self.env_config().obs.assist_hold else 0
 
     @property
     def recipe(self) -> str:
@@ -177,7 +186,7 @@ def _train_seed(run: ParkingRun, seed: int, commit: str) -> dict[str, Any]:
     result = train(
         run.env_id, env_kwargs, seed_dir, run.total_timesteps, seed=seed, n_envs=run.n_envs, ppo=run.ppo,
         from_model=seed_path(run.from_model, seed), resume=run.resume, progress_bar=run.progress,
-        extra_callbacks=callbacks, in_process=True,
+        extra_callbacks=callbacks, in_process=True, appended_inputs=run.appended_inputs,
         episode_log=EpisodeStatsCallback(
             seed_dir / "training_episodes.csv", REWARD_COMPONENTS, time_key="episode_length_s",
             flags={"success": "is_success", "collided": "collision"},

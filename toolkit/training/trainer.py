@@ -22,6 +22,7 @@ from toolkit.errors import ToolkitError
 from toolkit.training.callbacks import EpisodeStatsCallback
 from toolkit.training.config import PPOConfig
 from toolkit.training.guard import SimulatorErrorGuard
+from toolkit.training.widen import load_widened
 
 MODEL_FILE = "model.zip"
 CHECKPOINT_DIR = "checkpoints"
@@ -129,12 +130,15 @@ def train(
     extra_callbacks: Sequence[BaseCallback] = (),
     in_process: bool = False,
     episode_log: EpisodeStatsCallback | None = None,
+    appended_inputs: int = 0,
 ) -> TrainingResult:
     """Train PPO for ``timesteps`` env steps into ``out_dir`` (model.zip, checkpoints/, tb/, CSV log).
 
     ``from_model`` initialises the network from a trained model (the thesis's curriculum, §3.2.2);
     ``resume`` continues from the newest checkpoint in ``out_dir`` up to ``timesteps`` in total.
     ``episode_log`` replaces the default per-episode CSV/TensorBoard logger (highway info keys).
+    ``appended_inputs``: the env's last that many observation values may be new to ``from_model``, which
+    then starts with zero weights on them (``toolkit.training.widen``).
     """
     if timesteps <= 0:
         raise ToolkitError(f"timesteps must be positive, got {timesteps}")
@@ -152,7 +156,11 @@ def train(
         elif from_model is not None:
             # this run's PPO settings, not the ones saved with the initial model (the network stays its own)
             settings = {k: v for k, v in ppo.sb3_kwargs(n_envs).items() if k != "policy_kwargs"}
-            model = load_model(from_model, env=venv, **settings)
+            original = load_model(from_model) if appended_inputs else None
+            if original is not None and original.observation_space != venv.observation_space:
+                model = load_widened(original, from_model, venv, appended_inputs, **settings)
+            else:
+                model = load_model(from_model, env=venv, **settings)
             model.set_random_seed(seed)
         else:
             model = PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0, **ppo.sb3_kwargs(n_envs))
