@@ -85,3 +85,27 @@ def test_the_assist_is_off_by_default_and_an_impossible_margin_is_refused() -> N
         gym.make("parking/Perpendicular-v0", overrides={**ASSIST, "assist.margin_m": 0.3})
     with pytest.raises(ParkingConfigError, match="assist.brake_penalty"):
         gym.make("parking/Perpendicular-v0", overrides={**ASSIST, "assist.brake_penalty": -0.1})
+
+
+def test_the_hold_observation_counts_the_decisions_held_in_a_row() -> None:
+    env = gym.make("parking/Perpendicular-v0", overrides={**ASSIST, "obs.assist_hold": True})
+    obs, _ = env.reset(seed=0, options={"ego_pose": (12.0, 12.5, math.pi), "npv_slots": []})
+    assert obs.shape == (342,) and list(obs[-2:]) == [0.0, 0.0]
+    held = 0
+    for _ in range(40):
+        obs, _, _, _, info = env.step(THROTTLE)
+        held = held + 1 if info["assist_brake"] else 0
+        assert obs[-2:] == pytest.approx([float(held > 0), min(held / 25, 1.0)])
+        assert env.observation_space.contains(obs)
+    assert held > 20  # pushing on at the wall: held, frames frozen, only the hold inputs move
+    obs, _, _, _, info = env.step(REVERSE)
+    assert not info["assist_brake"] and list(obs[-2:]) == [0.0, 0.0]
+
+
+@pytest.mark.parametrize("overrides, message", [
+    ({"obs.assist_hold": True}, "obs.assist_hold observes the brake assist: it needs assist.enabled"),
+    ({**ASSIST, "obs.assist_hold": True, "obs.assist_hold_scale": 0}, "obs.assist_hold_scale must be >= 1"),
+])
+def test_a_hold_observation_without_the_assist_or_scale_is_refused(overrides, message) -> None:
+    with pytest.raises(ParkingConfigError, match=message):
+        gym.make("parking/Perpendicular-v0", overrides=overrides)
