@@ -197,8 +197,9 @@ done
 route_6m() {  # TRAINING_SEED: the route agent's 6M-step model of that seed
     if [ "$1" = 0 ]; then echo "$path/seed0/checkpoints/ppo_6000000_steps.zip"; else echo "$path-seed$1-6M/seed$1/model.zip"; fi
 }
-finetune_route_6m() {  # TRAINING_SEED CONFIG OUT: 4M annealed steps in dense lots from route_6m
-    toolkit parking --layout perpendicular "${common[@]}" --config "$out/$2.json" "${anneal[@]}" --timesteps 4000000 \
+finetune_route_6m() {  # TRAINING_SEED CONFIG OUT [PPO]: 4M annealed steps in dense lots from route_6m
+    toolkit parking --layout perpendicular "${common[@]}" --config "$out/$2.json" --ppo "$out/${4:-ppo_anneal_lr}.json" \
+        --timesteps 4000000 \
         --from-model "$(route_6m "$1")" --seed "$1" --eval-layouts perpendicular --out "$3" --resume
 }
 finetune_route_6m 0 low_speed_terminal_lidar10_path_dense "$ft-path-6M-dense-anneal"
@@ -237,4 +238,13 @@ done
 # The seed-0 fine-tune once more with each braked decision charged 0.1 (assist.brake_penalty).
 finetune_route_6m 0 low_speed_terminal_lidar10_path_dense_assist_penalty "$ft-path-assist-penalty-6M-dense-anneal-seed0"
 evaluate_in_standard_lots "$ft-path-assist-penalty-6M-dense-anneal-seed0" all 0 low_speed_terminal_lidar10_path_assist
+# 2026-12-17, seventh session: the agent held by the assist stands still, its frames repeat and the deterministic
+# policy repeats the braked action to the timeout. obs.assist_hold observes the hold; the fine-tune starts from the
+# same 6M checkpoint widened to the two new inputs (zero weights), with the brake penalty, and once more with an
+# entropy bonus of 0.01 that keeps the policy exploring (its spread fell from 0.24-0.31 to 0.07-0.14 before).
+finetune_route_6m 0 low_speed_terminal_lidar10_path_dense_assist_hold_penalty "$ft-path-assist-hold-penalty-6M-dense-anneal-seed0"
+evaluate_in_standard_lots "$ft-path-assist-hold-penalty-6M-dense-anneal-seed0" all 0 low_speed_terminal_lidar10_path_assist_hold
+finetune_route_6m 0 low_speed_terminal_lidar10_path_dense_assist_hold_penalty "$ft-path-assist-hold-penalty-ent-6M-dense-anneal-seed0" \
+    ppo_anneal_lr_ent
+evaluate_in_standard_lots "$ft-path-assist-hold-penalty-ent-6M-dense-anneal-seed0" all 0 low_speed_terminal_lidar10_path_assist_hold
 toolkit report parking
