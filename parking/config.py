@@ -127,7 +127,7 @@ class ObservationConfig:
     # Not in the thesis, needs assist.enabled: append, once after the stacked frames, whether the brake assist
     # held the last decision and for how many decisions in a row, over ``assist_hold_scale`` and clipped to 1.
     # Held, the car stands still and every frame repeats, so without it the deterministic policy repeats the
-    # braked action to the timeout (measured: the 88.8% agent's timeouts froze so after 30-90 decisions).
+    # braked action to the timeout (measured: 6 of the 88.8% agent's timeouts froze so from decision 30-88).
     assist_hold: bool = False
     assist_hold_scale: int = 25  # decisions: 5 s at the 5 Hz decision rate (§4.2.2)
 
