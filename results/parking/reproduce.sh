@@ -238,13 +238,20 @@ done
 # The seed-0 fine-tune once more with each braked decision charged 0.1 (assist.brake_penalty).
 finetune_route_6m 0 low_speed_terminal_lidar10_path_dense_assist_penalty "$ft-path-assist-penalty-6M-dense-anneal-seed0"
 evaluate_in_standard_lots "$ft-path-assist-penalty-6M-dense-anneal-seed0" all 0 low_speed_terminal_lidar10_path_assist
-# 2026-12-17, seventh session: the agent held by the assist stands still, its frames repeat and the deterministic
-# policy repeats the braked action to the timeout. obs.assist_hold observes the hold; the fine-tune starts from the
-# same 6M checkpoint widened to the two new inputs (zero weights), with the brake penalty, and once more with an
-# entropy bonus of 0.01 that keeps the policy exploring (its spread fell from 0.24-0.31 to 0.07-0.14 before).
-finetune_route_6m 0 low_speed_terminal_lidar10_path_dense_assist_hold_penalty "$ft-path-assist-hold-penalty-6M-dense-anneal-seed0"
-evaluate_in_standard_lots "$ft-path-assist-hold-penalty-6M-dense-anneal-seed0" all 0 low_speed_terminal_lidar10_path_assist_hold
-finetune_route_6m 0 low_speed_terminal_lidar10_path_dense_assist_hold_penalty "$ft-path-assist-hold-penalty-ent-6M-dense-anneal-seed0" \
-    ppo_anneal_lr_ent
-evaluate_in_standard_lots "$ft-path-assist-hold-penalty-ent-6M-dense-anneal-seed0" all 0 low_speed_terminal_lidar10_path_assist_hold
+# 2026-12-17, seventh session (trained under runs/, then moved here): the agent held by the assist stands still,
+# its frames repeat and the deterministic policy repeats the braked action to the timeout. obs.assist_hold observes
+# the hold; the fine-tune starts from the same 6M checkpoint widened to the two new inputs (zero weights), with the
+# brake penalty; then with an entropy bonus of 0.01 (ppo_anneal_lr_ent.json) that keeps the policy exploring (its
+# spread fell from 0.24-0.31 to 0.07-0.14 over the penalty run), with and without the hold inputs, and on seed 2.
+# Each: TRAINING_SEED RUN_NAME TRAINING_CONFIG PPO (the evaluation config is the training one without "dense_").
+for spec in "0 hold-penalty low_speed_terminal_lidar10_path_dense_assist_hold_penalty ppo_anneal_lr" \
+            "0 hold-penalty-ent low_speed_terminal_lidar10_path_dense_assist_hold_penalty ppo_anneal_lr_ent" \
+            "0 penalty-ent low_speed_terminal_lidar10_path_dense_assist_penalty ppo_anneal_lr_ent" \
+            "2 hold-penalty-ent low_speed_terminal_lidar10_path_dense_assist_hold_penalty ppo_anneal_lr_ent"; do
+    read -r seed name config ppo <<< "$spec"
+    run="$ft-path-assist-$name-6M-dense-anneal-seed$seed"
+    finetune_route_6m "$seed" "$config" "$run" "$ppo"
+    eval_config=${config/dense_/}
+    evaluate_in_standard_lots "$run" all "$seed" "${eval_config%_penalty}"
+done
 toolkit report parking
