@@ -243,7 +243,7 @@ evaluate_in_standard_lots "$ft-path-assist-penalty-6M-dense-anneal-seed0" all 0 
 # the hold; the fine-tune starts from the same 6M checkpoint widened to the two new inputs (zero weights), with the
 # brake penalty; then with an entropy bonus of 0.01 (ppo_anneal_lr_ent.json) that keeps the policy exploring (its
 # spread fell from 0.24-0.31 to 0.06-0.16 over the penalty run), with and without the hold inputs, and on seed 2.
-# Each: TRAINING_SEED RUN_NAME TRAINING_CONFIG PPO (the evaluation config is the training one without "dense_").
+# Each: TRAINING_SEED RUN_NAME TRAINING_CONFIG PPO (evaluated with the training config less "dense_" and "_penalty").
 for spec in "0 hold-penalty low_speed_terminal_lidar10_path_dense_assist_hold_penalty ppo_anneal_lr" \
             "0 hold-penalty-ent low_speed_terminal_lidar10_path_dense_assist_hold_penalty ppo_anneal_lr_ent" \
             "0 penalty-ent low_speed_terminal_lidar10_path_dense_assist_penalty ppo_anneal_lr_ent" \
