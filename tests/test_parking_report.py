@@ -1,6 +1,10 @@
-"""The parking report's breakdowns: success by the number of parked cars, collisions by what was hit."""
+"""The parking report's breakdowns: success by the number of parked cars, collisions by what was hit, and
+the heading that marks a run evaluated with sampled actions."""
 
 from __future__ import annotations
+
+import json
+from pathlib import Path
 
 import pandas as pd
 
@@ -8,6 +12,7 @@ from toolkit.evaluation.stats import wilson_interval
 from toolkit.experiments.parking_report import (
     collisions_by_object,
     outcomes_with_the_brake_assist,
+    run_heading,
     success_by_parked_cars,
 )
 
@@ -55,3 +60,11 @@ def test_outcomes_with_the_assist_count_timeouts_and_braked_decisions() -> None:
     assert lines[2] == "| perpendicular | 4 | 50.0 | 25.0 | 0.0 | 0.0 | 25.0 | 51.0 | 200.0 |"
     unassisted = episodes.assign(assist_brakes=0)
     assert outcomes_with_the_brake_assist(unassisted) == ""
+
+
+def test_a_run_evaluated_with_sampled_actions_is_marked_as_such(tmp_path: Path) -> None:
+    for name, deterministic in (("greedy", True), ("sampled", False)):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "run.json").write_text(json.dumps({"deterministic_evaluation": deterministic}))
+    assert run_heading(tmp_path / "greedy") == "## greedy\n\n"
+    assert run_heading(tmp_path / "sampled") == "## sampled\n\nActions sampled from the policy (--stochastic).\n\n"

@@ -254,4 +254,24 @@ for spec in "0 hold-penalty low_speed_terminal_lidar10_path_dense_assist_hold_pe
     eval_config=${config/dense_/}
     evaluate_in_standard_lots "$run" all "$seed" "${eval_config%_penalty}"
 done
+# 2026-12-17, eighth session (trained under runs/, then moved here): the bonus of 0.01 without the hold inputs on seed
+# 2, and a bonus of 0.02 (ppo_anneal_lr_ent02.json) on seeds 0, 1 and 2, as the loop above.
+for spec in "2 penalty-ent low_speed_terminal_lidar10_path_dense_assist_penalty ppo_anneal_lr_ent" \
+            "0 penalty-ent02 low_speed_terminal_lidar10_path_dense_assist_penalty ppo_anneal_lr_ent02" \
+            "1 penalty-ent02 low_speed_terminal_lidar10_path_dense_assist_penalty ppo_anneal_lr_ent02" \
+            "2 penalty-ent02 low_speed_terminal_lidar10_path_dense_assist_penalty ppo_anneal_lr_ent02"; do
+    read -r seed name config ppo <<< "$spec"
+    run="$ft-path-assist-$name-6M-dense-anneal-seed$seed"
+    finetune_route_6m "$seed" "$config" "$run" "$ppo"
+    evaluate_in_standard_lots "$run" all "$seed" low_speed_terminal_lidar10_path_assist
+done
+# Every agent fine-tuned with a bonus, evaluated on perpendicular once more with its actions sampled from the policy
+# (--stochastic) instead of the policy's mean: the spread the bonus keeps lets a held car try another action.
+for spec in "0 hold-penalty-ent assist_hold" "2 hold-penalty-ent assist_hold" "0 penalty-ent assist" "2 penalty-ent assist" \
+            "0 penalty-ent02 assist" "1 penalty-ent02 assist" "2 penalty-ent02 assist"; do
+    read -r seed name assist <<< "$spec"
+    run="$ft-path-assist-$name-6M-dense-anneal-seed$seed"
+    toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_path_$assist.json" \
+        --model "$run/seed$seed/model.zip" --eval-layouts perpendicular --stochastic --out "$run-stochastic-eval"
+done
 toolkit report parking

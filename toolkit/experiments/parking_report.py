@@ -103,13 +103,21 @@ def outcomes_with_the_brake_assist(episodes: pd.DataFrame) -> str:
 
 # Per-run breakdowns of the evaluation episodes, one file each: name, first line, markdown of one run's episodes.
 BREAKDOWNS = (
-    ("success_by_parked_cars.md", "Success of the greedy policy by the number of parked cars in the episode's lot "
+    ("success_by_parked_cars.md", "Success by the number of parked cars in the episode's lot "
      "(95% Wilson CI over episodes).", success_by_parked_cars),
-    ("collisions_by_object.md", "What the greedy policy's first contact of each episode was with, as a share of "
+    ("collisions_by_object.md", "What the first contact of each episode was with, as a share of "
      "the episodes: a wall, a car parked in a slot touching the target, another parked car.", collisions_by_object),
-    ("outcomes_with_the_brake_assist.md", "How the greedy policy's episodes ended with the brake assist on "
-     "(assist.enabled), and how many of its decisions the assist braked.", outcomes_with_the_brake_assist),
+    ("outcomes_with_the_brake_assist.md", "How the episodes ended with the brake assist on "
+     "(assist.enabled), and how many decisions the assist braked.", outcomes_with_the_brake_assist),
 )
+ACTIONS = "Actions: the policy's mean (greedy) unless a run says they were sampled."
+SAMPLED = "Actions sampled from the policy (--stochastic).\n\n"
+
+
+def run_heading(run: Path) -> str:
+    """``## name``, and a line saying so when the run's evaluation sampled its actions."""
+    deterministic = json.loads((run / "run.json").read_text()).get("deterministic_evaluation", True)
+    return f"## {run.name}\n\n" + ("" if deterministic else SAMPLED)
 
 
 def build_parking_report(results: Path, out: Path) -> list[Path]:
@@ -123,11 +131,11 @@ def build_parking_report(results: Path, out: Path) -> list[Path]:
             if (seed_dir / "training_episodes.csv").is_file():
                 written.append(plot_training_success(seed_dir, out / f"fig_4_14_{run.name}_{seed_dir.name}.png"))
         if (run / "table.md").is_file():
-            tables.append(f"## {run.name}\n\n" + (run / "table.md").read_text())
+            tables.append(run_heading(run) + (run / "table.md").read_text())
             episodes = collect_parking_episodes(run)
             for name, _, breakdown in BREAKDOWNS:
                 if text := breakdown(episodes):
-                    sections[name].append(f"## {run.name}\n\n{text}\n")
+                    sections[name].append(f"{run_heading(run)}{text}\n")
     if tables:
         table = out / "table_4_13.md"
         table.write_text("\n".join(tables))
@@ -135,7 +143,7 @@ def build_parking_report(results: Path, out: Path) -> list[Path]:
     for name, intro, _ in BREAKDOWNS:
         if sections[name]:
             table = out / name
-            table.write_text(f"{intro}\n\n" + "\n".join(sections[name]))
+            table.write_text(f"{intro} {ACTIONS}\n\n" + "\n".join(sections[name]))
             written.append(table)
     if not written:
         raise ToolkitError(f"no finished parking runs under {results}")
