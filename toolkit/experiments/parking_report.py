@@ -115,7 +115,8 @@ SAMPLED = "Actions sampled from the policy (--stochastic).\n\n"
 
 
 def run_heading(run: Path) -> str:
-    """``## name``, and a line saying so when the run's evaluation sampled its actions."""
+    """``## name`` for a breakdown, and a line saying so when the run's evaluation sampled its actions (its
+    table.md says it already)."""
     deterministic = json.loads((run / "run.json").read_text()).get("deterministic_evaluation", True)
     return f"## {run.name}\n\n" + ("" if deterministic else SAMPLED)
 
@@ -131,11 +132,11 @@ def build_parking_report(results: Path, out: Path) -> list[Path]:
             if (seed_dir / "training_episodes.csv").is_file():
                 written.append(plot_training_success(seed_dir, out / f"fig_4_14_{run.name}_{seed_dir.name}.png"))
         if (run / "table.md").is_file():
-            tables.append(run_heading(run) + (run / "table.md").read_text())
-            episodes = collect_parking_episodes(run)
+            tables.append(f"## {run.name}\n\n" + (run / "table.md").read_text())
+            episodes, heading = collect_parking_episodes(run), run_heading(run)
             for name, _, breakdown in BREAKDOWNS:
                 if text := breakdown(episodes):
-                    sections[name].append(f"{run_heading(run)}{text}\n")
+                    sections[name].append(f"{heading}{text}\n")
     if tables:
         table = out / "table_4_13.md"
         table.write_text("\n".join(tables))
