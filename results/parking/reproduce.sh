@@ -244,26 +244,22 @@ evaluate_in_standard_lots "$ft-path-assist-penalty-6M-dense-anneal-seed0" all 0 
 # brake penalty; then with an entropy bonus of 0.01 (ppo_anneal_lr_ent.json) that keeps the policy exploring (its
 # spread fell from 0.24-0.31 to 0.06-0.16 over the penalty run), with and without the hold inputs, and on seed 2.
 # Each: TRAINING_SEED RUN_NAME TRAINING_CONFIG PPO (evaluated with the training config less "dense_" and "_penalty").
+# 2026-12-17, eighth session (trained under runs/, then moved here), in the same loop: the bonus of 0.01 without the
+# hold inputs on seed 2, and a bonus of 0.02 (ppo_anneal_lr_ent02.json) on seeds 0, 1 and 2.
+eighth_session=("2 penalty-ent low_speed_terminal_lidar10_path_dense_assist_penalty ppo_anneal_lr_ent"
+                "0 penalty-ent02 low_speed_terminal_lidar10_path_dense_assist_penalty ppo_anneal_lr_ent02"
+                "1 penalty-ent02 low_speed_terminal_lidar10_path_dense_assist_penalty ppo_anneal_lr_ent02"
+                "2 penalty-ent02 low_speed_terminal_lidar10_path_dense_assist_penalty ppo_anneal_lr_ent02")
 for spec in "0 hold-penalty low_speed_terminal_lidar10_path_dense_assist_hold_penalty ppo_anneal_lr" \
             "0 hold-penalty-ent low_speed_terminal_lidar10_path_dense_assist_hold_penalty ppo_anneal_lr_ent" \
             "0 penalty-ent low_speed_terminal_lidar10_path_dense_assist_penalty ppo_anneal_lr_ent" \
-            "2 hold-penalty-ent low_speed_terminal_lidar10_path_dense_assist_hold_penalty ppo_anneal_lr_ent"; do
+            "2 hold-penalty-ent low_speed_terminal_lidar10_path_dense_assist_hold_penalty ppo_anneal_lr_ent" \
+            "${eighth_session[@]}"; do
     read -r seed name config ppo <<< "$spec"
     run="$ft-path-assist-$name-6M-dense-anneal-seed$seed"
     finetune_route_6m "$seed" "$config" "$run" "$ppo"
     eval_config=${config/dense_/}
     evaluate_in_standard_lots "$run" all "$seed" "${eval_config%_penalty}"
-done
-# 2026-12-17, eighth session (trained under runs/, then moved here): the bonus of 0.01 without the hold inputs on seed
-# 2, and a bonus of 0.02 (ppo_anneal_lr_ent02.json) on seeds 0, 1 and 2, as the loop above.
-for spec in "2 penalty-ent low_speed_terminal_lidar10_path_dense_assist_penalty ppo_anneal_lr_ent" \
-            "0 penalty-ent02 low_speed_terminal_lidar10_path_dense_assist_penalty ppo_anneal_lr_ent02" \
-            "1 penalty-ent02 low_speed_terminal_lidar10_path_dense_assist_penalty ppo_anneal_lr_ent02" \
-            "2 penalty-ent02 low_speed_terminal_lidar10_path_dense_assist_penalty ppo_anneal_lr_ent02"; do
-    read -r seed name config ppo <<< "$spec"
-    run="$ft-path-assist-$name-6M-dense-anneal-seed$seed"
-    finetune_route_6m "$seed" "$config" "$run" "$ppo"
-    evaluate_in_standard_lots "$run" all "$seed" low_speed_terminal_lidar10_path_assist
 done
 # The unassisted 84.8% recipe (the same 6M checkpoints + 4M dense annealed) with the bonus of 0.02, seeds 0 and 2,
 # evaluated in the standard lots, greedy on all layouts and sampled (--stochastic) on perpendicular.
