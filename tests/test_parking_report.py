@@ -67,4 +67,5 @@ def test_a_run_evaluated_with_sampled_actions_is_marked_as_such(tmp_path: Path) 
         (tmp_path / name).mkdir()
         (tmp_path / name / "run.json").write_text(json.dumps({"deterministic_evaluation": deterministic}))
     assert run_heading(tmp_path / "greedy") == "## greedy\n\n"
-    assert run_heading(tmp_path / "sampled") == "## sampled\n\nActions sampled from the policy (--stochastic).\n\n"
+    assert run_heading(tmp_path / "sampled") == (
+        "## sampled\n\nEvaluated with actions sampled from the policy (--stochastic).\n\n")

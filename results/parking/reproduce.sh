@@ -261,14 +261,17 @@ for spec in "0 hold-penalty low_speed_terminal_lidar10_path_dense_assist_hold_pe
     eval_config=${config/dense_/}
     evaluate_in_standard_lots "$run" all "$seed" "${eval_config%_penalty}"
 done
+evaluate_sampled() {  # RUN TRAINING_SEED CONFIG: on perpendicular, the actions sampled from the policy (--stochastic)
+    toolkit parking --layout perpendicular "${common[@]}" --config "$out/$3.json" --model "$1/seed$2/model.zip" \
+        --eval-layouts perpendicular --stochastic --out "$1-stochastic-eval"
+}
 # The unassisted 84.8% recipe (the same 6M checkpoints + 4M dense annealed) with the bonus of 0.02, seeds 0 and 2,
 # evaluated in the standard lots, greedy on all layouts and sampled (--stochastic) on perpendicular.
 for seed in 0 2; do
     run="$ft-path-ent02-6M-dense-anneal-seed$seed"
     finetune_route_6m "$seed" low_speed_terminal_lidar10_path_dense "$run" ppo_anneal_lr_ent02
     evaluate_in_standard_lots "$run" all "$seed" low_speed_terminal_lidar10_path
-    toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_path.json" \
-        --model "$run/seed$seed/model.zip" --eval-layouts perpendicular --stochastic --out "$run-stochastic-eval"
+    evaluate_sampled "$run" "$seed" low_speed_terminal_lidar10_path
 done
 # The seventh session's penalty agent (no bonus) and every agent fine-tuned with a bonus, evaluated on perpendicular
 # once more with its actions sampled from the policy (--stochastic) instead of the policy's mean: the spread the bonus
@@ -277,7 +280,6 @@ for spec in "0 penalty assist" "0 hold-penalty-ent assist_hold" "2 hold-penalty-
             "2 penalty-ent assist" "0 penalty-ent02 assist" "1 penalty-ent02 assist" "2 penalty-ent02 assist"; do
     read -r seed name assist <<< "$spec"
     run="$ft-path-assist-$name-6M-dense-anneal-seed$seed"
-    toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_path_$assist.json" \
-        --model "$run/seed$seed/model.zip" --eval-layouts perpendicular --stochastic --out "$run-stochastic-eval"
+    evaluate_sampled "$run" "$seed" "low_speed_terminal_lidar10_path_$assist"
 done
 toolkit report parking

@@ -18,6 +18,7 @@ from toolkit.runinfo import utc_now
 
 EVAL_CHUNK = 100  # episodes per evaluation chunk: fixed seed ranges, so a resume never repeats one
 MODEL_STAMP = "model.sha256"  # in each chunk folder: the content hash of the model its episodes are of
+SAMPLED_ACTIONS = "Evaluated with actions sampled from the policy (--stochastic)."  # a run's tables say so
 
 
 def check_run_options(

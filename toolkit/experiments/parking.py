@@ -30,6 +30,7 @@ from toolkit.errors import ToolkitError
 from toolkit.evaluation import aggregate
 from toolkit.experiments.common import (
     EVAL_CHUNK,
+    SAMPLED_ACTIONS,
     check_run_options,
     check_writable,
     collect_episodes,
@@ -154,7 +155,7 @@ def run_parking(run: ParkingRun) -> pd.DataFrame:
                            "gear_changes", "path_length_m", "min_lidar_distance_m", "return") if c in episodes]
     table = aggregate(episodes, by=["layout_eval"], metrics=metrics, seed_column="training_seed")
     table.to_csv(out / "aggregated.csv", index=False)
-    note = "" if run.deterministic else "\nEvaluated with actions sampled from the policy (--stochastic).\n"
+    note = "" if run.deterministic else f"\n{SAMPLED_ACTIONS}\n"
     (out / "table.md").write_text(render_table_4_13(table, run) + "\n" + note)
     write_metadata(
         out / "run.json", git_commit=commit, experiment="parking", layout=run.layout, recipe=run.recipe,

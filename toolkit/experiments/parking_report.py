@@ -14,6 +14,7 @@ from matplotlib.figure import Figure
 from parking.env import COLLISION_OBJECTS, TERMINATION_REASONS
 from toolkit.errors import ToolkitError
 from toolkit.evaluation.stats import wilson_interval
+from toolkit.experiments.common import SAMPLED_ACTIONS
 from toolkit.experiments.parking import collect_parking_episodes
 
 WINDOW = 100  # episodes in the rolling success rate, as the curriculum's switch criterion
@@ -111,14 +112,13 @@ BREAKDOWNS = (
      "(assist.enabled), and how many decisions the assist braked.", outcomes_with_the_brake_assist),
 )
 ACTIONS = "Actions: the policy's mean (greedy) unless a run says they were sampled."
-SAMPLED = "Actions sampled from the policy (--stochastic).\n\n"
 
 
 def run_heading(run: Path) -> str:
     """``## name`` for a breakdown, and a line saying so when the run's evaluation sampled its actions (its
     table.md says it already)."""
     deterministic = json.loads((run / "run.json").read_text()).get("deterministic_evaluation", True)
-    return f"## {run.name}\n\n" + ("" if deterministic else SAMPLED)
+    return f"## {run.name}\n\n" + ("" if deterministic else f"{SAMPLED_ACTIONS}\n\n")
 
 
 def build_parking_report(results: Path, out: Path) -> list[Path]:
