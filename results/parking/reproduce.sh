@@ -213,9 +213,12 @@ done
 # 2026-12-17, fourth session: the 84.8% recipe (route, 6M from scratch + 4M dense annealed) on training seeds 1
 # and 2. Seed 1's 6M resumed the 2M run above (its checkpoints copied into the new folder); --resume with no
 # checkpoint trains from scratch, so the same command reproduces it.
-for seed in 1 2; do
+train_route_6m() {  # TRAINING_SEED: the route agent from scratch, 6M steps (route_6m's model for that seed)
     toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_path.json" \
-        --timesteps 6000000 --seed "$seed" --eval-layouts perpendicular --out "$path-seed$seed-6M" --resume
+        --timesteps 6000000 --seed "$1" --eval-layouts perpendicular --out "$path-seed$1-6M" --resume
+}
+for seed in 1 2; do
+    train_route_6m "$seed"
     finetune_route_6m "$seed" low_speed_terminal_lidar10_path_dense "$ft-path-6M-dense-anneal-seed$seed"
     evaluate_in_standard_lots "$ft-path-6M-dense-anneal-seed$seed" all "$seed" low_speed_terminal_lidar10_path
 done
@@ -250,11 +253,18 @@ eighth_session=("2 penalty-ent low_speed_terminal_lidar10_path_dense_assist_pena
                 "0 penalty-ent02 low_speed_terminal_lidar10_path_dense_assist_penalty ppo_anneal_lr_ent02"
                 "1 penalty-ent02 low_speed_terminal_lidar10_path_dense_assist_penalty ppo_anneal_lr_ent02"
                 "2 penalty-ent02 low_speed_terminal_lidar10_path_dense_assist_penalty ppo_anneal_lr_ent02")
+# 2026-12-17, ninth session (trained under runs/, then moved here), in the same loop: the bonus-0.02 recipe end to end
+# on a fourth training seed, 3 (its route agent trained from scratch first), and a bonus of 0.03
+# (ppo_anneal_lr_ent03.json) on seeds 0 and 1.
+train_route_6m 3
+ninth_session=("3 penalty-ent02 low_speed_terminal_lidar10_path_dense_assist_penalty ppo_anneal_lr_ent02"
+               "0 penalty-ent03 low_speed_terminal_lidar10_path_dense_assist_penalty ppo_anneal_lr_ent03"
+               "1 penalty-ent03 low_speed_terminal_lidar10_path_dense_assist_penalty ppo_anneal_lr_ent03")
 for spec in "0 hold-penalty low_speed_terminal_lidar10_path_dense_assist_hold_penalty ppo_anneal_lr" \
             "0 hold-penalty-ent low_speed_terminal_lidar10_path_dense_assist_hold_penalty ppo_anneal_lr_ent" \
             "0 penalty-ent low_speed_terminal_lidar10_path_dense_assist_penalty ppo_anneal_lr_ent" \
             "2 hold-penalty-ent low_speed_terminal_lidar10_path_dense_assist_hold_penalty ppo_anneal_lr_ent" \
-            "${eighth_session[@]}"; do
+            "${eighth_session[@]}" "${ninth_session[@]}"; do
     read -r seed name config ppo <<< "$spec"
     run="$ft-path-assist-$name-6M-dense-anneal-seed$seed"
     finetune_route_6m "$seed" "$config" "$run" "$ppo"
@@ -277,7 +287,8 @@ done
 # once more with its actions sampled from the policy (--stochastic) instead of the policy's mean: the spread the bonus
 # keeps lets a held car try another action.
 for spec in "0 penalty assist" "0 hold-penalty-ent assist_hold" "2 hold-penalty-ent assist_hold" "0 penalty-ent assist" \
-            "2 penalty-ent assist" "0 penalty-ent02 assist" "1 penalty-ent02 assist" "2 penalty-ent02 assist"; do
+            "2 penalty-ent assist" "0 penalty-ent02 assist" "1 penalty-ent02 assist" "2 penalty-ent02 assist" \
+            "3 penalty-ent02 assist" "0 penalty-ent03 assist" "1 penalty-ent03 assist"; do
     read -r seed name assist <<< "$spec"
     run="$ft-path-assist-$name-6M-dense-anneal-seed$seed"
     evaluate_sampled "$run" "$seed" "low_speed_terminal_lidar10_path_$assist"
