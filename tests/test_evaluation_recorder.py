@@ -278,6 +278,28 @@ def test_sb3_policy_adapter_with_a_real_model():
     assert np.asarray(action).shape == ()
 
 
+def test_sampled_sb3_actions_depend_only_on_episode_seed():
+    import torch
+    from stable_baselines3 import PPO
+
+    env = make_env()
+    model = PPO("MlpPolicy", env, n_steps=64, batch_size=32, seed=0, device="cpu")
+    policy = sb3_policy(model, deterministic=False)
+    obs = env.reset(seed=0)[0]
+
+    def episode(seed):
+        policy.reset(seed)
+        return [int(policy(obs)) for _ in range(30)]
+
+    first = episode(42)
+    torch.rand(100)  # another chunk in the same worker process draws from the generator in between
+    assert episode(42) == first
+    assert episode(43) != first
+    greedy = sb3_policy(model)
+    greedy.reset(42)
+    assert len({int(greedy(obs)) for _ in range(10)}) == 1
+
+
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [

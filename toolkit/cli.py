@@ -31,8 +31,8 @@ def _add_common(p: argparse.ArgumentParser, *, default_n_envs: int = 4) -> None:
                    help=f"parallel env processes for training and evaluation (default: {default_n_envs})")
     p.add_argument("--eval-episodes", type=int, metavar="N", help="evaluation episodes per trained agent")
     p.add_argument("--stochastic", action="store_true",
-                   help="evaluate with actions sampled from the policy (default: its most likely action, the "
-                   "thesis's 'exploitation')")
+                   help="evaluate with actions sampled from the policy, the sampling seeded by each episode's seed "
+                   "(default: its most likely action, the thesis's 'exploitation')")
     p.add_argument("--ppo", type=Path, metavar="JSON",
                    help='PPO setting overrides as a JSON file, e.g. {"learning_rate": 1e-4, "target_kl": 0.02}')
     p.add_argument("--out", type=Path, metavar="DIR", help="run folder (default: runs/<experiment>/<name>)")

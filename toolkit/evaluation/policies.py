@@ -16,17 +16,35 @@ import numpy as np
 Policy = Callable[[Any], Any]
 
 
-def sb3_policy(model: Any, deterministic: bool = True) -> Policy:
-    """Wrap a Stable-Baselines3 model: ``model.predict(obs, deterministic)``, keeping only the action.
+class SB3Policy:
+    """A Stable-Baselines3 model's action: ``model.predict(obs, deterministic)``, keeping only the action.
+
+    Sampled actions (``deterministic=False``) come from torch's global generator, which ``reset`` seeds with
+    the episode seed: a sampled episode then depends only on its seed, not on the worker process or the
+    chunk order that recorded it, and a resumed evaluation records what an uninterrupted one would.
+    """
+
+    def __init__(self, model: Any, deterministic: bool = True) -> None:
+        self.model = model
+        self.deterministic = deterministic
+
+    def reset(self, seed: int) -> None:
+        if not self.deterministic:
+            import torch
+
+            torch.manual_seed(seed)
+
+    def __call__(self, obs: Any) -> Any:
+        action, _state = self.model.predict(obs, deterministic=self.deterministic)
+        return action
+
+
+def sb3_policy(model: Any, deterministic: bool = True) -> SB3Policy:
+    """Wrap a Stable-Baselines3 model for the recorder.
 
     Evaluation in the thesis is "in exploitation" (Table 3.4 vs Fig. 3.5), hence deterministic=True.
     """
-
-    def policy(obs: Any) -> Any:
-        action, _state = model.predict(obs, deterministic=deterministic)
-        return action
-
-    return policy
+    return SB3Policy(model, deterministic)
 
 
 class RandomPolicy:
