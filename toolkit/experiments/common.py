@@ -21,6 +21,11 @@ MODEL_STAMP = "model.sha256"  # in each chunk folder: the content hash of the mo
 SAMPLED_ACTIONS = "Evaluated with actions sampled from the policy (--stochastic)."  # a run's tables say so
 
 
+def write_run_table(path: Path, rendered: str, deterministic: bool) -> None:
+    """A run's ``table.md``: the rendered table, then a line saying so if the evaluation sampled its actions."""
+    path.write_text(rendered + "\n" + ("" if deterministic else f"\n{SAMPLED_ACTIONS}\n"))
+
+
 def check_run_options(
     timesteps: int | None, n_envs: int, eval_episodes: int, seeds: Sequence[int], model: Any, from_model: Any
 ) -> None:

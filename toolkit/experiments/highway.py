@@ -32,7 +32,6 @@ from toolkit.evaluation import (
 )
 from toolkit.experiments.common import (
     EVAL_CHUNK,
-    SAMPLED_ACTIONS,
     check_run_options,
     check_writable,
     collect_episodes,
@@ -40,6 +39,7 @@ from toolkit.experiments.common import (
     finished_training,
     record_training,
     seed_path,
+    write_run_table,
 )
 from toolkit.highway import ENV_ID, HighwayConfig
 from toolkit.parallel import run_jobs
@@ -132,8 +132,7 @@ def run_highway(run: HighwayRun) -> pd.DataFrame:
     table.to_csv(out / "aggregated.csv", index=False)
     thesis_table = TABLE_3_5 if run.recipe == "curriculum" else TABLE_3_4
     level = "seeds" if len(run.seeds) > 1 else "episodes"  # one seed: the CI over its episodes
-    note = "" if run.deterministic else f"\n{SAMPLED_ACTIONS}\n"
-    (out / "table.md").write_text(render_comparison(table, thesis_table, level=level) + "\n" + note)
+    write_run_table(out / "table.md", render_comparison(table, thesis_table, level=level), run.deterministic)
     write_metadata(
         out / "run.json",
         git_commit=commit,

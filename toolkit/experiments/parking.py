@@ -30,7 +30,6 @@ from toolkit.errors import ToolkitError
 from toolkit.evaluation import aggregate
 from toolkit.experiments.common import (
     EVAL_CHUNK,
-    SAMPLED_ACTIONS,
     check_run_options,
     check_writable,
     collect_episodes,
@@ -38,6 +37,7 @@ from toolkit.experiments.common import (
     finished_training,
     record_training,
     seed_path,
+    write_run_table,
 )
 from toolkit.parallel import run_jobs
 from toolkit.runinfo import git_commit, write_metadata
@@ -155,8 +155,7 @@ def run_parking(run: ParkingRun) -> pd.DataFrame:
                            "gear_changes", "path_length_m", "min_lidar_distance_m", "return") if c in episodes]
     table = aggregate(episodes, by=["layout_eval"], metrics=metrics, seed_column="training_seed")
     table.to_csv(out / "aggregated.csv", index=False)
-    note = "" if run.deterministic else f"\n{SAMPLED_ACTIONS}\n"
-    (out / "table.md").write_text(render_table_4_13(table, run) + "\n" + note)
+    write_run_table(out / "table.md", render_table_4_13(table, run), run.deterministic)
     write_metadata(
         out / "run.json", git_commit=commit, experiment="parking", layout=run.layout, recipe=run.recipe,
         observation=run.observation_mode, env_overrides=run.env_overrides, training_seeds=list(run.seeds),
