@@ -173,6 +173,16 @@ def test_parking_smoke_run_ppo_settings_finetune_curriculum_state_and_table(tmp_
     table = (out / "table.md").read_text()
     for layout in ("perpendicular", "skewed", "parallel"):
         assert f"| {layout} |" in table
+    # the same model, evaluated with the brake assist and sampled decisions after a held one
+    assist = tmp_path / "assist.json"
+    assist.write_text('{"assist.enabled": true}')
+    held = tmp_path / "held"
+    assert main(["parking", "--model", str(out / "seed0" / "model.zip"), "--config", str(assist),
+                 "--stochastic-when-held", "--eval-episodes", "2", "--out", str(held), "--no-progress"]) == 0
+    rows = pd.read_csv(next(held.glob("seed0/eval/perpendicular/chunk000/episodes.csv")))
+    assert len(rows) == 2 and rows["deterministic"].all() and (rows["sampled_after"] == "assist_brake").all()
+    assert json.loads((held / "run.json").read_text())["sampled_when_held"] is True
+    assert "(--stochastic-when-held)" in (held / "table.md").read_text()
 
 
 @pytest.mark.parametrize(
@@ -186,6 +196,8 @@ def test_parking_smoke_run_ppo_settings_finetune_curriculum_state_and_table(tmp_
         (["parking", "--ppo", "CONFIG"], "unknown PPO setting(s) reward.goal; valid: batch_size"),
         (["highway", "--ppo", "BAD_PPO"], "learning_rate must be positive, got -0.001"),
         (["parking", "--ppo", "BAD_END"], "learning_rate_end must be in [0, learning_rate = 0.0003], got 0.001"),
+        (["parking", "--stochastic-when-held"], "--stochastic-when-held reacts to the brake assist: it needs"),
+        (["parking", "--stochastic-when-held", "--stochastic", "--config", "ASSIST"], "choose one"),
     ],
 )
 def test_parking_and_ppo_bad_input_is_refused(args, message, capsys, tmp_path):
@@ -195,6 +207,8 @@ def test_parking_and_ppo_bad_input_is_refused(args, message, capsys, tmp_path):
     bad_ppo.write_text('{"learning_rate": -1e-3}')
     bad_end = tmp_path / "end.json"
     bad_end.write_text('{"learning_rate_end": 1e-3}')
-    paths = {"CONFIG": str(config), "BAD_PPO": str(bad_ppo), "BAD_END": str(bad_end)}
+    assist = tmp_path / "assist.json"
+    assist.write_text('{"assist.enabled": true}')
+    paths = {"CONFIG": str(config), "BAD_PPO": str(bad_ppo), "BAD_END": str(bad_end), "ASSIST": str(assist)}
     assert main([paths.get(a, a) for a in args]) == 2
     assert message in capsys.readouterr().err

@@ -300,6 +300,57 @@ def test_sampled_sb3_actions_depend_only_on_episode_seed():
     assert len({int(greedy(obs)) for _ in range(10)}) == 1
 
 
+def test_sample_after_samples_only_the_decision_after_a_flagged_step():
+    from stable_baselines3 import PPO
+
+    env = make_env()
+    model = PPO("MlpPolicy", env, n_steps=64, batch_size=32, seed=0, device="cpu")
+    obs = env.reset(seed=0)[0]
+    greedy = int(sb3_policy(model)(obs))
+    policy = sb3_policy(model, sample_after="held")
+
+    def decisions(seed, flags):
+        policy.reset(seed)
+        actions = []
+        for flag in flags:
+            actions.append(int(policy(obs)))
+            policy.observe({"held": flag})
+        return actions
+
+    assert decisions(1, [False] * 20) == [greedy] * 20  # never flagged: the most likely action throughout
+    after_held = decisions(1, [True] * 40)[1:]  # the first decision follows no step
+    assert len(set(after_held)) == 2  # sampled: both actions of CartPole occur
+    assert decisions(1, [True] * 40)[1:] == after_held  # seeded by the episode seed
+    policy.reset(2)
+    assert int(policy(obs)) == greedy  # reset forgets the last episode's flag
+    with pytest.raises(ValueError, match="every decision is sampled already"):
+        sb3_policy(model, deterministic=False, sample_after="held")
+
+
+def test_the_recorder_shows_the_policy_each_steps_info():
+    seen = []
+
+    class Observing:
+        def __call__(self, obs):
+            return 1
+
+        def observe(self, info):
+            seen.append(info["step"])
+
+    class CountSteps(gym.Wrapper):
+        def reset(self, **kwargs):
+            self.n = 0
+            return self.env.reset(**kwargs)
+
+        def step(self, action):
+            obs, reward, terminated, truncated, info = self.env.step(action)
+            self.n += 1
+            return obs, reward, terminated, truncated, {**info, "step": self.n}
+
+    rows = record(None, CountSteps(make_env()), n=1, policy=Observing())
+    assert seen == list(range(1, rows[0]["steps"] + 1))
+
+
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [

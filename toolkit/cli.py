@@ -72,6 +72,9 @@ def build_parser() -> argparse.ArgumentParser:
     pk.add_argument("--observation", default="thesis", choices=["thesis", "ego_frame"],
                     help="Table 4.12's world-frame observation, or the target pose in the ego frame")
     pk.add_argument("--no-curriculum", action="store_true", help="train in the final phase from the start")
+    pk.add_argument("--stochastic-when-held", action="store_true",
+                    help="evaluate with the most likely action, but sample (seeded per episode) each decision "
+                    "after one the brake assist held (needs assist.enabled in --config)")
     pk.add_argument("--config", type=Path, metavar="JSON",
                     help='env config overrides as a JSON object of dotted keys, e.g. {"lidar.n_rays": 36}')
     pk.add_argument("--net", default="512,512", metavar="W,W", help="MLP hidden sizes (default 512,512, §4.2.1)")
@@ -176,6 +179,7 @@ def _parking(args: argparse.Namespace) -> int:
         resume=args.resume, progress=not args.no_progress, ray=args.ray, curriculum=not args.no_curriculum,
         observation_mode=args.observation, ppo=ppo,
         env_overrides=_read_json(args.config) if args.config else {}, deterministic=not args.stochastic,
+        sample_when_held=args.stochastic_when_held,
     )
     run_parking(run)
     _print_run(run.out_dir)

@@ -271,9 +271,9 @@ for spec in "0 hold-penalty low_speed_terminal_lidar10_path_dense_assist_hold_pe
     eval_config=${config/dense_/}
     evaluate_in_standard_lots "$run" all "$seed" "${eval_config%_penalty}"
 done
-evaluate_sampled() {  # RUN TRAINING_SEED CONFIG [NAME]: on perpendicular, the actions sampled from the policy (--stochastic)
+evaluate_sampled() {  # RUN TRAINING_SEED CONFIG [NAME [OPTION]]: on perpendicular, the actions sampled (--stochastic)
     toolkit parking --layout perpendicular "${common[@]}" --config "$out/$3.json" --model "$1/seed$2/model.zip" \
-        --eval-layouts perpendicular --stochastic --out "$1-${4:-stochastic}-eval"
+        --eval-layouts perpendicular "${5:---stochastic}" --out "$1-${4:-stochastic}-eval"
 }
 # The unassisted 84.8% recipe (the same 6M checkpoints + 4M dense annealed) with the bonus of 0.02, seeds 0 and 2,
 # evaluated in the standard lots, greedy on all layouts and sampled (--stochastic) on perpendicular.
@@ -297,5 +297,11 @@ done
 for seed in 0 1 2 3; do
     evaluate_sampled "$ft-path-assist-penalty-ent02-6M-dense-anneal-seed$seed" "$seed" \
         low_speed_terminal_lidar10_path_assist stochastic-seeded
+done
+# Tenth session: the same four agents with their most likely action, sampled only on a decision after one the brake
+# assist held (--stochastic-when-held): the greedy agents' caution, and a way out of a hold.
+for seed in 0 1 2 3; do
+    evaluate_sampled "$ft-path-assist-penalty-ent02-6M-dense-anneal-seed$seed" "$seed" \
+        low_speed_terminal_lidar10_path_assist stochastic-when-held --stochastic-when-held
 done
 toolkit report parking

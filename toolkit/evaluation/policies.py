@@ -3,11 +3,13 @@
 A policy may also have a ``reset(seed: int) -> None`` method; the recorder calls it before each
 episode with that episode's seed. Stateful policies (random, scripted) use it so that an episode's
 actions depend only on its seed, so a resumed run records the same episodes as an uninterrupted one.
+A policy that reacts to what the env reports besides the observation has an ``observe(info) -> None``
+method, which the recorder calls with each step's ``info``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -22,29 +24,44 @@ class SB3Policy:
     Sampled actions (``deterministic=False``) come from torch's global generator, which ``reset`` seeds with
     the episode seed: a sampled episode then depends only on its seed, not on the worker process or the
     chunk order that recorded it, and a resumed evaluation records what an uninterrupted one would.
+
+    With ``sample_after`` (an ``info`` key, e.g. parking's ``assist_brake``) the policy takes its most likely
+    action except on the decision after a step whose ``info`` had that key true, which it samples. A held
+    car stands still and its frames repeat, so the most likely action would repeat the held one; a sample
+    can get it out, while the other decisions keep the most likely action's caution.
     """
 
-    def __init__(self, model: Any, deterministic: bool = True) -> None:
+    def __init__(self, model: Any, deterministic: bool = True, sample_after: str | None = None) -> None:
+        if sample_after is not None and not deterministic:
+            raise ValueError("sample_after samples some decisions of a deterministic policy; "
+                             "with deterministic=False every decision is sampled already")
         self.model = model
         self.deterministic = deterministic
+        self.sample_after = sample_after
+        self._sample_next = False
 
     def reset(self, seed: int) -> None:
-        if not self.deterministic:
+        self._sample_next = False
+        if not self.deterministic or self.sample_after is not None:
             import torch
 
             torch.manual_seed(seed)
 
+    def observe(self, info: Mapping[str, Any]) -> None:
+        if self.sample_after is not None:
+            self._sample_next = bool(info.get(self.sample_after, False))
+
     def __call__(self, obs: Any) -> Any:
-        action, _state = self.model.predict(obs, deterministic=self.deterministic)
+        action, _state = self.model.predict(obs, deterministic=self.deterministic and not self._sample_next)
         return action
 
 
-def sb3_policy(model: Any, deterministic: bool = True) -> SB3Policy:
+def sb3_policy(model: Any, deterministic: bool = True, sample_after: str | None = None) -> SB3Policy:
     """Wrap a Stable-Baselines3 model for the recorder.
 
     Evaluation in the thesis is "in exploitation" (Table 3.4 vs Fig. 3.5), hence deterministic=True.
     """
-    return SB3Policy(model, deterministic)
+    return SB3Policy(model, deterministic, sample_after)
 
 
 class RandomPolicy:

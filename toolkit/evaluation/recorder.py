@@ -159,6 +159,7 @@ def _play_episode(
     reset_policy = getattr(policy, "reset", None)
     if callable(reset_policy):
         reset_policy(seed)
+    observe = getattr(policy, "observe", None)
     steps = 0
     try:
         obs, _info = env.reset(seed=seed)
@@ -177,6 +178,8 @@ def _play_episode(
             return _failed_row(metrics, seed, steps, error)
         steps += 1
         metrics.update(info, float(reward))
+        if callable(observe):
+            observe(info)
         if terminated or truncated:
             break
     return {"seed": seed, "steps": steps, **metrics.finish(), ERROR_COLUMN: ""}

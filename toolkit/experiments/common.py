@@ -19,11 +19,18 @@ from toolkit.runinfo import utc_now
 EVAL_CHUNK = 100  # episodes per evaluation chunk: fixed seed ranges, so a resume never repeats one
 MODEL_STAMP = "model.sha256"  # in each chunk folder: the content hash of the model its episodes are of
 SAMPLED_ACTIONS = "Evaluated with actions sampled from the policy (--stochastic)."  # a run's tables say so
+SAMPLED_WHEN_HELD = ("Evaluated with the policy's most likely action, sampled instead on each decision after one "
+                     "the brake assist held (--stochastic-when-held).")
 
 
-def write_run_table(path: Path, rendered: str, deterministic: bool) -> None:
-    """A run's ``table.md``: the rendered table, then a line saying so if the evaluation sampled its actions."""
-    path.write_text(rendered + "\n" + ("" if deterministic else f"\n{SAMPLED_ACTIONS}\n"))
+def actions_note(deterministic: bool, sampled_when_held: bool = False) -> str:
+    """The line a run's tables carry when its evaluation sampled some or all of its actions, else ''."""
+    return SAMPLED_WHEN_HELD if sampled_when_held else "" if deterministic else SAMPLED_ACTIONS
+
+
+def write_run_table(path: Path, rendered: str, note: str) -> None:
+    """A run's ``table.md``: the rendered table, then ``note`` (``actions_note``) if there is one."""
+    path.write_text(rendered + "\n" + (f"\n{note}\n" if note else ""))
 
 
 def check_run_options(
@@ -90,8 +97,12 @@ def evaluate_chunk(
     chunk_dir: Path,
     constants: Mapping[str, Any],
     deterministic: bool = True,
+    sample_after: str | None = None,
 ) -> int:
     """Record one chunk of a model's evaluation episodes (in a worker process: its own simulator).
+
+    ``deterministic`` and ``sample_after`` choose the actions as in ``SB3Policy``; ``sample_after`` is
+    recorded as the constant column ``sampled_after`` (none when unset, so older chunks resume unchanged).
 
     The chunk's episodes are tied to the model file's content (``model.sha256``), not to its path, so a run
     folder moved, or run from another directory, resumes instead of recording its episodes twice; a chunk
@@ -109,8 +120,11 @@ def evaluate_chunk(
     env = gym.make(env_id, **env_kwargs)
     try:
         constants = {**constants, "model_id": str(model_path), "deterministic": deterministic}
+        if sample_after is not None:
+            constants["sampled_after"] = sample_after
+        policy = sb3_policy(model, deterministic=deterministic, sample_after=sample_after)
         rows = record_episodes(
-            env, sb3_policy(model, deterministic=deterministic), metrics, n_episodes, base_seed=base_seed,
+            env, policy, metrics, n_episodes, base_seed=base_seed,
             run_dir=chunk_dir, constants=constants, resume_key=[c for c in constants if c != "model_id"],
         )
         return sum(1 for _ in rows)

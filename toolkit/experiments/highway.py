@@ -32,6 +32,7 @@ from toolkit.evaluation import (
 )
 from toolkit.experiments.common import (
     EVAL_CHUNK,
+    actions_note,
     check_run_options,
     check_writable,
     collect_episodes,
@@ -132,7 +133,8 @@ def run_highway(run: HighwayRun) -> pd.DataFrame:
     table.to_csv(out / "aggregated.csv", index=False)
     thesis_table = TABLE_3_5 if run.recipe == "curriculum" else TABLE_3_4
     level = "seeds" if len(run.seeds) > 1 else "episodes"  # one seed: the CI over its episodes
-    write_run_table(out / "table.md", render_comparison(table, thesis_table, level=level), run.deterministic)
+    write_run_table(out / "table.md", render_comparison(table, thesis_table, level=level),
+                    actions_note(run.deterministic))
     write_metadata(
         out / "run.json",
         git_commit=commit,

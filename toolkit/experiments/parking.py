@@ -30,6 +30,7 @@ from toolkit.errors import ToolkitError
 from toolkit.evaluation import aggregate
 from toolkit.experiments.common import (
     EVAL_CHUNK,
+    actions_note,
     check_run_options,
     check_writable,
     collect_episodes,
@@ -80,6 +81,7 @@ class ParkingRun:
     progress: bool = True
     ray: bool = False
     deterministic: bool = True  # evaluate the policy's most likely action
+    sample_when_held: bool = False  # ... but sample the decision after one the brake assist held
     curriculum: bool = True
     observation_mode: str = "thesis"
     env_overrides: dict[str, Any] = field(default_factory=dict)  # dotted ParkingEnvConfig keys
@@ -89,7 +91,13 @@ class ParkingRun:
         for layout in (self.layout, *self.eval_layouts):
             if layout not in LAYOUTS:
                 raise ToolkitError(f"unknown layout {layout!r}; choose one of {', '.join(LAYOUTS)}")
-        self.env_config()  # refuses an unknown observation mode, config key or value
+        config = self.env_config()  # refuses an unknown observation mode, config key or value
+        if self.sample_when_held and not self.deterministic:
+            raise ToolkitError("--stochastic-when-held samples only after a held decision; "
+                               "--stochastic samples every decision: choose one")
+        if self.sample_when_held and not config.assist.enabled:
+            raise ToolkitError("--stochastic-when-held reacts to the brake assist: it needs assist.enabled "
+                               "in the --config")
         check_run_options(self.timesteps, self.n_envs, self.eval_episodes, self.seeds, self.model, self.from_model)
 
     def env_config(self) -> ParkingEnvConfig:
@@ -155,11 +163,12 @@ def run_parking(run: ParkingRun) -> pd.DataFrame:
                            "gear_changes", "path_length_m", "min_lidar_distance_m", "return") if c in episodes]
     table = aggregate(episodes, by=["layout_eval"], metrics=metrics, seed_column="training_seed")
     table.to_csv(out / "aggregated.csv", index=False)
-    write_run_table(out / "table.md", render_table_4_13(table, run), run.deterministic)
+    write_run_table(out / "table.md", render_table_4_13(table, run),
+                    actions_note(run.deterministic, run.sample_when_held))
     write_metadata(
         out / "run.json", git_commit=commit, experiment="parking", layout=run.layout, recipe=run.recipe,
         observation=run.observation_mode, env_overrides=run.env_overrides, training_seeds=list(run.seeds),
-        deterministic_evaluation=run.deterministic,
+        deterministic_evaluation=run.deterministic, sampled_when_held=run.sample_when_held,
         timesteps_per_seed=None if run.model else run.total_timesteps, n_envs=run.n_envs, ppo=run.ppo.to_dict(),
         training=trainings, eval_layouts=list(layouts), eval_episodes_per_seed_and_layout=run.eval_episodes,
         eval_wall_time_s=round(eval_wall, 1), total_wall_time_s=round(time.perf_counter() - t0, 1),
@@ -228,7 +237,7 @@ def _evaluate_chunk(run: ParkingRun, seed: int, model_path: Path, layout: str, s
         min(EVAL_CHUNK, run.eval_episodes - start), run.eval_seed + start,
         run.out_dir / f"seed{seed}" / "eval" / layout / f"chunk{start // EVAL_CHUNK:03d}",
         {"layout_trained": run.layout, "layout_eval": layout, "recipe": run.recipe, "training_seed": seed},
-        deterministic=run.deterministic,
+        deterministic=run.deterministic, sample_after="assist_brake" if run.sample_when_held else None,
     )
 
 

@@ -14,7 +14,7 @@ from matplotlib.figure import Figure
 from parking.env import COLLISION_OBJECTS, TERMINATION_REASONS
 from toolkit.errors import ToolkitError
 from toolkit.evaluation.stats import wilson_interval
-from toolkit.experiments.common import SAMPLED_ACTIONS
+from toolkit.experiments.common import actions_note
 from toolkit.experiments.parking import collect_parking_episodes
 
 WINDOW = 100  # episodes in the rolling success rate, as the curriculum's switch criterion
@@ -117,8 +117,9 @@ ACTIONS = "Actions: the policy's mean (greedy) unless a run says they were sampl
 def run_heading(run: Path) -> str:
     """``## name`` for a breakdown, and a line saying so when the run's evaluation sampled its actions (its
     table.md says it already)."""
-    deterministic = json.loads((run / "run.json").read_text()).get("deterministic_evaluation", True)
-    return f"## {run.name}\n\n" + ("" if deterministic else f"{SAMPLED_ACTIONS}\n\n")
+    metadata = json.loads((run / "run.json").read_text())
+    note = actions_note(metadata.get("deterministic_evaluation", True), metadata.get("sampled_when_held", False))
+    return f"## {run.name}\n\n" + (f"{note}\n\n" if note else "")
 
 
 def build_parking_report(results: Path, out: Path) -> list[Path]:
