@@ -178,11 +178,15 @@ def test_parking_smoke_run_ppo_settings_finetune_curriculum_state_and_table(tmp_
     assist.write_text('{"assist.enabled": true}')
     held = tmp_path / "held"
     assert main(["parking", "--model", str(out / "seed0" / "model.zip"), "--config", str(assist),
-                 "--stochastic-when-held", "--eval-episodes", "2", "--out", str(held), "--no-progress"]) == 0
+                 "--stochastic-when-held", "--std-scale", "0.5", "--eval-episodes", "2", "--eval-seed", "2000000",
+                 "--out", str(held), "--no-progress"]) == 0
     rows = pd.read_csv(next(held.glob("seed0/eval/perpendicular/chunk000/episodes.csv")))
     assert len(rows) == 2 and rows["deterministic"].all() and (rows["sampled_after"] == "assist_brake").all()
-    assert json.loads((held / "run.json").read_text())["sampled_when_held"] is True
-    assert "(--stochastic-when-held)" in (held / "table.md").read_text()
+    assert sorted(rows["seed"]) == [2_000_000, 2_000_001] and (rows["std_scale"] == 0.5).all()
+    metadata = json.loads((held / "run.json").read_text())
+    assert metadata["sampled_when_held"] is True and metadata["eval_seeds"] == [2_000_000, 2_000_001]
+    assert "(--stochastic-when-held). The samples' standard deviation: the policy's times 0.5" in (
+        held / "table.md").read_text()
 
 
 @pytest.mark.parametrize(
@@ -198,6 +202,9 @@ def test_parking_smoke_run_ppo_settings_finetune_curriculum_state_and_table(tmp_
         (["parking", "--ppo", "BAD_END"], "learning_rate_end must be in [0, learning_rate = 0.0003], got 0.001"),
         (["parking", "--stochastic-when-held"], "--stochastic-when-held reacts to the brake assist: it needs"),
         (["parking", "--stochastic-when-held", "--stochastic", "--config", "ASSIST"], "choose one"),
+        (["parking", "--std-scale", "2"], "--std-scale scales sampled actions: it needs --stochastic"),
+        (["parking", "--stochastic", "--std-scale", "0"], "--std-scale must be positive, got 0.0"),
+        (["highway", "--eval-seed", "-1"], "--eval-seed must be >= 0, got -1"),
     ],
 )
 def test_parking_and_ppo_bad_input_is_refused(args, message, capsys, tmp_path):

@@ -327,6 +327,25 @@ def test_sample_after_samples_only_the_decision_after_a_flagged_step():
         sb3_policy(model, deterministic=False, sample_after="held")
 
 
+def test_std_scale_widens_a_gaussian_policys_samples_and_needs_one():
+    import torch
+    from stable_baselines3 import PPO
+
+    env = gym.make("Pendulum-v1")
+    model = PPO("MlpPolicy", env, n_steps=64, batch_size=32, seed=0, device="cpu")
+    obs = env.reset(seed=0)[0]
+    log_std = model.policy.log_std.detach().clone()
+    policy = sb3_policy(model, deterministic=False, std_scale=0.25)
+    assert torch.allclose(model.policy.log_std, log_std + math.log(0.25))
+    policy.reset(7)
+    narrow = [float(policy(obs)[0]) for _ in range(200)]
+    mean = float(sb3_policy(model)(obs)[0])
+    assert all(abs(a - mean) < 4 * 0.25 for a in narrow)  # the untrained std is 1; clipping to [-2, 2] aside
+    assert np.std(narrow) == pytest.approx(0.25, rel=0.3)
+    with pytest.raises(ValueError, match="diagonal Gaussian"):
+        sb3_policy(PPO("MlpPolicy", make_env(), n_steps=64, batch_size=32, device="cpu"), False, std_scale=2.0)
+
+
 def test_the_recorder_shows_the_policy_each_steps_info():
     seen = []
 

@@ -30,6 +30,9 @@ def _add_common(p: argparse.ArgumentParser, *, default_n_envs: int = 4) -> None:
     p.add_argument("--n-envs", type=int, default=default_n_envs, metavar="N",
                    help=f"parallel env processes for training and evaluation (default: {default_n_envs})")
     p.add_argument("--eval-episodes", type=int, metavar="N", help="evaluation episodes per trained agent")
+    p.add_argument("--eval-seed", type=int, default=1_000_000, metavar="N",
+                   help="seed of the first evaluation episode; episode i uses N+i (default: 1000000, the standard "
+                   "evaluation episodes; another range, e.g. 2000000, to choose evaluation settings without them)")
     p.add_argument("--stochastic", action="store_true",
                    help="evaluate with actions sampled from the policy, the sampling seeded by each episode's seed "
                    "(default: its most likely action, the thesis's 'exploitation')")
@@ -75,6 +78,9 @@ def build_parser() -> argparse.ArgumentParser:
     pk.add_argument("--stochastic-when-held", action="store_true",
                     help="evaluate with the most likely action, but sample (seeded per episode) each decision "
                     "after one the brake assist held (needs assist.enabled in --config)")
+    pk.add_argument("--std-scale", type=float, default=1.0, metavar="S",
+                    help="with --stochastic or --stochastic-when-held, sample with the policy's action standard "
+                    "deviation times S (default: 1, the trained policy's)")
     pk.add_argument("--config", type=Path, metavar="JSON",
                     help='env config overrides as a JSON object of dotted keys, e.g. {"lidar.n_rays": 36}')
     pk.add_argument("--net", default="512,512", metavar="W,W", help="MLP hidden sizes (default 512,512, §4.2.1)")
@@ -150,7 +156,7 @@ def _highway(args: argparse.Namespace) -> int:
         n_envs=args.n_envs, eval_episodes=EVAL_EPISODES if args.eval_episodes is None else args.eval_episodes,
         model=args.model, from_model=args.from_model, out=args.out, resume=args.resume,
         progress=not args.no_progress, env_overrides=overrides, ray=args.ray, deterministic=not args.stochastic,
-        ppo=ppo,
+        ppo=ppo, eval_seed=args.eval_seed,
     )
     run_highway(run)
     _print_run(run.out_dir)
@@ -179,7 +185,7 @@ def _parking(args: argparse.Namespace) -> int:
         resume=args.resume, progress=not args.no_progress, ray=args.ray, curriculum=not args.no_curriculum,
         observation_mode=args.observation, ppo=ppo,
         env_overrides=_read_json(args.config) if args.config else {}, deterministic=not args.stochastic,
-        sample_when_held=args.stochastic_when_held,
+        sample_when_held=args.stochastic_when_held, std_scale=args.std_scale, eval_seed=args.eval_seed,
     )
     run_parking(run)
     _print_run(run.out_dir)

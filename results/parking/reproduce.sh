@@ -271,9 +271,11 @@ for spec in "0 hold-penalty low_speed_terminal_lidar10_path_dense_assist_hold_pe
     eval_config=${config/dense_/}
     evaluate_in_standard_lots "$run" all "$seed" "${eval_config%_penalty}"
 done
-evaluate_sampled() {  # RUN TRAINING_SEED CONFIG [NAME [OPTION]]: on perpendicular, the actions sampled (--stochastic)
+evaluate_sampled() {  # RUN TRAINING_SEED CONFIG [NAME [OPTIONS...]]: on perpendicular, sampled (OPTIONS: --stochastic)
+    local options=("${@:5}")
+    [ ${#options[@]} -gt 0 ] || options=(--stochastic)
     toolkit parking --layout perpendicular "${common[@]}" --config "$out/$3.json" --model "$1/seed$2/model.zip" \
-        --eval-layouts perpendicular "${5:---stochastic}" --out "$1-${4:-stochastic}-eval"
+        --eval-layouts perpendicular "${options[@]}" --out "$1-${4:-stochastic}-eval"
 }
 # The unassisted 84.8% recipe (the same 6M checkpoints + 4M dense annealed) with the bonus of 0.02, seeds 0 and 2,
 # evaluated in the standard lots, greedy on all layouts and sampled (--stochastic) on perpendicular.
@@ -303,5 +305,14 @@ done
 for seed in 0 1 2 3; do
     evaluate_sampled "$ft-path-assist-penalty-ent02-6M-dense-anneal-seed$seed" "$seed" \
         low_speed_terminal_lidar10_path_assist stochastic-when-held --stochastic-when-held
+done
+# The samples' spread (--std-scale), chosen on other lots than the standard ones: 1000 validation episodes from seed
+# 2000000 per agent and scale; then the chosen scale on the standard lots.
+for scale in 0.5 0.75 1 1.5; do
+    for seed in 0 1 2 3; do
+        evaluate_sampled "$ft-path-assist-penalty-ent02-6M-dense-anneal-seed$seed" "$seed" \
+            low_speed_terminal_lidar10_path_assist "stochastic-std$scale-validation" --stochastic --std-scale "$scale" \
+            --eval-seed 2000000
+    done
 done
 toolkit report parking

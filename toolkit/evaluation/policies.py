@@ -9,6 +9,7 @@ method, which the recorder calls with each step's ``info``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -29,12 +30,19 @@ class SB3Policy:
     action except on the decision after a step whose ``info`` had that key true, which it samples. A held
     car stands still and its frames repeat, so the most likely action would repeat the held one; a sample
     can get it out, while the other decisions keep the most likely action's caution.
+
+    ``std_scale`` samples with the policy's standard deviation times that factor (a Gaussian policy's
+    temperature). It shifts the model's ``log_std`` by ``log(std_scale)`` in place.
     """
 
-    def __init__(self, model: Any, deterministic: bool = True, sample_after: str | None = None) -> None:
+    def __init__(
+        self, model: Any, deterministic: bool = True, sample_after: str | None = None, std_scale: float = 1.0
+    ) -> None:
         if sample_after is not None and not deterministic:
             raise ValueError("sample_after samples some decisions of a deterministic policy; "
                              "with deterministic=False every decision is sampled already")
+        if std_scale != 1.0:
+            _scale_std(model, std_scale)
         self.model = model
         self.deterministic = deterministic
         self.sample_after = sample_after
@@ -56,12 +64,26 @@ class SB3Policy:
         return action
 
 
-def sb3_policy(model: Any, deterministic: bool = True, sample_after: str | None = None) -> SB3Policy:
+def _scale_std(model: Any, std_scale: float) -> None:
+    import torch
+    from stable_baselines3.common.distributions import DiagGaussianDistribution
+
+    if not std_scale > 0:
+        raise ValueError(f"std_scale must be positive, got {std_scale}")
+    if not isinstance(getattr(model.policy, "action_dist", None), DiagGaussianDistribution):
+        raise ValueError("std_scale needs a policy with a diagonal Gaussian over actions (continuous actions, no gSDE)")
+    with torch.no_grad():
+        model.policy.log_std += math.log(std_scale)
+
+
+def sb3_policy(
+    model: Any, deterministic: bool = True, sample_after: str | None = None, std_scale: float = 1.0
+) -> SB3Policy:
     """Wrap a Stable-Baselines3 model for the recorder.
 
     Evaluation in the thesis is "in exploitation" (Table 3.4 vs Fig. 3.5), hence deterministic=True.
     """
-    return SB3Policy(model, deterministic, sample_after)
+    return SB3Policy(model, deterministic, sample_after, std_scale)
 
 
 class RandomPolicy:

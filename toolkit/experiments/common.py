@@ -23,9 +23,11 @@ SAMPLED_WHEN_HELD = ("Evaluated with the policy's most likely action, sampled in
                      "the brake assist held (--stochastic-when-held).")
 
 
-def actions_note(deterministic: bool, sampled_when_held: bool = False) -> str:
+def actions_note(deterministic: bool, sampled_when_held: bool = False, std_scale: float = 1.0) -> str:
     """The line a run's tables carry when its evaluation sampled some or all of its actions, else ''."""
-    return SAMPLED_WHEN_HELD if sampled_when_held else "" if deterministic else SAMPLED_ACTIONS
+    note = SAMPLED_WHEN_HELD if sampled_when_held else "" if deterministic else SAMPLED_ACTIONS
+    return f"{note} The samples' standard deviation: the policy's times {std_scale:g} (--std-scale)." if (
+        note and std_scale != 1.0) else note
 
 
 def write_run_table(path: Path, rendered: str, note: str) -> None:
@@ -34,9 +36,12 @@ def write_run_table(path: Path, rendered: str, note: str) -> None:
 
 
 def check_run_options(
-    timesteps: int | None, n_envs: int, eval_episodes: int, seeds: Sequence[int], model: Any, from_model: Any
+    timesteps: int | None, n_envs: int, eval_episodes: int, seeds: Sequence[int], model: Any, from_model: Any,
+    eval_seed: int = 0,
 ) -> None:
     """Refuse impossible numbers with the CLI option's name in the message."""
+    if eval_seed < 0:
+        raise ToolkitError(f"--eval-seed must be >= 0, got {eval_seed}")
     if timesteps is not None and timesteps <= 0:
         raise ToolkitError(f"--timesteps must be positive, got {timesteps}")
     if n_envs < 1:
@@ -98,11 +103,13 @@ def evaluate_chunk(
     constants: Mapping[str, Any],
     deterministic: bool = True,
     sample_after: str | None = None,
+    std_scale: float = 1.0,
 ) -> int:
     """Record one chunk of a model's evaluation episodes (in a worker process: its own simulator).
 
-    ``deterministic`` and ``sample_after`` choose the actions as in ``SB3Policy``; ``sample_after`` is
-    recorded as the constant column ``sampled_after`` (none when unset, so older chunks resume unchanged).
+    ``deterministic``, ``sample_after`` and ``std_scale`` choose the actions as in ``SB3Policy``; the last two
+    are recorded as the constant columns ``sampled_after`` and ``std_scale``, each only when set (so older
+    chunks resume unchanged).
 
     The chunk's episodes are tied to the model file's content (``model.sha256``), not to its path, so a run
     folder moved, or run from another directory, resumes instead of recording its episodes twice; a chunk
@@ -122,7 +129,9 @@ def evaluate_chunk(
         constants = {**constants, "model_id": str(model_path), "deterministic": deterministic}
         if sample_after is not None:
             constants["sampled_after"] = sample_after
-        policy = sb3_policy(model, deterministic=deterministic, sample_after=sample_after)
+        if std_scale != 1.0:
+            constants["std_scale"] = std_scale
+        policy = sb3_policy(model, deterministic=deterministic, sample_after=sample_after, std_scale=std_scale)
         rows = record_episodes(
             env, policy, metrics, n_episodes, base_seed=base_seed,
             run_dir=chunk_dir, constants=constants, resume_key=[c for c in constants if c != "model_id"],

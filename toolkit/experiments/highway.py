@@ -82,7 +82,8 @@ class HighwayRun:
     ppo: PPOConfig = field(default_factory=PPOConfig)
 
     def __post_init__(self) -> None:
-        check_run_options(self.timesteps, self.n_envs, self.eval_episodes, self.seeds, self.model, self.from_model)
+        check_run_options(self.timesteps, self.n_envs, self.eval_episodes, self.seeds, self.model, self.from_model,
+                          self.eval_seed)
         HighwayConfig.from_dict(self.env_kwargs)  # refuses a bad style, action space or config before any work
 
     @property

@@ -82,6 +82,7 @@ class ParkingRun:
     ray: bool = False
     deterministic: bool = True  # evaluate the policy's most likely action
     sample_when_held: bool = False  # ... but sample the decision after one the brake assist held
+    std_scale: float = 1.0  # sampled actions: the policy's standard deviation times this
     curriculum: bool = True
     observation_mode: str = "thesis"
     env_overrides: dict[str, Any] = field(default_factory=dict)  # dotted ParkingEnvConfig keys
@@ -98,7 +99,12 @@ class ParkingRun:
         if self.sample_when_held and not config.assist.enabled:
             raise ToolkitError("--stochastic-when-held reacts to the brake assist: it needs assist.enabled "
                                "in the --config")
-        check_run_options(self.timesteps, self.n_envs, self.eval_episodes, self.seeds, self.model, self.from_model)
+        check_run_options(self.timesteps, self.n_envs, self.eval_episodes, self.seeds, self.model, self.from_model,
+                          self.eval_seed)
+        if not self.std_scale > 0:
+            raise ToolkitError(f"--std-scale must be positive, got {self.std_scale}")
+        if self.std_scale != 1.0 and self.deterministic and not self.sample_when_held:
+            raise ToolkitError("--std-scale scales sampled actions: it needs --stochastic or --stochastic-when-held")
 
     def env_config(self) -> ParkingEnvConfig:
         """The training layout's env config with this run's overrides (validated)."""
@@ -164,11 +170,12 @@ def run_parking(run: ParkingRun) -> pd.DataFrame:
     table = aggregate(episodes, by=["layout_eval"], metrics=metrics, seed_column="training_seed")
     table.to_csv(out / "aggregated.csv", index=False)
     write_run_table(out / "table.md", render_table_4_13(table, run),
-                    actions_note(run.deterministic, run.sample_when_held))
+                    actions_note(run.deterministic, run.sample_when_held, run.std_scale))
     write_metadata(
         out / "run.json", git_commit=commit, experiment="parking", layout=run.layout, recipe=run.recipe,
         observation=run.observation_mode, env_overrides=run.env_overrides, training_seeds=list(run.seeds),
-        deterministic_evaluation=run.deterministic, sampled_when_held=run.sample_when_held,
+        deterministic_evaluation=run.deterministic, sampled_when_held=run.sample_when_held, std_scale=run.std_scale,
+        eval_seeds=[run.eval_seed, run.eval_seed + run.eval_episodes - 1],
         timesteps_per_seed=None if run.model else run.total_timesteps, n_envs=run.n_envs, ppo=run.ppo.to_dict(),
         training=trainings, eval_layouts=list(layouts), eval_episodes_per_seed_and_layout=run.eval_episodes,
         eval_wall_time_s=round(eval_wall, 1), total_wall_time_s=round(time.perf_counter() - t0, 1),
@@ -238,6 +245,7 @@ def _evaluate_chunk(run: ParkingRun, seed: int, model_path: Path, layout: str, s
         run.out_dir / f"seed{seed}" / "eval" / layout / f"chunk{start // EVAL_CHUNK:03d}",
         {"layout_trained": run.layout, "layout_eval": layout, "recipe": run.recipe, "training_seed": seed},
         deterministic=run.deterministic, sample_after="assist_brake" if run.sample_when_held else None,
+        std_scale=run.std_scale,
     )
 
 

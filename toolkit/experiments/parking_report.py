@@ -118,7 +118,8 @@ def run_heading(run: Path) -> str:
     """``## name`` for a breakdown, and a line saying so when the run's evaluation sampled its actions (its
     table.md says it already)."""
     metadata = json.loads((run / "run.json").read_text())
-    note = actions_note(metadata.get("deterministic_evaluation", True), metadata.get("sampled_when_held", False))
+    note = actions_note(metadata.get("deterministic_evaluation", True), metadata.get("sampled_when_held", False),
+                        metadata.get("std_scale", 1.0))
     return f"## {run.name}\n\n" + (f"{note}\n\n" if note else "")
 
 
