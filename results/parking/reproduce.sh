@@ -194,15 +194,19 @@ for layout in skewed parallel; do
         --timesteps 1000000 --from-model "$path/seed0/model.zip" \
         --out "$out/$layout-finetuned-egoframe-64x64-10kmh-terminal-lidar10-path"
 done
-route_6m() {  # TRAINING_SEED: the route agent's 6M-step model of that seed
-    if [ "$1" = 0 ]; then echo "$path/seed0/checkpoints/ppo_6000000_steps.zip"; else echo "$path-seed$1-6M/seed$1/model.zip"; fi
+route_model() {  # TRAINING_SEED [STEPS]: the route agent of that seed after 6M steps, or its checkpoint at STEPS
+    local steps=${2:-6000000}
+    if [ "$1" = 0 ]; then echo "$path/seed0/checkpoints/ppo_${steps}_steps.zip"
+    elif [ "$steps" = 6000000 ]; then echo "$path-seed$1-6M/seed$1/model.zip"
+    else echo "$path-seed$1-6M/seed$1/checkpoints/ppo_${steps}_steps.zip"; fi
 }
-finetune_route_6m() {  # TRAINING_SEED CONFIG OUT [PPO]: 4M annealed steps in dense lots from route_6m
+finetune_route() {  # TRAINING_SEED CONFIG OUT [PPO [ROUTE_STEPS]]: from route_model at ROUTE_STEPS (default 6M),
+    local route_steps=${5:-6000000}  # annealed steps in dense lots up to 10M in all
     toolkit parking --layout perpendicular "${common[@]}" --config "$out/$2.json" --ppo "$out/${4:-ppo_anneal_lr}.json" \
-        --timesteps 4000000 \
-        --from-model "$(route_6m "$1")" --seed "$1" --eval-layouts perpendicular --out "$3" --resume
+        --timesteps $((10000000 - route_steps)) \
+        --from-model "$(route_model "$1" "$route_steps")" --seed "$1" --eval-layouts perpendicular --out "$3" --resume
 }
-finetune_route_6m 0 low_speed_terminal_lidar10_path_dense "$ft-path-6M-dense-anneal"
+finetune_route 0 low_speed_terminal_lidar10_path_dense "$ft-path-6M-dense-anneal"
 evaluate_in_standard_lots "$ft-path-6M-dense-anneal" all 0 low_speed_terminal_lidar10_path
 # Skewed and parallel fine-tuned 1M steps from that agent.
 for layout in skewed parallel; do
@@ -213,19 +217,19 @@ done
 # 2026-12-17, fourth session: the 84.8% recipe (route, 6M from scratch + 4M dense annealed) on training seeds 1
 # and 2. Seed 1's 6M resumed the 2M run above (its checkpoints copied into the new folder); --resume with no
 # checkpoint trains from scratch, so the same command reproduces it.
-train_route_6m() {  # TRAINING_SEED: the route agent from scratch, 6M steps (route_6m's model for that seed)
+train_route_6m() {  # TRAINING_SEED: the route agent from scratch, 6M steps (route_model's model for that seed)
     toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_path.json" \
         --timesteps 6000000 --seed "$1" --eval-layouts perpendicular --out "$path-seed$1-6M" --resume
 }
 for seed in 1 2; do
     train_route_6m "$seed"
-    finetune_route_6m "$seed" low_speed_terminal_lidar10_path_dense "$ft-path-6M-dense-anneal-seed$seed"
+    finetune_route "$seed" low_speed_terminal_lidar10_path_dense "$ft-path-6M-dense-anneal-seed$seed"
     evaluate_in_standard_lots "$ft-path-6M-dense-anneal-seed$seed" all "$seed" low_speed_terminal_lidar10_path
 done
 # 2026-12-17, fifth session: the same 4M dense annealed fine-tune on seeds 0 and 2, the route kept to the aisles
 # round one-slot gaps (reward.guidance_narrow_weight 20), evaluated in the standard lots with the same route.
 for seed in 0 2; do
-    finetune_route_6m "$seed" low_speed_terminal_lidar10_path_narrow_dense "$ft-path-narrow-6M-dense-anneal-seed$seed"
+    finetune_route "$seed" low_speed_terminal_lidar10_path_narrow_dense "$ft-path-narrow-6M-dense-anneal-seed$seed"
     evaluate_in_standard_lots "$ft-path-narrow-6M-dense-anneal-seed$seed" all "$seed" low_speed_terminal_lidar10_path_narrow
 done
 # 2026-12-17, sixth session (trained under runs/, then moved here): the brake assist (assist.enabled). First the
@@ -235,11 +239,11 @@ for seed in 0 2; do
     run="$ft-path-6M-dense-anneal"; [ "$seed" = 0 ] || run="$run-seed$seed"
     toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_path_assist.json" \
         --model "$run/seed$seed/model.zip" --eval-layouts perpendicular --out "$run-assist-eval"
-    finetune_route_6m "$seed" low_speed_terminal_lidar10_path_dense_assist "$ft-path-assist-6M-dense-anneal-seed$seed"
+    finetune_route "$seed" low_speed_terminal_lidar10_path_dense_assist "$ft-path-assist-6M-dense-anneal-seed$seed"
     evaluate_in_standard_lots "$ft-path-assist-6M-dense-anneal-seed$seed" all "$seed" low_speed_terminal_lidar10_path_assist
 done
 # The seed-0 fine-tune once more with each braked decision charged 0.1 (assist.brake_penalty).
-finetune_route_6m 0 low_speed_terminal_lidar10_path_dense_assist_penalty "$ft-path-assist-penalty-6M-dense-anneal-seed0"
+finetune_route 0 low_speed_terminal_lidar10_path_dense_assist_penalty "$ft-path-assist-penalty-6M-dense-anneal-seed0"
 evaluate_in_standard_lots "$ft-path-assist-penalty-6M-dense-anneal-seed0" all 0 low_speed_terminal_lidar10_path_assist
 # 2026-12-17, seventh session (trained under runs/, then moved here): the agent held by the assist stands still,
 # its frames repeat and the deterministic policy repeats the braked action to the timeout. obs.assist_hold observes
@@ -267,7 +271,7 @@ for spec in "0 hold-penalty low_speed_terminal_lidar10_path_dense_assist_hold_pe
             "${eighth_session[@]}" "${ninth_session[@]}"; do
     read -r seed name config ppo <<< "$spec"
     run="$ft-path-assist-$name-6M-dense-anneal-seed$seed"
-    finetune_route_6m "$seed" "$config" "$run" "$ppo"
+    finetune_route "$seed" "$config" "$run" "$ppo"
     eval_config=${config/dense_/}
     evaluate_in_standard_lots "$run" all "$seed" "${eval_config%_penalty}"
 done
@@ -281,7 +285,7 @@ evaluate_sampled() {  # RUN TRAINING_SEED CONFIG [NAME [OPTIONS...]]: on perpend
 # evaluated in the standard lots, greedy on all layouts and sampled (--stochastic) on perpendicular.
 for seed in 0 2; do
     run="$ft-path-ent02-6M-dense-anneal-seed$seed"
-    finetune_route_6m "$seed" low_speed_terminal_lidar10_path_dense "$run" ppo_anneal_lr_ent02
+    finetune_route "$seed" low_speed_terminal_lidar10_path_dense "$run" ppo_anneal_lr_ent02
     evaluate_in_standard_lots "$run" all "$seed" low_speed_terminal_lidar10_path
     evaluate_sampled "$run" "$seed" low_speed_terminal_lidar10_path
 done
@@ -308,6 +312,15 @@ for seed in 0 1 2 3; do
 done
 # The samples' spread (--std-scale), chosen on other lots than the standard ones: 1000 validation episodes from seed
 # 2000000 per agent and scale; then the chosen scale on the standard lots.
+# A shorter route stage and a longer fine-tune in the same 10M steps: the route agents' training success is flat
+# from about 4M steps on (74-76%), the fine-tune's was still rising at its end. 6M annealed fine-tune steps from the
+# route agents' 4M checkpoints, training seeds 0 and 3 (the two whose checkpoints were kept), bonus 0.02.
+for seed in 0 3; do
+    run="$ft-path-assist-penalty-ent02-4M-dense-anneal-6M-seed$seed"
+    finetune_route "$seed" low_speed_terminal_lidar10_path_dense_assist_penalty "$run" ppo_anneal_lr_ent02 4000000
+    evaluate_in_standard_lots "$run" all "$seed" low_speed_terminal_lidar10_path_assist
+    evaluate_sampled "$run" "$seed" low_speed_terminal_lidar10_path_assist
+done
 for scale in 0.5 0.75 1 1.5; do
     for seed in 0 1 2 3; do
         evaluate_sampled "$ft-path-assist-penalty-ent02-6M-dense-anneal-seed$seed" "$seed" \
