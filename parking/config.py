@@ -242,6 +242,25 @@ class BrakeAssistConfig:
 
 
 @dataclass(frozen=True)
+class ReplayConfig:
+    """Not in the thesis, for training: replay failed scenarios (``parking.replay``). Off by default."""
+
+    # Share of unseeded episodes that replay a failed one. Design choice: PLR (Jiang et al. 2021) replays
+    # about half its episodes; a quarter keeps most training on fresh lots, the evaluation's distribution.
+    failed_probability: float = 0.0
+    capacity: int = 512  # failed seeds kept, oldest dropped first: ~10 rollouts' failures at 5%
+    max_plays: int = 3  # a seed failed this often is dropped: some lots are (nearly) unsolvable
+
+    def validate(self) -> None:
+        """Refuse a probability outside [0, 1] or an empty queue."""
+        if not 0.0 <= self.failed_probability <= 1.0:
+            raise ParkingConfigError(f"replay.failed_probability must be in [0, 1], got {self.failed_probability!r}")
+        if self.capacity < 1 or self.max_plays < 2:
+            raise ParkingConfigError(f"replay.capacity must be >= 1 and replay.max_plays >= 2 (a first play and a "
+                                     f"replay), got {self.capacity!r} and {self.max_plays!r}")
+
+
+@dataclass(frozen=True)
 class LayoutRules:
     """Per-layout task rules (spawn, NPVs, success) of §4.2.1 and §4.3.1."""
 
@@ -339,6 +358,7 @@ class ParkingEnvConfig:
     obs: ObservationConfig = field(default_factory=ObservationConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
     assist: BrakeAssistConfig = field(default_factory=BrakeAssistConfig)
+    replay: ReplayConfig = field(default_factory=ReplayConfig)
     rules: LayoutRules | None = None  # None = default_rules(layout)
     phases: tuple[CurriculumPhase, ...] = THESIS_PHASES
     phase: int = 3  # evaluation condition = final phase (§4.2.1 / Table 4.13)
@@ -368,6 +388,7 @@ class ParkingEnvConfig:
         self.obs.validate()
         self.reward.validate()
         self.assist.validate()
+        self.replay.validate()
         if self.obs.assist_hold and not self.assist.enabled:
             raise ParkingConfigError("obs.assist_hold observes the brake assist: it needs assist.enabled")
         self.layout_rules.validate()
@@ -398,7 +419,7 @@ class ParkingEnvConfig:
         """
         top: dict[str, Any] = {}
         nested: dict[str, dict[str, Any]] = {}
-        sections = {"vehicle", "sim", "lidar", "obs", "reward", "assist", "rules", "phases"}
+        sections = {"vehicle", "sim", "lidar", "obs", "reward", "assist", "replay", "rules", "phases"}
         for key, value in overrides.items():
             if "." in key:
                 sec, sub = key.split(".", 1)

@@ -25,6 +25,9 @@ clearance, a dense penalty in [-weight, 0] as the lidar's nearest hit comes with
 the ego's outline. ``assist.enabled`` (not in the thesis, default off) turns a decision whose motion would
 bring the ego within ``assist.margin_m`` of an obstacle into a full stop (``parking.brake_assist``), charged
 -``assist.brake_penalty`` as the reward component assist.
+
+Training only, not in the thesis: ``replay.failed_probability`` > 0 replays the seeds of failed episodes in
+unseeded resets (``parking.replay``); the reset info says ``replayed``.
 """
 
 from __future__ import annotations
@@ -44,6 +47,7 @@ from parking.geometry import axis_error, wrap_angle
 from parking.guidance import PathGuide
 from parking.layouts import Scenario, adjacent_slots, build_geometry, npv_corners, sample_scenario
 from parking.lidar import Lidar
+from parking.replay import FailedScenarioReplay
 from parking.sim import ParkingSim
 
 REWARD_COMPONENTS: tuple[str, ...] = ("distance", "heading", "collision", "goal", "alignment", "far_side",
@@ -99,6 +103,9 @@ class ParkingEnv(gym.Env):
         self.sim = ParkingSim(v, cfg.sim, self.geometry.walls)
         self.lidar = Lidar(cfg.lidar.n_rays, cfg.lidar.range_m)
         self.assist = BrakeAssist(v.length_m, v.width_m, cfg.assist.margin_m) if cfg.assist.enabled else None
+        rp = cfg.replay
+        self.replay = (FailedScenarioReplay(rp.failed_probability, rp.capacity, rp.max_plays)
+                       if rp.failed_probability > 0 else None)
         self._n_rays = cfg.lidar.n_rays
         self._ego_frame = cfg.obs.mode == "ego_frame"
         self._lot_pose = cfg.obs.lot_pose
@@ -156,8 +163,11 @@ class ParkingEnv(gym.Env):
         """Start an episode (§4.2.1 / §4.3.1 spawning).
 
         ``options`` (all optional, for scripted tests and evaluation): ``target_index``, ``n_npvs``,
-        ``npv_slots`` (explicit list), ``ego_pose`` (x, y, yaw) and ``ego_speed``.
+        ``npv_slots`` (explicit list), ``ego_pose`` (x, y, yaw) and ``ego_speed``. With ``replay`` on, an
+        unseeded reset may replay a failed episode's seed (``parking.replay``).
         """
+        if self.replay is not None and not options:
+            seed = self.replay.episode_seed(seed)
         super().reset(seed=seed)
         options = dict(options or {})
         if self._pending_phase is not None:
@@ -237,6 +247,8 @@ class ParkingEnv(gym.Env):
                                "start_clearance_m": self._clearance_in_range(lid)}
         info = {"phase": self._phase, "target_index": sc.target_index, "spawn_side": sc.spawn_side,
                 **self._scenario_info}
+        if self.replay is not None:
+            info["replayed"] = self.replay.replayed
         return self._observation(), info
 
     def _apply_phase_rules(self, ph: Any) -> None:
@@ -389,6 +401,8 @@ class ParkingEnv(gym.Env):
             "phase": self._phase,
         }
         if terminated or truncated:
+            if self.replay is not None:
+                self.replay.record(reason == "success")
             info.update({
                 "success": reason == "success",
                 "is_success": reason == "success",
