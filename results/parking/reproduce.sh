@@ -321,6 +321,14 @@ for seed in 0 3; do
     evaluate_in_standard_lots "$run" all "$seed" low_speed_terminal_lidar10_path_assist
     evaluate_sampled "$run" "$seed" low_speed_terminal_lidar10_path_assist
 done
+# The recipe's 4M fine-tune from the 6M route agents, replaying the seeds of failed episodes in a quarter of the
+# episodes (replay.failed_probability 0.25, parking.replay), training seeds 0 and 3.
+for seed in 0 3; do
+    run="$ft-path-assist-penalty-ent02-replay-6M-dense-anneal-seed$seed"
+    finetune_route "$seed" low_speed_terminal_lidar10_path_dense_assist_penalty_replay "$run" ppo_anneal_lr_ent02
+    evaluate_in_standard_lots "$run" all "$seed" low_speed_terminal_lidar10_path_assist
+    evaluate_sampled "$run" "$seed" low_speed_terminal_lidar10_path_assist
+done
 for scale in 0.5 0.75 1 1.5; do
     for seed in 0 1 2 3; do
         evaluate_sampled "$ft-path-assist-penalty-ent02-6M-dense-anneal-seed$seed" "$seed" \
