@@ -320,6 +320,8 @@ for seed in 0 3; do
     finetune_route "$seed" low_speed_terminal_lidar10_path_dense_assist_penalty "$run" ppo_anneal_lr_ent02 4000000
     evaluate_in_standard_lots "$run" all "$seed" low_speed_terminal_lidar10_path_assist
     evaluate_sampled "$run" "$seed" low_speed_terminal_lidar10_path_assist
+    evaluate_sampled "$run" "$seed" low_speed_terminal_lidar10_path_assist stochastic-validation --stochastic \
+        --eval-seed 2000000  # beside the 6M + 4M agents' std1 validation runs below: other lots, the same draw
 done
 # The recipe's 4M fine-tune from the 6M route agents, replaying the seeds of failed episodes in a quarter of the
 # episodes (replay.failed_probability 0.25, parking.replay), training seeds 0 and 3.
