@@ -314,8 +314,8 @@ done
 # 2000000 per agent and scale. No scale beat the policy's own (1) beyond the noise, so none was taken to the standard lots.
 # A shorter route stage and a longer fine-tune in the same 10M steps: the route agents' training success is flat
 # from about 4M steps on (74-76%), the fine-tune's was still rising at its end. 6M annealed fine-tune steps from the
-# route agents' 4M checkpoints, training seeds 0 and 3 (the two whose checkpoints were kept), bonus 0.02.
-for seed in 0 3; do
+# route agents' 4M checkpoints, training seeds 0, 3 and 2 (seed 1's 4M checkpoint was not kept), bonus 0.02.
+for seed in 0 3 2; do
     run="$ft-path-assist-penalty-ent02-4M-dense-anneal-6M-seed$seed"
     finetune_route "$seed" low_speed_terminal_lidar10_path_dense_assist_penalty "$run" ppo_anneal_lr_ent02 4000000
     evaluate_in_standard_lots "$run" all "$seed" low_speed_terminal_lidar10_path_assist
@@ -324,8 +324,9 @@ for seed in 0 3; do
         --eval-seed 2000000  # beside the 6M + 4M agents' std1 validation runs below: other lots, the same draw
 done
 # The recipe's 4M fine-tune from the 6M route agents, replaying the seeds of failed episodes in a quarter of the
-# episodes (replay.failed_probability 0.25, parking.replay), training seeds 0 and 3.
-for seed in 0 3; do
+# episodes (replay.failed_probability 0.25, parking.replay), training seed 0 (seed 3's run was stopped at the start
+# to free its core for the 4M + 6M run of seed 2).
+for seed in 0; do
     run="$ft-path-assist-penalty-ent02-replay-6M-dense-anneal-seed$seed"
     finetune_route "$seed" low_speed_terminal_lidar10_path_dense_assist_penalty_replay "$run" ppo_anneal_lr_ent02
     evaluate_in_standard_lots "$run" all "$seed" low_speed_terminal_lidar10_path_assist
