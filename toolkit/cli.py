@@ -30,7 +30,7 @@ def _add_common(p: argparse.ArgumentParser, *, default_n_envs: int = 4) -> None:
     p.add_argument("--n-envs", type=int, default=default_n_envs, metavar="N",
                    help=f"parallel env processes for training and evaluation (default: {default_n_envs})")
     p.add_argument("--eval-episodes", type=int, metavar="N", help="evaluation episodes per trained agent")
-    p.add_argument("--eval-seed", type=int, default=1_000_000, metavar="N",
+    p.add_argument("--eval-seed", type=int, metavar="N",
                    help="seed of the first evaluation episode; episode i uses N+i (default: 1000000, the standard "
                    "evaluation episodes; another range, e.g. 2000000, to choose evaluation settings without them)")
     p.add_argument("--stochastic", action="store_true",
@@ -146,7 +146,7 @@ def _dispatch(args: argparse.Namespace) -> int:
 
 
 def _highway(args: argparse.Namespace) -> int:
-    from toolkit.experiments.highway import EVAL_EPISODES, HighwayRun, run_highway
+    from toolkit.experiments.highway import EVAL_BASE_SEED, EVAL_EPISODES, HighwayRun, run_highway
     from toolkit.training.config import PPOConfig
 
     overrides = _read_json(args.config) if args.config else {}
@@ -156,7 +156,7 @@ def _highway(args: argparse.Namespace) -> int:
         n_envs=args.n_envs, eval_episodes=EVAL_EPISODES if args.eval_episodes is None else args.eval_episodes,
         model=args.model, from_model=args.from_model, out=args.out, resume=args.resume,
         progress=not args.no_progress, env_overrides=overrides, ray=args.ray, deterministic=not args.stochastic,
-        ppo=ppo, eval_seed=args.eval_seed,
+        ppo=ppo, eval_seed=EVAL_BASE_SEED if args.eval_seed is None else args.eval_seed,
     )
     run_highway(run)
     _print_run(run.out_dir)
@@ -166,7 +166,7 @@ def _highway(args: argparse.Namespace) -> int:
 def _parking(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from toolkit.experiments.parking import EVAL_EPISODES, LAYOUTS, THESIS_PPO, ParkingRun, run_parking
+    from toolkit.experiments.parking import EVAL_BASE_SEED, EVAL_EPISODES, LAYOUTS, THESIS_PPO, ParkingRun, run_parking
 
     try:
         net = tuple(int(w) for w in args.net.split(","))
@@ -185,7 +185,8 @@ def _parking(args: argparse.Namespace) -> int:
         resume=args.resume, progress=not args.no_progress, ray=args.ray, curriculum=not args.no_curriculum,
         observation_mode=args.observation, ppo=ppo,
         env_overrides=_read_json(args.config) if args.config else {}, deterministic=not args.stochastic,
-        sample_when_held=args.stochastic_when_held, std_scale=args.std_scale, eval_seed=args.eval_seed,
+        sample_when_held=args.stochastic_when_held, std_scale=args.std_scale,
+        eval_seed=EVAL_BASE_SEED if args.eval_seed is None else args.eval_seed,
     )
     run_parking(run)
     _print_run(run.out_dir)
