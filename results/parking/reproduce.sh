@@ -310,8 +310,6 @@ for seed in 0 1 2 3; do
     evaluate_sampled "$ft-path-assist-penalty-ent02-6M-dense-anneal-seed$seed" "$seed" \
         low_speed_terminal_lidar10_path_assist stochastic-when-held --stochastic-when-held
 done
-# The samples' spread (--std-scale), tried on other lots than the standard ones: 1000 validation episodes from seed
-# 2000000 per agent and scale. No scale beat the policy's own (1) beyond the noise, so none was taken to the standard lots.
 # A shorter route stage and a longer fine-tune in the same 10M steps: the route agents' training success is flat
 # from about 4M steps on (74-76%), the fine-tune's was still rising at its end. 6M annealed fine-tune steps from the
 # route agents' 4M checkpoints, training seeds 0, 3 and 2 (seed 1's 4M checkpoint was not kept), bonus 0.02.
@@ -332,6 +330,8 @@ for seed in 0; do
     evaluate_in_standard_lots "$run" all "$seed" low_speed_terminal_lidar10_path_assist
     evaluate_sampled "$run" "$seed" low_speed_terminal_lidar10_path_assist
 done
+# The samples' spread (--std-scale), tried on other lots than the standard ones: 1000 validation episodes from seed
+# 2000000 per agent and scale. No scale beat the policy's own (1) beyond the noise, so none was taken to the standard lots.
 for scale in 0.5 0.75 1 1.5; do
     for seed in 0 1 2 3; do
         evaluate_sampled "$ft-path-assist-penalty-ent02-6M-dense-anneal-seed$seed" "$seed" \
