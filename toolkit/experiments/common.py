@@ -25,9 +25,15 @@ SAMPLED_WHEN_HELD = ("Evaluated with the policy's most likely action, sampled in
 
 def actions_note(deterministic: bool, sampled_when_held: bool = False, std_scale: float = 1.0) -> str:
     """The line a run's tables carry when its evaluation sampled some or all of its actions, else ''."""
-    note = SAMPLED_WHEN_HELD if sampled_when_held else "" if deterministic else SAMPLED_ACTIONS
-    return f"{note} The samples' standard deviation: the policy's times {std_scale:g} (--std-scale)." if (
-        note and std_scale != 1.0) else note
+    if sampled_when_held:
+        note = SAMPLED_WHEN_HELD
+    elif not deterministic:
+        note = SAMPLED_ACTIONS
+    else:
+        return ""
+    if std_scale != 1.0:
+        note += f" The samples' standard deviation: the policy's times {std_scale:g} (--std-scale)."
+    return note
 
 
 def write_run_table(path: Path, rendered: str, note: str) -> None:
