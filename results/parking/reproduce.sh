@@ -339,4 +339,13 @@ for scale in 0.5 0.75 1 1.5; do
             --eval-seed 2000000
     done
 done
+# Eleventh session: the bonus-0.02 fine-tune with the policy's spread capped at σ = 1 (ppo_anneal_lr_ent02_std1.json,
+# PPOConfig.log_std_max 0): the free σ of the clipped throttle grew to 2.5-3.8 (6M + 4M) and 10-24 (4M + 6M). From the
+# 6M route agents of training seeds 1, 2 and 3 (seed 0's 6M checkpoint is not committed).
+for seed in 1 2 3; do
+    run="$ft-path-assist-penalty-ent02-std1-6M-dense-anneal-seed$seed"
+    finetune_route "$seed" low_speed_terminal_lidar10_path_dense_assist_penalty "$run" ppo_anneal_lr_ent02_std1
+    evaluate_in_standard_lots "$run" all "$seed" low_speed_terminal_lidar10_path_assist
+    evaluate_sampled "$run" "$seed" low_speed_terminal_lidar10_path_assist
+done
 toolkit report parking

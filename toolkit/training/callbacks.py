@@ -1,4 +1,5 @@
-"""Training-time logging: each reward component and the episode metrics, to TensorBoard and a CSV."""
+"""Training-time callbacks: logging of each reward component and the episode metrics (TensorBoard and a CSV),
+and the cap on the policy's spread."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
+import torch
 from stable_baselines3.common.callbacks import BaseCallback
 
 from toolkit.errors import ToolkitError
@@ -94,3 +96,34 @@ class EpisodeStatsCallback(BaseCallback):
         if self._file is not None:
             self._file.close()
             self._file = None
+
+
+class LogStdCap(BaseCallback):
+    """Clamps a Gaussian policy's state-independent log σ to at most ``log_std_max`` (``PPOConfig.log_std_max``).
+
+    Applied before each rollout, so every action PPO samples and every log-probability it stores comes from the
+    capped policy, and at the end of training, so the saved model is capped too.
+    """
+
+    def __init__(self, log_std_max: float) -> None:
+        super().__init__()
+        self.log_std_max = float(log_std_max)
+
+    def _clamp(self) -> None:
+        log_std = getattr(self.model.policy, "log_std", None)
+        if not isinstance(log_std, torch.nn.Parameter):
+            raise ToolkitError("log_std_max needs a Gaussian policy with a state-independent log_std (a Box action)")
+        with torch.no_grad():
+            log_std.clamp_(max=self.log_std_max)
+
+    def _on_training_start(self) -> None:
+        self._clamp()
+
+    def _on_rollout_start(self) -> None:
+        self._clamp()
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_training_end(self) -> None:
+        self._clamp()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, fields, replace
 from typing import Any
 
@@ -25,6 +26,10 @@ class PPOConfig:
     gae_lambda: float = 0.95  # SB3 default
     clip_range: float = 0.2  # SB3 default
     target_kl: float | None = None  # SB3 default: no early stop of an update's epochs on the policy's KL
+    # None: SB3's free log σ. A value caps the Gaussian's log σ (per action) before each rollout. On a clipped
+    # action an entropy bonus widens σ without bound (every sample past a bound acts alike, so only the bonus
+    # moves σ); the parking fine-tunes' throttle σ reached 10-24 on a [-1, 1] action (parking/README.md).
+    log_std_max: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("rollout_steps", "batch_size", "n_epochs"):
@@ -36,6 +41,9 @@ class PPOConfig:
             value = getattr(self, name)
             if value is not None and not value > 0:
                 raise ToolkitError(f"{name} must be positive, got {value!r}")
+        if self.log_std_max is not None and not (
+            isinstance(self.log_std_max, (int, float)) and math.isfinite(self.log_std_max)):
+            raise ToolkitError(f"log_std_max must be a finite number, got {self.log_std_max!r}")
         if self.learning_rate_end is not None and not 0 <= self.learning_rate_end <= self.learning_rate:
             bound = f"[0, learning_rate = {self.learning_rate}]"
             raise ToolkitError(f"learning_rate_end must be in {bound}, got {self.learning_rate_end!r}")

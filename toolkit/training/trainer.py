@@ -19,7 +19,7 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
 from toolkit.errors import ToolkitError
-from toolkit.training.callbacks import EpisodeStatsCallback
+from toolkit.training.callbacks import EpisodeStatsCallback, LogStdCap
 from toolkit.training.config import PPOConfig
 from toolkit.training.guard import SimulatorErrorGuard
 from toolkit.training.widen import load_widened
@@ -171,6 +171,7 @@ def train(
             timer,
             episode_log or EpisodeStatsCallback(out_dir / "training_episodes.csv", reward_components),
             CheckpointCallback(max(checkpoint_every // n_envs, 1), str(out_dir / CHECKPOINT_DIR), name_prefix="ppo"),
+            *([] if ppo.log_std_max is None else [LogStdCap(ppo.log_std_max)]),
             *extra_callbacks,
         ])
         t0 = time.perf_counter()
