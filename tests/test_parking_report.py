@@ -1,5 +1,5 @@
-"""The parking report's breakdowns: success by the number of parked cars, collisions by what was hit, and
-the heading that marks a run evaluated with sampled actions."""
+"""The parking report's breakdowns: success by the number of parked cars, collisions by what was hit, the
+heading that marks a run evaluated with sampled actions, and the lots several runs fail together."""
 
 from __future__ import annotations
 
@@ -7,12 +7,16 @@ import json
 from pathlib import Path
 
 import pandas as pd
+import pytest
 
+from toolkit.cli import main
+from toolkit.errors import ToolkitError
 from toolkit.evaluation.stats import wilson_interval
 from toolkit.experiments.parking_report import (
     collisions_by_object,
     outcomes_with_the_brake_assist,
     run_heading,
+    shared_failures,
     success_by_parked_cars,
 )
 
@@ -69,3 +73,29 @@ def test_a_run_evaluated_with_sampled_actions_is_marked_as_such(tmp_path: Path) 
     assert run_heading(tmp_path / "greedy") == "## greedy\n\n"
     assert run_heading(tmp_path / "sampled") == (
         "## sampled\n\nEvaluated with actions sampled from the policy (--stochastic).\n\n")
+
+
+def _evaluated_run(root: Path, name: str, failed_seeds: set[int], seeds: range = range(10)) -> Path:
+    chunk = root / name / "seed0" / "eval" / "perpendicular" / "chunk000"
+    chunk.mkdir(parents=True)
+    pd.DataFrame({"layout_eval": "perpendicular", "seed": list(seeds),
+                  "success": [s not in failed_seeds for s in seeds]}).to_csv(chunk / "episodes.csv", index=False)
+    return root / name
+
+
+def test_shared_failures_count_the_lots_runs_fail_together(tmp_path: Path) -> None:
+    runs = [_evaluated_run(tmp_path, name, failed) for name, failed in (("a", {3, 5}), ("b", {3}), ("c", {3}))]
+    lines = shared_failures(runs).splitlines()
+    assert lines[0] == "3 runs, 10 perpendicular lots, 13.3% failed on average."
+    # Independent failures at 20% / 10% / 10% would leave 10 * 0.8 * 0.9 * 0.9 = 6.5 lots failed by none.
+    assert lines[4:8] == ["| 0 | 8 | 6.5 |", "| 1 | 1 | 3.1 |", "| 2 | 0 | 0.4 |", "| 3 | 1 | 0.0 |"]
+    assert lines[-1] == "Lots failed by at least half the runs: 1, holding 75% of all the failures: 3 (3)."
+
+
+def test_shared_failures_refuse_runs_on_other_lots_and_a_single_run(tmp_path: Path) -> None:
+    a, b = _evaluated_run(tmp_path, "a", {1}), _evaluated_run(tmp_path, "b", {1}, seeds=range(5, 15))
+    with pytest.raises(ToolkitError, match="not evaluated on the same lots"):
+        shared_failures([a, b])
+    with pytest.raises(ToolkitError, match="at least two runs"):
+        shared_failures([a])
+    assert main(["failures", str(a)]) == 2

@@ -97,6 +97,12 @@ def build_parser() -> argparse.ArgumentParser:
                     help="folder holding the run folders (default results/<experiment>)")
     rp.add_argument("--out", type=Path, metavar="DIR", help="where to write (default <results>/report)")
 
+    fl = sub.add_parser("failures", help="which lots several parking runs, evaluated on the same lots, fail "
+                        "together (markdown)")
+    fl.add_argument("runs", type=Path, nargs="+", metavar="RUN", help="two or more parking run folders")
+    fl.add_argument("--layout", default="perpendicular", choices=["perpendicular", "skewed", "parallel"],
+                    help="the evaluation layout to compare (default perpendicular)")
+
     tb = sub.add_parser("table", help="print a run's aggregated table beside the thesis's numbers (markdown)")
     tb.add_argument("runs", type=Path, nargs="+", metavar="RUN", help="one or more run folders")
     tb.add_argument("--thesis-table", default="3.4", help="3.4 (from scratch) or 3.5 (curriculum)")
@@ -133,6 +139,11 @@ def _dispatch(args: argparse.Namespace) -> int:
         return 0
     if args.command == "table":
         return _table(args)
+    if args.command == "failures":
+        from toolkit.experiments.parking_report import shared_failures
+
+        print(shared_failures(args.runs, args.layout))
+        return 0
     if args.command == "report":
         from toolkit.experiments.highway_report import build_highway_report
         from toolkit.experiments.parking_report import build_parking_report

@@ -358,3 +358,7 @@ for cap in std1 std05; do
         stochastic-validation --stochastic --eval-seed 2000000
 done
 toolkit report parking
+# The lots the sampled agents fail together: the four 6M + 4M (seeded draw), three 4M + 6M and three σ ≤ 1 agents.
+toolkit failures "$ft"-path-assist-penalty-ent02-6M-dense-anneal-seed{0,1,2,3}-stochastic-seeded-eval \
+    "$ft"-path-assist-penalty-ent02-4M-dense-anneal-6M-seed{0,3,2}-stochastic-eval \
+    "$ft"-path-assist-penalty-ent02-std1-6M-dense-anneal-seed{1,2,3}-stochastic-eval > "$out/report/shared_failures_sampled.md"

@@ -1,12 +1,15 @@
 """Parking figures and tables from run folders: the training success rate with the curriculum's phase switches
 (Fig. 4.14), Table 4.13's rows, the success rate broken down by how many parked cars the lot held, what
-the collisions were with, and how episodes ended with the brake assist."""
+the collisions were with, and how episodes ended with the brake assist; and, over several runs evaluated on the
+same lots, which lots they fail together."""
 
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
@@ -121,6 +124,42 @@ def run_heading(run: Path) -> str:
     note = actions_note(metadata.get("deterministic_evaluation", True), metadata.get("sampled_when_held", False),
                         metadata.get("std_scale", 1.0))
     return f"## {run.name}\n\n" + (f"{note}\n\n" if note else "")
+
+
+def shared_failures(runs: Sequence[Path], layout: str = "perpendicular") -> str:
+    """Markdown: how many lots (episode seeds) were failed by k of the runs, beside the count that
+    independent failures at each run's own rate would give, and the lots failed by at least half of them.
+
+    Failures that pile up on the same lots far beyond independence are the lots' (hard scenarios), not a
+    run's bad luck. The runs must have been evaluated on the same episode seeds.
+    """
+    if len(runs) < 2:
+        raise ToolkitError("shared failures need at least two runs evaluated on the same lots")
+    failed = {}
+    for run in runs:
+        episodes = collect_parking_episodes(run)
+        episodes = episodes[episodes["layout_eval"] == layout]
+        if episodes.empty:
+            raise ToolkitError(f"{run} holds no {layout} evaluation episodes")
+        failed[run.name] = ~episodes.drop_duplicates("seed").set_index("seed")["success"].astype(bool)
+    table = pd.DataFrame(failed)
+    if table.isna().any().any():
+        raise ToolkitError("the runs were not evaluated on the same lots (episode seeds differ)")
+    n, lots = table.shape[1], len(table)
+    # Poisson-binomial: the distribution of the number of runs failing a lot if each failed independently.
+    independent = np.array([1.0])
+    for rate in table.mean():
+        independent = np.convolve(independent, [1.0 - rate, rate])
+    counts = table.sum(axis=1)
+    lines = [f"{n} runs, {lots} {layout} lots, {100 * table.values.mean():.1f}% failed on average.", "",
+             "| failed by k runs | lots | if independent |", "|---|---|---|"]
+    lines += [f"| {k} | {int((counts == k).sum())} | {lots * independent[k]:.1f} |" for k in range(n + 1)]
+    hard = counts[counts >= (n + 1) // 2].sort_values(ascending=False, kind="stable")
+    share = table.loc[hard.index].values.sum() / max(table.values.sum(), 1)
+    listed = ", ".join(f"{seed} ({k})" for seed, k in hard.items())
+    lines += ["", f"Lots failed by at least half the runs: {len(hard)}, holding {100 * share:.0f}% of all the "
+              f"failures" + (f": {listed}." if listed else ".")]
+    return "\n".join(lines)
 
 
 def build_parking_report(results: Path, out: Path) -> list[Path]:
