@@ -141,7 +141,7 @@ def shared_failures(runs: Sequence[Path], layout: str = "perpendicular") -> str:
         episodes = episodes[episodes["layout_eval"] == layout]
         if episodes.empty:
             raise ToolkitError(f"{run} holds no {layout} evaluation episodes")
-        failed[run.name] = ~episodes.drop_duplicates("seed").set_index("seed")["success"].astype(bool)
+        failed[str(run)] = ~episodes.drop_duplicates("seed").set_index("seed")["success"].astype(bool)
     table = pd.DataFrame(failed)
     if table.isna().any().any():
         raise ToolkitError("the runs were not evaluated on the same lots (episode seeds differ)")
