@@ -348,14 +348,15 @@ for seed in 1 2 3; do
     evaluate_in_standard_lots "$run" all "$seed" low_speed_terminal_lidar10_path_assist
     evaluate_sampled "$run" "$seed" low_speed_terminal_lidar10_path_assist
 done
-# The same with σ capped at 0.5 (log_std_max = ln 0.5, ppo_anneal_lr_ent02_std05.json), training seed 1; both caps
-# also sampled on the validation lots.
+# The same with σ capped at 0.5 (log_std_max = ln 0.5, ppo_anneal_lr_ent02_std05.json), training seed 1; the agents of
+# both caps also sampled on the validation lots.
 run="$ft-path-assist-penalty-ent02-std05-6M-dense-anneal-seed1"
 finetune_route 1 low_speed_terminal_lidar10_path_dense_assist_penalty "$run" ppo_anneal_lr_ent02_std05
 evaluate_sampled "$run" 1 low_speed_terminal_lidar10_path_assist
-for cap in std1 std05; do
-    evaluate_sampled "$ft-path-assist-penalty-ent02-$cap-6M-dense-anneal-seed1" 1 low_speed_terminal_lidar10_path_assist \
-        stochastic-validation --stochastic --eval-seed 2000000
+for spec in "std1 1" "std05 1" "std1 2" "std1 3"; do
+    read -r cap seed <<< "$spec"
+    evaluate_sampled "$ft-path-assist-penalty-ent02-$cap-6M-dense-anneal-seed$seed" "$seed" \
+        low_speed_terminal_lidar10_path_assist stochastic-validation --stochastic --eval-seed 2000000
 done
 toolkit report parking
 # The lots the sampled agents fail together: the four 6M + 4M (seeded draw), three 4M + 6M and three σ ≤ 1 agents.
