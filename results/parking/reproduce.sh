@@ -358,6 +358,14 @@ for spec in "std1 1" "std05 1" "std1 2" "std1 3"; do
     evaluate_sampled "$ft-path-assist-penalty-ent02-$cap-6M-dense-anneal-seed$seed" "$seed" \
         low_speed_terminal_lidar10_path_assist stochastic-validation --stochastic --eval-seed 2000000
 done
+# Beyond the 10M-step budget: the σ ≤ 1 agent of seed 1 fine-tuned 2M steps more the same way (its own annealed
+# schedule, from its 10M model), sampled on the standard and the validation lots.
+run="$ft-path-assist-penalty-ent02-std1-6M-dense-anneal-seed1-plus2M"
+toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_path_dense_assist_penalty.json" \
+    --ppo "$out/ppo_anneal_lr_ent02_std1.json" --timesteps 2000000 --seed 1 --eval-layouts perpendicular --resume \
+    --from-model "$ft-path-assist-penalty-ent02-std1-6M-dense-anneal-seed1/seed1/model.zip" --out "$run"
+evaluate_sampled "$run" 1 low_speed_terminal_lidar10_path_assist
+evaluate_sampled "$run" 1 low_speed_terminal_lidar10_path_assist stochastic-validation --stochastic --eval-seed 2000000
 toolkit report parking
 # The lots the sampled agents fail together: the four 6M + 4M (seeded draw), three 4M + 6M and three σ ≤ 1 agents.
 toolkit failures "$ft"-path-assist-penalty-ent02-6M-dense-anneal-seed{0,1,2,3}-stochastic-seeded-eval \
