@@ -116,9 +116,6 @@ class LogStdCap(BaseCallback):
         with torch.no_grad():
             log_std.clamp_(max=self.log_std_max)
 
-    def _on_training_start(self) -> None:
-        self._clamp()
-
     def _on_rollout_start(self) -> None:
         self._clamp()
 
