@@ -99,3 +99,5 @@ def test_shared_failures_refuse_runs_on_other_lots_and_a_single_run(tmp_path: Pa
     with pytest.raises(ToolkitError, match="at least two runs"):
         shared_failures([a])
     assert main(["failures", str(a)]) == 2
+    with pytest.raises(ToolkitError, match="unknown layout 'garage'"):
+        shared_failures([a, a], layout="garage")

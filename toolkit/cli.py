@@ -100,8 +100,8 @@ def build_parser() -> argparse.ArgumentParser:
     fl = sub.add_parser("failures", help="which lots several parking runs, evaluated on the same lots, fail "
                         "together (markdown)")
     fl.add_argument("runs", type=Path, nargs="+", metavar="RUN", help="two or more parking run folders")
-    fl.add_argument("--layout", default="perpendicular", choices=["perpendicular", "skewed", "parallel"],
-                    help="the evaluation layout to compare (default perpendicular)")
+    fl.add_argument("--layout", default="perpendicular",
+                    help="the evaluation layout to compare: perpendicular, skewed or parallel (default perpendicular)")
 
     tb = sub.add_parser("table", help="print a run's aggregated table beside the thesis's numbers (markdown)")
     tb.add_argument("runs", type=Path, nargs="+", metavar="RUN", help="one or more run folders")

@@ -18,7 +18,7 @@ from parking.env import COLLISION_OBJECTS, TERMINATION_REASONS
 from toolkit.errors import ToolkitError
 from toolkit.evaluation.stats import wilson_interval
 from toolkit.experiments.common import actions_note
-from toolkit.experiments.parking import collect_parking_episodes
+from toolkit.experiments.parking import LAYOUTS, collect_parking_episodes
 
 WINDOW = 100  # episodes in the rolling success rate, as the curriculum's switch criterion
 # Parked cars per episode: §4.2.1 draws 0-20 on perpendicular (§4.3.1: 0-10 skewed, 0-2 parallel).
@@ -133,6 +133,8 @@ def shared_failures(runs: Sequence[Path], layout: str = "perpendicular") -> str:
     Failures that pile up on the same lots far beyond independence are the lots' (hard scenarios), not a
     run's bad luck. The runs must have been evaluated on the same episode seeds.
     """
+    if layout not in LAYOUTS:
+        raise ToolkitError(f"unknown layout {layout!r}; choose one of {', '.join(LAYOUTS)}")
     if len(runs) < 2:
         raise ToolkitError("shared failures need at least two runs evaluated on the same lots")
     failed = {}
