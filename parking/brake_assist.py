@@ -17,6 +17,9 @@ from __future__ import annotations
 
 import numpy as np
 
+# Steering (fractions of full lock) ``assist.steer_fallback`` tries before braking: full lock, half lock and
+# straight ahead either way, a coarse grid because each costs a prediction and a gap check.
+STEER_FALLBACKS = (-1.0, -0.5, 0.0, 0.5, 1.0)
 _NEARER_TOL_M = 0.005  # gaps that shrink by less than this (numerical noise of a parallel move) do not count
 
 

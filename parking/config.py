@@ -230,12 +230,20 @@ class BrakeAssistConfig:
     # non-terminal contact (§4.2.1 phase 2): without it a car braked by the assist learns only from the
     # timeout that pushing on does not pay.
     brake_penalty: float = 0.0
+    # Before braking, try the same pedals and gear with another steering (the nearest first, from
+    # ``STEER_FALLBACKS``) and drive the first one the check lets through: a safety layer that corrects the
+    # action least (Dalal et al. 2018, "Safe Exploration in Continuous Action Spaces"), not only a stop. A
+    # corrected decision is charged ``brake_penalty`` as a braked one.
+    steer_fallback: bool = False
 
     def validate(self) -> None:
-        """Refuse a margin the slot geometry cannot admit, or a negative penalty."""
+        """Refuse a margin the slot geometry cannot admit, a negative penalty, or a fallback with no assist."""
         if self.brake_penalty < 0:
             raise ParkingConfigError(f"assist.brake_penalty must be >= 0 (applied as -penalty), "
                                      f"got {self.brake_penalty!r}")
+        if self.steer_fallback and not self.enabled:
+            raise ParkingConfigError("assist.steer_fallback steers the brake assist's decisions: it needs "
+                                     "assist.enabled")
         if not 0 <= self.margin_m < 0.25:
             raise ParkingConfigError(f"assist.margin_m must be in [0, 0.25) m (a slot leaves 0.28 m a side), "
                                      f"got {self.margin_m!r}")

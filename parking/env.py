@@ -40,7 +40,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from parking.brake_assist import BrakeAssist
+from parking.brake_assist import STEER_FALLBACKS, BrakeAssist
 from parking.config import ParkingEnvConfig, check_phase, max_yaw_rate
 from parking.errors import ParkingConfigError
 from parking.geometry import axis_error, wrap_angle
@@ -229,6 +229,7 @@ class ParkingEnv(gym.Env):
         self._gear: bool | None = None
         self._gear_changes = 0
         self._assist_brakes = 0
+        self._assist_steers = 0
         self._held = 0  # consecutive braked decisions (obs.assist_hold)
         self._path = 0.0
         self._collision_steps = 0
@@ -276,14 +277,19 @@ class ParkingEnv(gym.Env):
         rules = self.rules
         sim = self.sim
         ticks = cfg.sim.decision_period
-        braked = self.assist is not None and self.assist.must_brake(
-            sim.pose, sim.predict(throttle, steer, brake, reverse, ticks))
-        if braked:
-            throttle, brake = 0.0, 1.0
-            self._assist_brakes += 1
-            self._held += 1
-        else:
-            self._held = 0
+        braked = steered = False
+        if self.assist is not None and self.assist.must_brake(
+                sim.pose, sim.predict(throttle, steer, brake, reverse, ticks)):
+            safe = self._safe_steer(throttle, steer, brake, reverse) if cfg.assist.steer_fallback else None
+            if safe is None:
+                braked = True
+                throttle, brake = 0.0, 1.0
+                self._assist_brakes += 1
+            else:
+                steered = True
+                steer = safe
+                self._assist_steers += 1
+        self._held = self._held + 1 if braked else 0
         x0, y0, _ = sim.pose
         contact = False
         arrived = False
@@ -370,7 +376,7 @@ class ParkingEnv(gym.Env):
         r_clear = 0.0
         if rw.clearance_weight and clearance < rw.clearance_margin_m:
             r_clear = -rw.clearance_weight * min(1.0 - clearance / rw.clearance_margin_m, 1.0)
-        r_assist = -cfg.assist.brake_penalty if braked and cfg.assist.brake_penalty else 0.0
+        r_assist = -cfg.assist.brake_penalty if (braked or steered) and cfg.assist.brake_penalty else 0.0
         reward = r_distance + r_heading + r_collision + r_goal + r_align + r_far + r_pass + r_clear + r_assist
 
         if lid_min < self._min_lidar:
@@ -397,6 +403,7 @@ class ParkingEnv(gym.Env):
             "speed_mps": sim.speed,
             "reverse": reverse,
             "assist_brake": braked,
+            "assist_steer": steered,
             "step_path_m": math.hypot(x - x0, y - y0),
             "phase": self._phase,
         }
@@ -415,6 +422,7 @@ class ParkingEnv(gym.Env):
                 "final_distance_m": dist,
                 "gear_changes": self._gear_changes,
                 "assist_brakes": self._assist_brakes,
+                "assist_steers": self._assist_steers,
                 "path_length_m": self._path,
                 "min_lidar_distance_m": self._min_lidar,
                 "collision_steps": self._collision_steps,
@@ -431,6 +439,15 @@ class ParkingEnv(gym.Env):
             return obs
         held = self._held
         return np.append(obs, np.float32((held > 0, min(held / self._hold_scale, 1.0))))
+
+    def _safe_steer(self, throttle: float, steer: float, brake: float, reverse: bool) -> float | None:
+        """The steering of ``STEER_FALLBACKS`` nearest to ``steer`` that the assist lets through, if any."""
+        sim, ticks = self.sim, self.config.sim.decision_period
+        for candidate in sorted(STEER_FALLBACKS, key=lambda c: abs(c - steer)):
+            if candidate != steer and not self.assist.must_brake(
+                    sim.pose, sim.predict(throttle, candidate, brake, reverse, ticks)):
+                return candidate
+        return None
 
     def _contacted_object(self) -> str:
         """One of ``COLLISION_OBJECTS`` for the sim's last contact."""

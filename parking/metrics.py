@@ -27,7 +27,8 @@ class ParkingEpisodeMetrics:
       (parallel's terminal condition), ``termination_reason``.
     - ``final_alignment_error_deg``, ``final_distance_m``: ego vs target slot at the last step.
     - ``gear_changes``: forward/reverse gear switches (Table 4.4's "gear inversions").
-    - ``assist_brakes``: decisions the brake assist turned into a full stop (0 with it off).
+    - ``assist_brakes``: decisions the brake assist turned into a full stop (0 with it off);
+      ``assist_steers``: decisions it steered instead (``assist.steer_fallback``).
     - ``path_length_m``, ``min_lidar_distance_m`` (from the vehicle centre), ``collision_steps``.
     - ``collision_object``: what the episode's first contact was with (``parking.env.COLLISION_OBJECTS``:
       a wall, a car in a slot adjacent to the target, another parked car), "" without contact.
@@ -60,6 +61,7 @@ class ParkingEpisodeMetrics:
             "final_distance_m",
             "gear_changes",
             "assist_brakes",
+            "assist_steers",
             "path_length_m",
             "min_lidar_distance_m",
             "collision_steps",
@@ -80,6 +82,7 @@ class ParkingEpisodeMetrics:
         self._gear: bool | None = None
         self._gear_changes = 0
         self._assist_brakes = 0
+        self._assist_steers = 0
         self._last: Mapping[str, Any] = {}
         self._final: Mapping[str, Any] | None = None
 
@@ -98,6 +101,7 @@ class ParkingEpisodeMetrics:
         self._collision_steps += bool(info.get("step_collision", False))
         self._path += float(info.get("step_path_m", 0.0))
         self._assist_brakes += bool(info.get("assist_brake", False))
+        self._assist_steers += bool(info.get("assist_steer", False))
         self._min_lidar = min(self._min_lidar, float(info.get("min_lidar_m", math.inf)))
         rev = info.get("reverse")
         if rev is not None:
@@ -126,6 +130,7 @@ class ParkingEpisodeMetrics:
             "final_distance_m": float(f.get("final_distance_m", last.get("distance_to_target_m", math.nan))),
             "gear_changes": int(f.get("gear_changes", self._gear_changes)),
             "assist_brakes": int(f.get("assist_brakes", self._assist_brakes)),
+            "assist_steers": int(f.get("assist_steers", self._assist_steers)),
             "path_length_m": float(f.get("path_length_m", self._path)),
             "min_lidar_distance_m": float(f.get("min_lidar_distance_m",
                                                 self._min_lidar if self._steps else math.nan)),

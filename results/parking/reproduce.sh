@@ -371,3 +371,21 @@ toolkit report parking
 toolkit failures "$ft"-path-assist-penalty-ent02-6M-dense-anneal-seed{0,1,2,3}-stochastic-seeded-eval \
     "$ft"-path-assist-penalty-ent02-4M-dense-anneal-6M-seed{0,3,2}-stochastic-eval \
     "$ft"-path-assist-penalty-ent02-std1-6M-dense-anneal-seed{1,2,3}-stochastic-eval > "$out/report/shared_failures_sampled.md"
+# Twelfth session: the assist steers before it brakes (assist.steer_fallback: the same pedals and gear with the
+# nearest steering of STEER_FALLBACKS that the check lets through; it brakes only when none does). The σ ≤ 1 agents
+# (trained with the braking assist) evaluated with it, not retrained, sampled on the standard and validation lots.
+for seed in 1 2 3; do
+    run="$ft-path-assist-penalty-ent02-std1-6M-dense-anneal-seed$seed"
+    evaluate_sampled "$run" "$seed" low_speed_terminal_lidar10_path_assist_steer stochastic-steer
+    evaluate_sampled "$run" "$seed" low_speed_terminal_lidar10_path_assist_steer stochastic-steer-validation \
+        --stochastic --eval-seed 2000000
+done
+# The σ ≤ 1 fine-tune trained with the steering assist, from the same 6M route agents.
+for seed in 1 2 3; do
+    run="$ft-path-assist-steer-penalty-ent02-std1-6M-dense-anneal-seed$seed"
+    finetune_route "$seed" low_speed_terminal_lidar10_path_dense_assist_penalty_steer "$run" ppo_anneal_lr_ent02_std1
+    evaluate_in_standard_lots "$run" all "$seed" low_speed_terminal_lidar10_path_assist_steer
+    evaluate_sampled "$run" "$seed" low_speed_terminal_lidar10_path_assist_steer
+    evaluate_sampled "$run" "$seed" low_speed_terminal_lidar10_path_assist_steer stochastic-validation \
+        --stochastic --eval-seed 2000000
+done
