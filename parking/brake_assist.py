@@ -5,7 +5,9 @@ the check is made once per decision, when the command is fixed for the decision'
 (``ParkingSim.predict``) rolls the command out over the decision and then under full braking to rest, and
 if the ego's outline, grown by a margin, would touch an obstacle at any of those poses, the decision is
 turned into a full stop. Obstacles the grown outline already touches (the ego beside a car in a slot) count
-only when the motion brings the ego nearer to them, so an assisted car can always drive away.
+only when the motion brings the ego nearer to them, so an assisted car can always drive away. With
+``assist.steer_fallback`` the env first tries the same pedals and gear with other steering
+(``STEER_FALLBACKS``, the nearest first) and brakes only if none passes the check.
 
 The distance test is the separating-axis gap of two convex polygons, vectorised over poses and obstacles:
 the largest separation of their projections on the four edge normals of either box. It never exceeds the

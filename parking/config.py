@@ -219,7 +219,8 @@ class BrakeAssistConfig:
     Before each decision the commanded motion is predicted by the bicycle model for the decision and then
     under full braking to rest; if the ego's outline grown by ``margin_m`` would touch a wall or parked car
     it does not already touch, the decision's throttle is cut and the brake applied (steering and gear are
-    the agent's). Off by default: the thesis's agent drives unassisted.
+    the agent's; with ``steer_fallback`` another steering is tried first). Off by default: the thesis's agent
+    drives unassisted.
     """
 
     enabled: bool = False

@@ -11,6 +11,7 @@ import pytest
 from parking.brake_assist import BrakeAssist
 from parking.errors import ParkingConfigError
 from parking.layouts import build_geometry
+from parking.metrics import ParkingEpisodeMetrics
 
 THROTTLE = np.array([1.0, 0.0, -1.0, -1.0], dtype=np.float32)
 REVERSE = np.array([1.0, 0.0, -1.0, 1.0], dtype=np.float32)
@@ -109,3 +110,51 @@ def test_the_hold_observation_counts_the_decisions_held_in_a_row() -> None:
 def test_a_hold_observation_without_the_assist_or_scale_is_refused(overrides, message) -> None:
     with pytest.raises(ParkingConfigError, match=message):
         gym.make("parking/Perpendicular-v0", overrides=overrides)
+
+
+FULL_LEFT = np.array([1.0, 1.0, -1.0, -1.0], dtype=np.float32)
+STEER = {**ASSIST, "assist.steer_fallback": True}
+
+
+def _along_west_wall(overrides: dict, steps: int = 15) -> tuple[gym.Env, list[dict]]:
+    """Facing north, the left side 0.3 m from the west wall, full throttle at full left lock: into the wall."""
+    env = gym.make("parking/Perpendicular-v0", overrides=overrides)
+    env.reset(seed=0, options={"ego_pose": (0.965 + 0.3, 12.5, math.pi / 2), "npv_slots": []})
+    infos = []
+    for _ in range(steps):
+        infos.append(env.step(FULL_LEFT)[-1])
+    return env, infos
+
+
+def test_the_steer_fallback_drives_on_along_a_wall_where_braking_would_hold_the_car() -> None:
+    held_env, held = _along_west_wall(ASSIST)
+    assert all(i["assist_brake"] for i in held[-10:]) and held[-1]["speed_mps"] == 0.0
+    assert held_env.unwrapped.sim.pose[1] < 13.5  # stopped within a metre
+    env, infos = _along_west_wall(STEER)
+    steered = [i["assist_steer"] for i in infos]
+    assert not any(i["assist_brake"] or i["step_collision"] for i in infos) and sum(steered) >= 10
+    x, y, yaw = env.unwrapped.sim.pose
+    assert y > 20.0 and abs(yaw - math.pi / 2) < 0.1  # driven on straight up the wall ...
+    assert x - 0.5 * 1.93 >= 0.1 - 1e-6  # ... keeping the margin from it
+    metrics = ParkingEpisodeMetrics()
+    for info in infos:
+        metrics.update(info, 0.0)
+    row = metrics.finish()
+    assert row["assist_steers"] == sum(steered) and row["assist_brakes"] == 0
+
+
+def test_a_steered_decision_is_charged_as_a_braked_one() -> None:
+    _, infos = _along_west_wall({**STEER, "assist.brake_penalty": 0.1})
+    charged = [i["reward_components"]["assist"] for i in infos]
+    assert charged == [-0.1 if i["assist_steer"] else 0.0 for i in infos] and min(charged) == -0.1
+
+
+def test_with_no_safe_steering_the_fallback_still_brakes_short_of_the_wall() -> None:
+    _, infos = _towards_west_wall(STEER)
+    assert not any(i["step_collision"] for i in infos) and len(infos) == 40
+    assert all(i["assist_brake"] for i in infos[-5:]) and infos[-1]["speed_mps"] == 0.0
+
+
+def test_a_steer_fallback_without_the_assist_is_refused() -> None:
+    with pytest.raises(ParkingConfigError, match="assist.steer_fallback .* needs assist.enabled"):
+        gym.make("parking/Perpendicular-v0", overrides={"assist.steer_fallback": True})
