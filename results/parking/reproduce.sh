@@ -380,6 +380,13 @@ for seed in 1 2 3; do
     evaluate_sampled "$run" "$seed" low_speed_terminal_lidar10_path_assist_steer stochastic-steer-validation \
         --stochastic --eval-seed 2000000
 done
+# The free-σ bonus-0.02 agents (6M + 4M, seeds 0-3; 4M + 6M, seeds 0, 3, 2) the same way, on the standard lots.
+for spec in "6M-dense-anneal 0" "6M-dense-anneal 1" "6M-dense-anneal 2" "6M-dense-anneal 3" \
+        "4M-dense-anneal-6M 0" "4M-dense-anneal-6M 3" "4M-dense-anneal-6M 2"; do
+    read -r kind seed <<< "$spec"
+    evaluate_sampled "$ft-path-assist-penalty-ent02-$kind-seed$seed" "$seed" low_speed_terminal_lidar10_path_assist_steer \
+        stochastic-steer
+done
 # The σ ≤ 1 fine-tune trained with the steering assist, from the same 6M route agents.
 for seed in 1 2 3; do
     run="$ft-path-assist-steer-penalty-ent02-std1-6M-dense-anneal-seed$seed"
