@@ -230,6 +230,7 @@ class ParkingEnv(gym.Env):
         self._gear_changes = 0
         self._assist_brakes = 0
         self._assist_steers = 0
+        self._last_steer: float | None = None  # the steering the last decision drove with
         self._held = 0  # consecutive braked decisions (obs.assist_hold)
         self._path = 0.0
         self._collision_steps = 0
@@ -285,11 +286,16 @@ class ParkingEnv(gym.Env):
                 braked = True
                 throttle, brake = 0.0, 1.0
                 self._assist_brakes += 1
+                if cfg.assist.steer_fallback and self._last_steer is not None:
+                    # The last decision was checked braking to rest on its own steering: stop on that arc, not
+                    # on a new one the check has not seen.
+                    steer = self._last_steer
             else:
                 steered = True
                 steer = safe
                 self._assist_steers += 1
         self._held = self._held + 1 if braked else 0
+        self._last_steer = steer
         x0, y0, _ = sim.pose
         contact = False
         arrived = False

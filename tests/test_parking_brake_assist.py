@@ -158,3 +158,23 @@ def test_with_no_safe_steering_the_fallback_still_brakes_short_of_the_wall() -> 
 def test_a_steer_fallback_without_the_assist_is_refused() -> None:
     with pytest.raises(ParkingConfigError, match="assist.steer_fallback .* needs assist.enabled"):
         gym.make("parking/Perpendicular-v0", overrides={"assist.steer_fallback": True})
+
+
+def test_random_full_throttle_driving_in_full_lots_never_touches_anything_with_the_steer_fallback() -> None:
+    """A braked decision stops on the arc the last decision was checked on, not on a new steering: with the
+    new one (as the braking assist alone does) these drives touched a car or wall in 6 of 30 episodes."""
+    env = gym.make("parking/Perpendicular-v0", overrides={**STEER, "phases.3.npv_range": [15, 20]})
+    rng = np.random.default_rng(0)
+    contacts = steered = 0
+    for episode in range(30):
+        env.reset(seed=episode)
+        for t in range(240):
+            if t % 3 == 0:  # a new random command every three decisions, always at full throttle
+                action = rng.uniform(-1.0, 1.0, 4).astype(np.float32)
+                action[0] = 1.0
+            _, _, terminated, truncated, info = env.step(action)
+            contacts += info["step_collision"]
+            steered += info["assist_steer"]
+            if terminated or truncated:
+                break
+    assert contacts == 0 and steered > 100
