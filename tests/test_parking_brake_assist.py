@@ -162,7 +162,7 @@ def test_a_steer_fallback_without_the_assist_is_refused() -> None:
 
 def test_random_full_throttle_driving_in_full_lots_never_touches_anything_with_the_steer_fallback() -> None:
     """A braked decision stops on the arc the last decision was checked on, not on a new steering: with the
-    new one (as the braking assist alone does) these drives touched a car or wall in 6 of 30 episodes."""
+    new one (as the braking assist alone does) these drives touched a car or wall in 5 of the 30 episodes."""
     env = gym.make("parking/Perpendicular-v0", overrides={**STEER, "phases.3.npv_range": [15, 20]})
     rng = np.random.default_rng(0)
     contacts = steered = 0
