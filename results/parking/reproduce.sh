@@ -380,6 +380,12 @@ for seed in 1 2 3; do
     evaluate_sampled "$run" "$seed" low_speed_terminal_lidar10_path_assist_steer stochastic-steer-validation \
         --stochastic --eval-seed 2000000
 done
+# ... and greedy (the most likely action), on the standard lots.
+for seed in 1 2 3; do
+    run="$ft-path-assist-penalty-ent02-std1-6M-dense-anneal-seed$seed"
+    toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_terminal_lidar10_path_assist_steer.json" \
+        --model "$run/seed$seed/model.zip" --eval-layouts perpendicular --out "$run-steer-eval"
+done
 # The free-σ bonus-0.02 agents (6M + 4M, seeds 0-3; 4M + 6M, seeds 0, 3, 2) the same way, on the standard lots.
 for spec in "6M-dense-anneal 0" "6M-dense-anneal 1" "6M-dense-anneal 2" "6M-dense-anneal 3" \
         "4M-dense-anneal-6M 0" "4M-dense-anneal-6M 3" "4M-dense-anneal-6M 2"; do
