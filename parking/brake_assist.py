@@ -7,7 +7,8 @@ if the ego's outline, grown by a margin, would touch an obstacle at any of those
 turned into a full stop. Obstacles the grown outline already touches (the ego beside a car in a slot) count
 only when the motion brings the ego nearer to them, so an assisted car can always drive away. With
 ``assist.steer_fallback`` the env first tries the same pedals and gear with other steering
-(``STEER_FALLBACKS``, the nearest first) and brakes only if none passes the check.
+(``STEER_FALLBACKS``, the nearest first) and brakes only if none passes the check, on the last decision's
+steering, whose braking to rest was checked.
 
 The distance test is the separating-axis gap of two convex polygons, vectorised over poses and obstacles:
 the largest separation of their projections on the four edge normals of either box. It never exceeds the

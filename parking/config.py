@@ -234,7 +234,8 @@ class BrakeAssistConfig:
     # Before braking, try the same pedals and gear with another steering (the nearest first, from
     # ``STEER_FALLBACKS``) and drive the first one the check lets through: a safety layer that corrects the
     # action least (Dalal et al. 2018, "Safe Exploration in Continuous Action Spaces"), not only a stop. A
-    # corrected decision is charged ``brake_penalty`` as a braked one.
+    # corrected decision is charged ``brake_penalty`` as a braked one; a braked one keeps the last decision's
+    # (checked) steering.
     steer_fallback: bool = False
 
     def validate(self) -> None:

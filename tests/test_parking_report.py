@@ -61,7 +61,10 @@ def test_outcomes_with_the_assist_count_timeouts_and_braked_decisions() -> None:
     })
     lines = outcomes_with_the_brake_assist(episodes).splitlines()
     assert lines[0].startswith("| Environment | episodes | success [%] | collision [%] |")
-    assert lines[2] == "| perpendicular | 4 | 50.0 | 25.0 | 0.0 | 0.0 | 25.0 | 51.0 | 200.0 |"
+    assert lines[2] == "| perpendicular | 4 | 50.0 | 25.0 | 0.0 | 0.0 | 25.0 | 51.0 | 200.0 | — |"
+    steering = outcomes_with_the_brake_assist(episodes.assign(assist_steers=[2, 0, 10, 0])).splitlines()
+    assert steering[0].endswith("| steered decisions per episode |")
+    assert steering[2] == "| perpendicular | 4 | 50.0 | 25.0 | 0.0 | 0.0 | 25.0 | 51.0 | 200.0 | 3.0 |"
     unassisted = episodes.assign(assist_brakes=0)
     assert outcomes_with_the_brake_assist(unassisted) == ""
 

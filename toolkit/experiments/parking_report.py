@@ -87,21 +87,25 @@ def collisions_by_object(episodes: pd.DataFrame) -> str:
 
 
 def outcomes_with_the_brake_assist(episodes: pd.DataFrame) -> str:
-    """Markdown: per evaluation layout, how episodes ended and how often the brake assist braked.
+    """Markdown: per evaluation layout, how episodes ended and how often the brake assist braked (and, for
+    runs recorded with the ``assist_steers`` column, steered: "—" before it existed).
 
     Only runs evaluated with the assist on (some braked decision recorded) give a table.
     """
     if "assist_brakes" not in episodes or not (episodes["assist_brakes"].fillna(0) > 0).any():
         return ""
     header = " | ".join(f"{reason.replace('_', ' ')} [%]" for reason in TERMINATION_REASONS)
-    lines = [f"| Environment | episodes | {header} | braked decisions per episode | in timeouts |",
-             "|---|---|" + "---|" * len(TERMINATION_REASONS) + "---|---|"]
+    lines = [f"| Environment | episodes | {header} | braked decisions per episode | in timeouts | "
+             "steered decisions per episode |",
+             "|---|---|" + "---|" * len(TERMINATION_REASONS) + "---|---|---|"]
     for layout, group in episodes.groupby("layout_eval"):
         reasons = group["termination_reason"]
         shares = " | ".join(f"{100 * (reasons == reason).mean():.1f}" for reason in TERMINATION_REASONS)
         stuck = group.loc[reasons == "timeout", "assist_brakes"]
+        steers = group["assist_steers"].dropna() if "assist_steers" in group else pd.Series(dtype=float)
+        steered = f"{steers.mean():.1f}" if len(steers) else "—"
         lines.append(f"| {layout} | {len(group)} | {shares} | {group['assist_brakes'].mean():.1f} | "
-                     f"{stuck.mean():.1f} |")  # nan without timeouts
+                     f"{stuck.mean():.1f} | {steered} |")  # nan without timeouts
     return "\n".join(lines)
 
 
