@@ -366,7 +366,6 @@ toolkit parking --layout perpendicular "${common[@]}" --config "$out/low_speed_t
     --from-model "$ft-path-assist-penalty-ent02-std1-6M-dense-anneal-seed1/seed1/model.zip" --out "$run"
 evaluate_sampled "$run" 1 low_speed_terminal_lidar10_path_assist
 evaluate_sampled "$run" 1 low_speed_terminal_lidar10_path_assist stochastic-validation --stochastic --eval-seed 2000000
-toolkit report parking
 # The lots the sampled agents fail together: the four 6M + 4M (seeded draw), three 4M + 6M and three σ ≤ 1 agents.
 toolkit failures "$ft"-path-assist-penalty-ent02-6M-dense-anneal-seed{0,1,2,3}-stochastic-seeded-eval \
     "$ft"-path-assist-penalty-ent02-4M-dense-anneal-6M-seed{0,3,2}-stochastic-eval \
@@ -402,3 +401,4 @@ for seed in 1 2 3; do
     evaluate_sampled "$run" "$seed" low_speed_terminal_lidar10_path_assist_steer stochastic-validation \
         --stochastic --eval-seed 2000000
 done
+toolkit report parking
