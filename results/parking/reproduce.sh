@@ -401,4 +401,12 @@ for seed in 1 2 3; do
     evaluate_sampled "$run" "$seed" low_speed_terminal_lidar10_path_assist_steer stochastic-validation \
         --stochastic --eval-seed 2000000
 done
+# Skewed and parallel fine-tuned 1M steps from seed 2's steering agent (Table 4.13's fine-tuned column), with the
+# steering assist and the brake penalty in their own lots, the recipe's PPO settings.
+for layout in skewed parallel; do
+    toolkit parking --layout "$layout" "${common[@]}" --config "$out/low_speed_terminal_lidar10_path_assist_penalty_steer.json" \
+        --ppo "$out/ppo_anneal_lr_ent02_std1.json" --timesteps 1000000 --resume \
+        --from-model "$ft-path-assist-steer-penalty-ent02-std1-6M-dense-anneal-seed2/seed2/model.zip" \
+        --out "$out/$layout-finetuned-egoframe-64x64-10kmh-terminal-lidar10-path-assist-steer-std1-6M-dense-anneal-seed2"
+done
 toolkit report parking
