@@ -24,7 +24,8 @@ dense penalty for each remaining decision. ``reward.clearance_weight`` (not in t
 clearance, a dense penalty in [-weight, 0] as the lidar's nearest hit comes within ``clearance_margin_m`` of
 the ego's outline. ``assist.enabled`` (not in the thesis, default off) turns a decision whose motion would
 bring the ego within ``assist.margin_m`` of an obstacle into a full stop (``parking.brake_assist``), charged
--``assist.brake_penalty`` as the reward component assist.
+-``assist.brake_penalty`` as the reward component assist; with ``assist.steer_fallback`` it first tries the
+nearest safe steering (``STEER_FALLBACKS``), charged alike.
 
 Training only, not in the thesis: ``replay.failed_probability`` > 0 replays the seeds of failed episodes in
 unseeded resets (``parking.replay``); the reset info says ``replayed``.
