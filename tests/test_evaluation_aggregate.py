@@ -7,7 +7,7 @@ import pytest
 
 from toolkit.errors import ToolkitError
 from toolkit.evaluation import aggregate, t_interval, totals, wilson_interval
-from toolkit.evaluation.stats import t_cdf, t_quantile
+from toolkit.evaluation.stats import t_cdf, t_quantile, welch_greater
 
 
 @pytest.mark.parametrize(
@@ -28,6 +28,17 @@ def test_t_interval_on_known_sample():
     assert ci.half_width == pytest.approx(1.963243, abs=1e-6)
     one = t_interval([7.0])
     assert one.mean == 7.0 and math.isnan(one.low) and math.isnan(one.high)
+
+
+def test_welch_greater_on_known_samples():
+    # 1..4 vs 0..3: difference 1, s²/n = 5/12 each, t = 1/sqrt(5/6) = 1.095445, Welch df = 6 -> p = 0.157667
+    assert welch_greater([1, 2, 3, 4], [0, 1, 2, 3]) == pytest.approx(0.157667, abs=1e-6)
+    assert welch_greater([0, 1, 2, 3], [1, 2, 3, 4]) == pytest.approx(1 - 0.157667, abs=1e-6)
+    assert welch_greater([10, 11, 10, 11], [0, 1, 0, 1]) < 1e-4
+    assert welch_greater([0.0, 0.0, float("nan")], [0.0, 0.0]) == 1.0  # constant and equal: no ordering
+    assert welch_greater([1.0, 1.0], [0.0, 0.0]) == 0.0
+    with pytest.raises(ValueError, match="at least 2 values per group"):
+        welch_greater([1.0], [0.0, 1.0])
 
 
 def test_wilson_interval_on_known_sample():

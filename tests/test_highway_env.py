@@ -326,6 +326,9 @@ def test_render_gives_an_rgb_image_and_an_episode_gif(make_highway, tmp_path):
         ({"config": {"episode_duration": -5}}, "must be positive"),
         ({"config": {"ego": {"lane_change_safe_decel": -1}}}, "lane_change_safe_decel must be >= 0"),
         ({"config": {"traffic": {"npv_emergency_decel": 0}}}, "npv_emergency_decel must be positive"),
+        ({"config": {"traffic": {"npv_keep_right": -1}}}, "npv_keep_right must be >= 0"),
+        ({"config": {"traffic": {"placement": "grid"}}}, "traffic.placement must be 'window' or 'column'"),
+        ({"config": {"traffic": {"placement": "column", "column_gap": 5}}}, "column_gap must be >= 10 m"),
         ({"config": {"ego": {"overtake_sides": "right"}}}, "overtake_sides must be 'left' or 'both'"),
     ],
 )

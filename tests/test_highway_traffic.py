@@ -4,7 +4,9 @@ import numpy as np
 import pytest
 
 from toolkit.highway import Maneuver
+from toolkit.highway.config import HighwayConfig
 from toolkit.highway.env import HighwayEnv
+from toolkit.highway.traffic import draw_traffic
 
 
 def vehicles_ahead(env: HighwayEnv, max_distance: float = 100.0) -> int:
@@ -63,3 +65,44 @@ def test_warm_up_lets_the_insertion_braking_settle_before_the_first_decision(war
     finally:
         env.close()
     assert (braking > -1.0) if settled else (braking < -2.0), braking
+
+
+def left_lane_share_after(env: HighwayEnv, seconds: int, seeds: range) -> float:
+    shares = []
+    for seed in seeds:
+        env.reset(seed=seed)
+        for _ in range(seconds):
+            env.step(Maneuver.KEEP_LANE)
+        tr = env.traffic
+        npv_lanes = tr.lane[np.arange(len(tr.ids)) != tr.ego]
+        shares.append(np.mean(npv_lanes == 2))
+    return float(np.mean(shares))
+
+
+def test_npv_keep_right_decides_whether_equal_speed_traffic_drifts_out_of_the_left_lane():
+    # Equal lane speeds and NPVs only ahead, as highway-env places them (pilot config in the README).
+    traffic = {"lane_speeds": [22.5, 22.5, 22.5], "spawn_window": [30, 500]}
+    seeds = range(6)
+    shares = {}
+    for keep_right in (5.0, 0.0):
+        env = HighwayEnv(config={"traffic": {**traffic, "npv_keep_right": keep_right}})
+        try:
+            shares[keep_right] = left_lane_share_after(env, 30, seeds)
+        finally:
+            env.close()
+    assert shares[5.0] < 0.15  # SUMO's keep-right pull empties the left lane
+    assert shares[0.0] > 0.25  # without it the lanes keep their share of the traffic (1/3 at insertion)
+
+
+def test_column_placement_puts_each_npv_a_jittered_gap_ahead_of_the_previous_one():
+    config = HighwayConfig.from_dict({"traffic": {"placement": "column", "npv_count": [10, 10]}})
+    loop = 4143.0
+    lanes_seen = set()
+    for seed in range(20):
+        ego, npvs = draw_traffic(config, np.random.default_rng(seed), loop)
+        assert len(npvs) == 10
+        along = np.array([(n.s - ego.s) % loop for n in npvs])
+        gaps = np.diff(np.concatenate([[0.0], along]))
+        assert np.all((gaps >= 0.9 * 47.5 - 1e-9) & (gaps <= 1.1 * 47.5 + 1e-9))  # highway-env's U(0.9, 1.1)
+        lanes_seen |= {n.lane for n in npvs}
+    assert lanes_seen == {0, 1, 2}

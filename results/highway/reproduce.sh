@@ -26,6 +26,20 @@ for style in standard aggressive comfort; do
     toolkit highway --style "$style" --seed "${ent_seeds[@]}" --ppo "$out/ppo_ent_coef_0.01.json" \
         --out "$out/ent_coef_0.01/$style-maneuver" "$@"
 done
+# Table 3.4 and 3.5 in highway-env's traffic (2026-12-18; traffic_column.json): 10 NPVs in a column ahead of the
+# ego, 47.5 m apart on random lanes, every lane at 22.5 ± 0.9 m/s (highway-env: U(21, 24)), no keep-right pull,
+# the ego starting at 25 m/s (highway-env's).
+col=results/highway/column_traffic
+for style in standard aggressive comfort; do
+    if [ "$style" = comfort ]; then col_seeds=(0 1 2); else col_seeds=("${seeds[@]}"); fi
+    toolkit highway --style "$style" --seed "${col_seeds[@]}" --config "$out/traffic_column.json" \
+        --out "$col/$style-maneuver" "$@"
+done
+for style in comfort aggressive; do
+    toolkit highway --style "$style" --seed 0 1 2 --config "$out/traffic_column.json" \
+        --out "$col/$style-maneuver-curriculum" --from-model "$col/standard-maneuver/seed{seed}/model.zip" "$@"
+done
 toolkit report highway                                              # tables and figures in results/highway/report
 toolkit report highway --results "$out/ent_coef_0.01" --out "$out/report/ent_coef_0.01"
 toolkit report highway --results "$out/stochastic" --out "$out/report/stochastic"
+toolkit report highway --results "$col" --out "$out/report/column_traffic"

@@ -3,6 +3,8 @@
 - Means: Student-t interval, ``mean ± t_{(1+c)/2, n-1} · s / √n``. Chosen over the bootstrap because
   the across-seed level has only 3-5 values (a bootstrap of 3 numbers is meaningless), and with 1000
   episodes the t interval is what a bootstrap would give anyway. Needs n >= 2, else the bounds are NaN.
+- Orderings between two groups (is style A above style B?): Welch's one-sided t test over the groups'
+  per-seed means, which assumes neither equal variances nor equal seed counts.
 - Rates (collision rate): Wilson score interval. The plain ``p ± z·√(p(1-p)/n)`` collapses to zero
   width at 0 collisions (Table 3.1) and is too narrow near 0.5%; Wilson stays sensible there.
 """
@@ -54,6 +56,23 @@ def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> Interva
     center = (p + z2 / (2 * n)) / (1 + z2 / n)
     half = z / (1 + z2 / n) * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n))
     return Interval(p, max(0.0, center - half), min(1.0, center + half), n)
+
+
+def welch_greater(a: np.typing.ArrayLike, b: np.typing.ArrayLike) -> float:
+    """One-sided p-value of Welch's t test for mean(a) > mean(b); NaNs are dropped, each side needs n >= 2.
+
+    Where both samples are constant the test is degenerate: p is 0 if mean(a) > mean(b), else 1.
+    """
+    x, y = (np.asarray(v, dtype=float) for v in (a, b))
+    x, y = x[~np.isnan(x)], y[~np.isnan(y)]
+    if x.size < 2 or y.size < 2:
+        raise ValueError(f"Welch's test needs at least 2 values per group, got {x.size} and {y.size}")
+    vx, vy = x.var(ddof=1) / x.size, y.var(ddof=1) / y.size
+    diff = float(x.mean() - y.mean())
+    if vx + vy == 0:
+        return 0.0 if diff > 0 else 1.0
+    df = (vx + vy) ** 2 / (vx**2 / (x.size - 1) + vy**2 / (y.size - 1))
+    return 1 - t_cdf(diff / math.sqrt(vx + vy), df)
 
 
 def t_cdf(t: float, df: float) -> float:

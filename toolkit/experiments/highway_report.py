@@ -1,4 +1,5 @@
-"""Assemble the chapter-3 reproduction from run folders: Tables 3.1, 3.4, 3.5 and the Fig. 3.5 curves.
+"""Assemble the chapter-3 reproduction from run folders: Tables 3.1, 3.4, 3.5, the Fig. 3.5 curves and a
+test of the style ordering Table 3.4 shows.
 
 Run folders are the ones ``toolkit highway`` writes by default under ``results/highway``:
 ``<style>-maneuver`` (from scratch), ``<style>-maneuver-curriculum`` (fine-tuned from standard) and
@@ -14,10 +15,28 @@ import pandas as pd
 
 from toolkit.errors import ToolkitError
 from toolkit.evaluation import TABLE_3_1, TABLE_3_4, TABLE_3_5, render_comparison
+from toolkit.evaluation.stats import welch_greater
 from toolkit.experiments.common import collect_episodes
 from toolkit.highway.config import STYLES
 
 CURVE_BIN = 8192  # [steps] training episodes are averaged in bins of two thesis rollouts
+SIGNIFICANCE = 0.05  # one-sided level of the style-ordering tests
+
+# The style ordering of Table 3.4 as §3.2.2 reads it: (claim, style expected higher, style expected lower,
+# metric). "Comfort ~0 left changes" is tested as fewer than standard's.
+STYLE_ORDERING: tuple[tuple[str, str, str, str], ...] = (
+    ("comfort slowest", "standard", "comfort", "avg_speed_mps"),
+    ("comfort slowest", "aggressive", "comfort", "avg_speed_mps"),
+    ("comfort fewest collisions", "standard", "comfort", "collided_pct"),
+    ("comfort fewest collisions", "aggressive", "comfort", "collided_pct"),
+    ("comfort fewest left changes", "standard", "comfort", "left_lane_changes"),
+    ("aggressive fastest", "aggressive", "standard", "avg_speed_mps"),
+    ("aggressive most collisions", "aggressive", "standard", "collided_pct"),
+    ("aggressive most decision changes", "aggressive", "standard", "decision_changes"),
+    ("aggressive most decision changes", "aggressive", "comfort", "decision_changes"),
+    ("aggressive most left changes", "aggressive", "standard", "left_lane_changes"),
+    ("aggressive most right changes", "aggressive", "standard", "right_lane_changes"),
+)
 
 
 def build_highway_report(results: Path, out: Path) -> list[Path]:
@@ -32,6 +51,9 @@ def build_highway_report(results: Path, out: Path) -> list[Path]:
         from toolkit.evaluation.plots import plot_metric_bars
 
         written.append(plot_metric_bars(scratch, out / "table_3_4_bars.png", thesis=TABLE_3_4))
+        ordering = style_ordering(results)
+        if ordering:
+            written.append(_write(out / "style_ordering.md", ordering))
     curriculum = _aggregated(results, ["comfort-maneuver-curriculum", "aggressive-maneuver-curriculum"])
     if curriculum is not None:
         standard = _aggregated(results, ["standard-maneuver"])
@@ -120,6 +142,56 @@ def _table_3_1(results: Path) -> str | None:
         f"{thesis['High-level DM agent']['km_travelled_total']} | 70k |",
         f"| Low-level agent [16] | {thesis['Low-level agent [16]']['collided_total']:.0f} | "
         f"{thesis['Low-level agent [16]']['km_travelled_total']} | 1.75M |",
+    ])
+
+
+def seed_means(run: Path) -> pd.DataFrame:
+    """One row per training seed: the mean of each episode metric, the collision rate in % as collided_pct."""
+    episodes = collect_episodes(run)
+    means = episodes.groupby("training_seed").mean(numeric_only=True)
+    means["collided_pct"] = 100 * episodes.groupby("training_seed")["collided"].mean()
+    return means
+
+
+def style_ordering(results: Path) -> str | None:
+    """Test each claim of ``STYLE_ORDERING`` over training seeds (Welch, one-sided); None without two styles."""
+    styles = {s: seed_means(results / f"{s}-maneuver") for s in STYLES
+              if (results / f"{s}-maneuver" / "aggregated.csv").is_file()}
+    rows = []
+    for claim, high, low, metric in STYLE_ORDERING:
+        if high not in styles or low not in styles:
+            continue
+        a, b = styles[high][metric], styles[low][metric]
+        diff = a.mean() - b.mean()
+        if min(len(a), len(b)) < 2:
+            p_text, verdict = "—", "needs 2 seeds per style"
+        else:
+            p = welch_greater(a, b)
+            p_text = f"{p:.3f}"
+            if p < SIGNIFICANCE:
+                verdict = "holds"
+            elif diff == 0:
+                verdict = "tie"
+            elif diff > 0:
+                verdict = "same direction, not significant"
+            else:
+                verdict = "reversed" if welch_greater(b, a) < SIGNIFICANCE else "opposite direction, not significant"
+        thesis = TABLE_3_4.row(high)[metric], TABLE_3_4.row(low)[metric]
+        rows.append(f"| {claim} | {high} > {low} | {metric} | {a.mean():.2f} ({len(a)}) | {b.mean():.2f} ({len(b)}) | "
+                    f"{diff:+.2f} | {p_text} | {verdict} | {thesis[0]} vs {thesis[1]} |")
+    if not rows:
+        return None
+    return "\n".join([
+        "Style ordering of Table 3.4, tested over training seeds.",
+        "",
+        "Each style's value is the mean over its training seeds of the per-seed means (the seed count in "
+        "brackets); p is the one-sided p-value of Welch's t test over the per-seed means for the claimed "
+        f"direction. Verdict: holds (p < {SIGNIFICANCE}), the same or the opposite direction but not significant, "
+        f"tie, or reversed (the opposite direction with p < {SIGNIFICANCE}).",
+        "",
+        "| claim | tested | metric | higher style | lower style | difference | p | verdict | thesis |",
+        "|---|---|---|---|---|---|---|---|---|",
+        *rows,
     ])
 
 

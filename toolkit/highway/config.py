@@ -14,6 +14,7 @@ ActionSpaceName = Literal["maneuver", "low-level"]
 ACTION_SPACES: tuple[str, ...] = ("maneuver", "low-level")
 OvertakeControl = Literal["cruise", "acc"]
 OvertakeSides = Literal["left", "both"]
+TrafficPlacement = Literal["window", "column"]
 
 
 @dataclass(frozen=True)
@@ -93,6 +94,13 @@ class TrafficConfig:
     # Placement window around the ego [m]; with §3.1.1's 15-20 NPVs it gives its "7 to 8 vehicles ahead of
     # the EV in a 0–100 m range": 8.1 at t = 0 over seeds 0-99 (checked by tests/test_highway_traffic.py).
     spawn_window: tuple[float, float] = (-50.0, 170.0)
+    # "window": random free slots of spawn_window around the ego. "column": highway-env's placement
+    # (Vehicle.create_random, highway-env 1.x): each NPV column_gap·U(0.9, 1.1) ahead of the previous one,
+    # the first ahead of the ego, each on a random lane, so no two start abreast.
+    placement: TrafficPlacement = "window"
+    # [m] highway-env's create_random offset for Table 3.2's density 0.5 on 3 lanes at its 22.5 m/s mean
+    # initial speed: (1 / 0.5)·(12 + 22.5)·exp(−5/40·3) = 47.5.
+    column_gap: float = 47.5
     min_spacing: float = 20.0  # [m] between placement slots on a lane: 5 m car + 2.5 m minGap + IDM headway
     ego_clearance: float = 25.0  # [m] no NPV placed closer than this ahead/behind the ego on its lane
     # [s] traffic runs this long (the ego on ACC) before the first decision. Placed at min_spacing, closer
@@ -103,6 +111,9 @@ class TrafficConfig:
     # (SUMO's default for passenger cars); at the IDM's decel of 4.5 a driver cut off harder than that hits
     # the car in front instead of braking through it.
     npv_emergency_decel: float = 9.0
+    # LC2013's lcKeepRight of the NPVs (sumo_nets/highway.vtypes.xml: 5, which keeps the lanes' speed order).
+    # With equal lane speeds it empties the left lane; highway-env's MOBIL NPVs have no keep-right bias.
+    npv_keep_right: float = 5.0
 
 
 @dataclass(frozen=True)
@@ -178,6 +189,9 @@ class HighwayConfig:
             raise ToolkitError(f"unknown action space {self.actions!r}; choose one of {', '.join(ACTION_SPACES)}")
         _check_choice("ego.overtake_control", self.ego.overtake_control, OvertakeControl)
         _check_choice("ego.overtake_sides", self.ego.overtake_sides, OvertakeSides)
+        _check_choice("traffic.placement", self.traffic.placement, TrafficPlacement)
+        if self.traffic.column_gap < 10:
+            raise ToolkitError(f"traffic.column_gap must be >= 10 m (a car and its gap), got {self.traffic.column_gap}")
         if self.ego.lane_change_safe_decel is not None and self.ego.lane_change_safe_decel < 0:
             raise ToolkitError(f"ego.lane_change_safe_decel must be >= 0 (0: blind spot only), got "
                                f"{self.ego.lane_change_safe_decel}")
@@ -191,6 +205,8 @@ class HighwayConfig:
             raise ToolkitError("decision_period must be a whole number of simulation steps")
         if self.traffic.warmup < 0:
             raise ToolkitError(f"traffic.warmup must be >= 0 s, got {self.traffic.warmup}")
+        if self.traffic.npv_keep_right < 0:
+            raise ToolkitError(f"traffic.npv_keep_right must be >= 0, got {self.traffic.npv_keep_right}")
         if self.traffic.npv_emergency_decel <= 0:
             raise ToolkitError(f"traffic.npv_emergency_decel must be positive, got {self.traffic.npv_emergency_decel}")
         lo, hi = self.traffic.npv_count

@@ -66,6 +66,7 @@ class HighwayEnv(gym.Env):
         ego, npvs = draw_traffic(self.config, rng, geometry.length)
         ego, npvs, ego_speed = self._scenario(options or {}, ego, npvs, geometry.length)
         speeds = self.config.traffic.lane_speeds
+        keep_right = str(self.config.traffic.npv_keep_right)
         self.sim.add_vehicle(EGO_ID, EGO_TYPE, ego.s, ego.lane, ego_speed)
         for k, npv in enumerate(npvs):
             vid = f"npv{k}"
@@ -73,6 +74,7 @@ class HighwayEnv(gym.Env):
             limit = speeds[npv.lane]
             self.sim.add_vehicle(vid, NPV_TYPE, npv.s, npv.lane, limit * min(npv.speed_factor, 1.0))
             libsumo.vehicle.setSpeedFactor(vid, npv.speed_factor)
+            libsumo.vehicle.setParameter(vid, "laneChangeModel.lcKeepRight", keep_right)
         self.sim.step()  # inserts everyone at t = 0
         self.executor.reset(ego_speed)
         self.speed = libsumo.vehicle.getSpeed(EGO_ID)
