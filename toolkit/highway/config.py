@@ -41,6 +41,7 @@ class ExecutorProfile:
     overtake_control: OvertakeControl
     lane_change_safe_decel: float  # [m/s²]; 0 = blind-spot check only
     overtake_sides: OvertakeSides = "left"  # "both": pass on the right where the left lane is closed
+    lane_change_assist: bool = True  # False: maneuvers change lanes unchecked, as highway-env's LANE_LEFT/RIGHT
 
 
 # §3.1.3: "this architecture can implement different behaviors, corresponding to different driving styles.
@@ -147,6 +148,9 @@ class EgoConfig:
     # Where overtake passes: "left" only (the rule of the road), or "both", also on the right (undertaking)
     # when the left lane is closed or absent and the right lane is freer ahead. None = the style's executor.
     overtake_sides: OvertakeSides | None = None
+    # False: overtake and rightmost start their lane changes with no gap check at all, as the thesis's BE does by
+    # issuing highway-env's unchecked "lane left" / "lane right" (§3.1.3). None = the style's executor.
+    lane_change_assist: bool | None = None
     rightmost_wait: float = 1.0  # [s] §3.1.3: change right, wait one second, repeat
     overtake_trigger_distance: float = 100.0  # [m] a leader this close counts as "ahead" (§3.1.2 x range)
     low_level_speeds: tuple[float, ...] = (20.0, 24.0, 28.0, 32.0, 36.0)  # Table 3.2: Cont(20, 36)
@@ -190,6 +194,8 @@ class HighwayConfig:
         _check_choice("ego.overtake_control", self.ego.overtake_control, OvertakeControl)
         _check_choice("ego.overtake_sides", self.ego.overtake_sides, OvertakeSides)
         _check_choice("traffic.placement", self.traffic.placement, TrafficPlacement)
+        if self.ego.lane_change_assist not in (None, True, False):
+            raise ToolkitError(f"ego.lane_change_assist must be true or false, got {self.ego.lane_change_assist!r}")
         if self.traffic.column_gap < 10:
             raise ToolkitError(f"traffic.column_gap must be >= 10 m (a car and its gap), got {self.traffic.column_gap}")
         if self.ego.lane_change_safe_decel is not None and self.ego.lane_change_safe_decel < 0:
@@ -224,6 +230,8 @@ class HighwayConfig:
             lane_change_safe_decel=(profile.lane_change_safe_decel if self.ego.lane_change_safe_decel is None
                                     else self.ego.lane_change_safe_decel),
             overtake_sides=self.ego.overtake_sides or profile.overtake_sides,
+            lane_change_assist=(profile.lane_change_assist if self.ego.lane_change_assist is None
+                                else self.ego.lane_change_assist),
         )
 
     @property

@@ -65,6 +65,7 @@ class BehaviorExecutor:
         self.cruise_overtake = executor.overtake_control == "cruise"
         self.safe_decel = executor.lane_change_safe_decel
         self.undertake = executor.overtake_sides == "both"
+        self.assist = executor.lane_change_assist
 
     def reset(self, speed: float) -> None:
         libsumo.vehicle.setSpeedMode(EGO_ID, 0)
@@ -142,7 +143,7 @@ class BehaviorExecutor:
         """Start a lane change; with ``check`` only if the target lane's gaps are acceptable."""
         if not 0 <= target < self.config.lanes:
             return False
-        if check and not self._gap_acceptable(left=target > libsumo.vehicle.getLaneIndex(EGO_ID)):
+        if check and self.assist and not self._gap_acceptable(left=target > libsumo.vehicle.getLaneIndex(EGO_ID)):
             return False
         libsumo.vehicle.changeLane(EGO_ID, target, self.ego.lane_change_duration)
         self.lane_change_until = now + self.ego.lane_change_duration
