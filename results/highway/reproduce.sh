@@ -39,7 +39,19 @@ for style in comfort aggressive; do
     toolkit highway --style "$style" --seed 0 1 2 --config "$out/traffic_column.json" \
         --out "$col/$style-maneuver-curriculum" --from-model "$col/standard-maneuver/seed{seed}/model.zip" "$@"
 done
+# Tables 3.4 and 3.5 in highway-env's traffic with ent_coef 0.01 (2026-12-18): Table 3.4 every style 5 seeds.
+cent=results/highway/column_ent_coef_0.01
+for style in comfort standard aggressive; do
+    toolkit highway --style "$style" --seed "${seeds[@]}" --config "$out/traffic_column.json" \
+        --ppo "$out/ppo_ent_coef_0.01.json" --out "$cent/$style-maneuver" "$@"
+done
+for style in comfort aggressive; do                   # Table 3.5 there: 3 seeds
+    toolkit highway --style "$style" --seed 0 1 2 --config "$out/traffic_column.json" \
+        --ppo "$out/ppo_ent_coef_0.01.json" --out "$cent/$style-maneuver-curriculum" \
+        --from-model "$cent/standard-maneuver/seed{seed}/model.zip" "$@"
+done
 toolkit report highway                                              # tables and figures in results/highway/report
 toolkit report highway --results "$out/ent_coef_0.01" --out "$out/report/ent_coef_0.01"
 toolkit report highway --results "$out/stochastic" --out "$out/report/stochastic"
 toolkit report highway --results "$col" --out "$out/report/column_traffic"
+toolkit report highway --results "$cent" --out "$out/report/column_ent_coef_0.01"
