@@ -4,9 +4,9 @@ The maneuvers model ADAS (§3.1.3): keep lane is ACC, which keeps the time headw
 (with no leader it is cruise control at max speed); overtake changes left when a leader is ahead and
 otherwise is ACC as well (or, with ``ego.overtake_control = "cruise"``, holds max speed following nobody);
 the lane changes of overtake and rightmost start only when the lane-change assist accepts the target
-lane's gaps, and while the ego crosses over to the right the ACC also minds the target lane's leader. How
-picky the assist is depends on the style (``STYLE_EXECUTORS``, §3.1.3). The low-level actions have none
-of this: they are the unassisted baseline.
+lane's gaps (unless ``ego.lane_change_assist`` is off, as in the thesis's BE), and while the ego crosses
+over to the right the ACC also minds the target lane's leader. How picky the assist is depends on the style
+(``STYLE_EXECUTORS``, §3.1.3). The low-level actions have none of this: they are the unassisted baseline.
 
 The agent decides at 1 Hz; the executor runs the chosen behavior every simulation step (5 Hz) until a
 different action is chosen, like the thesis's loop of Fig. 3.3. Speeds are commanded with
