@@ -246,7 +246,7 @@ def test_maneuver_overtake_waits_for_a_free_left_lane(make_highway):
     assert infos[0]["lane_changes_left"] == 0 and not infos[0]["collision"]
 
 
-@pytest.mark.parametrize("assist, collides", [(None, False), (False, True)])
+@pytest.mark.parametrize("assist, collides", [(None, False), (False, True), ("rightmost", True)])
 def test_overtake_without_the_assist_changes_into_a_car_alongside(assist, collides):
     # the thesis's BE issues highway-env's unchecked "lane left": the change starts into the neighbour abreast
     env = HighwayEnv(config={"ego": {"lane_change_assist": assist}})
@@ -258,6 +258,24 @@ def test_overtake_without_the_assist_changes_into_a_car_alongside(assist, collid
         assert infos[-1]["collision"] is collides
         if collides:
             assert infos[-1]["collided_with"] == "npv1" and len(infos) < 4
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("assist, collides", [("rightmost", False), (False, True)])
+def test_rightmost_without_the_assist_changes_into_a_car_alongside(assist, collides):
+    env = HighwayEnv(config={"ego": {"lane_change_assist": assist}})
+    # the mirror image of the overtake case: a slow leader holds the ego back beside npv1 on its right
+    npvs = [{"offset": 40.0, "lane": 1, "speed": 15.0}, {"offset": 0.0, "lane": 0, "speed": 20.0}]
+    try:
+        env.reset(seed=5, options={"ego_s": STRAIGHT_S, "ego_lane": 1, "ego_speed": 20.0, "npvs": npvs})
+        libsumo.vehicle.setLaneChangeMode("npv1", 0)
+        infos = run_on(env, Maneuver.RIGHTMOST, 4)
+        assert infos[-1]["collision"] is collides
+        if collides:
+            assert infos[-1]["collided_with"] == "npv1"
+        else:
+            assert sum(i["lane_changes_right"] for i in infos) == 0
     finally:
         env.close()
 
@@ -346,7 +364,7 @@ def test_render_gives_an_rgb_image_and_an_episode_gif(make_highway, tmp_path):
         ({"config": {"traffic": {"placement": "grid"}}}, "traffic.placement must be 'window' or 'column'"),
         ({"config": {"traffic": {"placement": "column", "column_gap": 5}}}, "column_gap must be >= 10 m"),
         ({"config": {"ego": {"overtake_sides": "right"}}}, "overtake_sides must be 'left' or 'both'"),
-        ({"config": {"ego": {"lane_change_assist": "off"}}}, "lane_change_assist must be true or false"),
+        ({"config": {"ego": {"lane_change_assist": "off"}}}, "lane_change_assist must be true, false or \"rightmost\""),
     ],
 )
 def test_bad_config_is_refused_with_a_clear_message(kwargs, message):

@@ -14,6 +14,9 @@ ActionSpaceName = Literal["maneuver", "low-level"]
 ACTION_SPACES: tuple[str, ...] = ("maneuver", "low-level")
 OvertakeControl = Literal["cruise", "acc"]
 OvertakeSides = Literal["left", "both"]
+# True: both maneuvers' lane changes wait for the assist; False: none do (the thesis's BE issues highway-env's
+# unchecked "lane left" / "lane right", §3.1.3); "rightmost": only rightmost's, overtake changes unchecked.
+LaneChangeAssist = bool | Literal["rightmost"]
 TrafficPlacement = Literal["window", "column"]
 
 
@@ -41,7 +44,7 @@ class ExecutorProfile:
     overtake_control: OvertakeControl
     lane_change_safe_decel: float  # [m/s²]; 0 = blind-spot check only
     overtake_sides: OvertakeSides = "left"  # "both": pass on the right where the left lane is closed
-    lane_change_assist: bool = True  # False: maneuvers change lanes unchecked, as highway-env's LANE_LEFT/RIGHT
+    lane_change_assist: LaneChangeAssist = True
 
 
 # §3.1.3: "this architecture can implement different behaviors, corresponding to different driving styles.
@@ -148,9 +151,8 @@ class EgoConfig:
     # Where overtake passes: "left" only (the rule of the road), or "both", also on the right (undertaking)
     # when the left lane is closed or absent and the right lane is freer ahead. None = the style's executor.
     overtake_sides: OvertakeSides | None = None
-    # False: overtake and rightmost start their lane changes with no gap check at all, as the thesis's BE does by
-    # issuing highway-env's unchecked "lane left" / "lane right" (§3.1.3). None = the style's executor.
-    lane_change_assist: bool | None = None
+    # Which maneuvers' lane changes wait for the assist (LaneChangeAssist). None = the style's executor.
+    lane_change_assist: LaneChangeAssist | None = None
     rightmost_wait: float = 1.0  # [s] §3.1.3: change right, wait one second, repeat
     overtake_trigger_distance: float = 100.0  # [m] a leader this close counts as "ahead" (§3.1.2 x range)
     low_level_speeds: tuple[float, ...] = (20.0, 24.0, 28.0, 32.0, 36.0)  # Table 3.2: Cont(20, 36)
@@ -194,8 +196,9 @@ class HighwayConfig:
         _check_choice("ego.overtake_control", self.ego.overtake_control, OvertakeControl)
         _check_choice("ego.overtake_sides", self.ego.overtake_sides, OvertakeSides)
         _check_choice("traffic.placement", self.traffic.placement, TrafficPlacement)
-        if self.ego.lane_change_assist not in (None, True, False):
-            raise ToolkitError(f"ego.lane_change_assist must be true or false, got {self.ego.lane_change_assist!r}")
+        assist = self.ego.lane_change_assist
+        if not (assist is None or isinstance(assist, bool) or assist == "rightmost"):
+            raise ToolkitError(f'ego.lane_change_assist must be true, false or "rightmost", got {assist!r}')
         if self.traffic.column_gap < 10:
             raise ToolkitError(f"traffic.column_gap must be >= 10 m (a car and its gap), got {self.traffic.column_gap}")
         if self.ego.lane_change_safe_decel is not None and self.ego.lane_change_safe_decel < 0:

@@ -4,9 +4,10 @@ The maneuvers model ADAS (§3.1.3): keep lane is ACC, which keeps the time headw
 (with no leader it is cruise control at max speed); overtake changes left when a leader is ahead and
 otherwise is ACC as well (or, with ``ego.overtake_control = "cruise"``, holds max speed following nobody);
 the lane changes of overtake and rightmost start only when the lane-change assist accepts the target
-lane's gaps (unless ``ego.lane_change_assist`` is off, as in the thesis's BE), and while the ego crosses
-over to the right the ACC also minds the target lane's leader. How picky the assist is depends on the style
-(``STYLE_EXECUTORS``, §3.1.3). The low-level actions have none of this: they are the unassisted baseline.
+lane's gaps (``ego.lane_change_assist`` off: neither, as in the thesis's BE; "rightmost": only rightmost's),
+and while the ego crosses over to the right the ACC also minds the target lane's leader. How picky the assist
+is depends on the style (``STYLE_EXECUTORS``, §3.1.3). The low-level actions have none of this: they are the
+unassisted baseline.
 
 The agent decides at 1 Hz; the executor runs the chosen behavior every simulation step (5 Hz) until a
 different action is chosen, like the thesis's loop of Fig. 3.3. Speeds are commanded with
@@ -65,7 +66,8 @@ class BehaviorExecutor:
         self.cruise_overtake = executor.overtake_control == "cruise"
         self.safe_decel = executor.lane_change_safe_decel
         self.undertake = executor.overtake_sides == "both"
-        self.assist = executor.lane_change_assist
+        self.assist_overtake = executor.lane_change_assist is True
+        self.assist_rightmost = executor.lane_change_assist in (True, "rightmost")
 
     def reset(self, speed: float) -> None:
         libsumo.vehicle.setSpeedMode(EGO_ID, 0)
@@ -101,14 +103,15 @@ class BehaviorExecutor:
                 target_leader = self._nearest(self._neighbours(left=self.lane_change_target > lane))
                 accel = min(accel, self._acc(speed, target_leader))
         elif overtaking and leader[0]:
-            passed_left = lane < self.config.lanes - 1 and self._change_lane(lane + 1, now, check=True)
+            check = self.assist_overtake
+            passed_left = lane < self.config.lanes - 1 and self._change_lane(lane + 1, now, check)
             if not passed_left and self.undertake and lane > 0 and self._freer_on_the_right(leader[1]):
-                self._change_lane(lane - 1, now, check=True)
+                self._change_lane(lane - 1, now, check)
         elif (
             self.action == Maneuver.RIGHTMOST
             and lane > 0
             and now >= self.rightmost_ready_at
-            and self._change_lane(lane - 1, now, check=True)
+            and self._change_lane(lane - 1, now, check=self.assist_rightmost)
         ):
             self.rightmost_ready_at = self.lane_change_until + self.ego.rightmost_wait
         self._command_speed(speed, accel)
@@ -143,7 +146,7 @@ class BehaviorExecutor:
         """Start a lane change; with ``check`` only if the target lane's gaps are acceptable."""
         if not 0 <= target < self.config.lanes:
             return False
-        if check and self.assist and not self._gap_acceptable(left=target > libsumo.vehicle.getLaneIndex(EGO_ID)):
+        if check and not self._gap_acceptable(left=target > libsumo.vehicle.getLaneIndex(EGO_ID)):
             return False
         libsumo.vehicle.changeLane(EGO_ID, target, self.ego.lane_change_duration)
         self.lane_change_until = now + self.ego.lane_change_duration
