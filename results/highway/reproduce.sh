@@ -50,8 +50,21 @@ for style in comfort aggressive; do                   # Table 3.5 there: 3 seeds
         --ppo "$out/ppo_ent_coef_0.01.json" --out "$cent/$style-maneuver-curriculum" \
         --from-model "$cent/standard-maneuver/seed{seed}/model.zip" "$@"
 done
+# Table 3.4 there with overtake's lane changes unchecked, rightmost's still assisted (2026-12-18;
+# traffic_column_rightmost_assist.json: ego.lane_change_assist "rightmost"), ent_coef 0.01, 5 seeds per style.
+rma=results/highway/column_rightmost_assist
+for style in comfort standard aggressive; do
+    toolkit highway --style "$style" --seed "${seeds[@]}" --config "$out/traffic_column_rightmost_assist.json" \
+        --ppo "$out/ppo_ent_coef_0.01.json" --out "$rma/$style-maneuver" "$@"
+done
+for style in comfort aggressive; do                   # Table 3.5 there: 3 seeds
+    toolkit highway --style "$style" --seed 0 1 2 --config "$out/traffic_column_rightmost_assist.json" \
+        --ppo "$out/ppo_ent_coef_0.01.json" --out "$rma/$style-maneuver-curriculum" \
+        --from-model "$rma/standard-maneuver/seed{seed}/model.zip" "$@"
+done
 toolkit report highway                                              # tables and figures in results/highway/report
 toolkit report highway --results "$out/ent_coef_0.01" --out "$out/report/ent_coef_0.01"
 toolkit report highway --results "$out/stochastic" --out "$out/report/stochastic"
 toolkit report highway --results "$col" --out "$out/report/column_traffic"
 toolkit report highway --results "$cent" --out "$out/report/column_ent_coef_0.01"
+toolkit report highway --results "$rma" --out "$out/report/column_rightmost_assist"
