@@ -246,36 +246,32 @@ def test_maneuver_overtake_waits_for_a_free_left_lane(make_highway):
     assert infos[0]["lane_changes_left"] == 0 and not infos[0]["collision"]
 
 
-@pytest.mark.parametrize("assist, collides", [(None, False), (False, True), ("rightmost", True)])
-def test_overtake_without_the_assist_changes_into_a_car_alongside(assist, collides):
-    # the thesis's BE issues highway-env's unchecked "lane left": the change starts into the neighbour abreast
+@pytest.mark.parametrize(
+    "maneuver, assist, collides",
+    [
+        (Maneuver.OVERTAKE, None, False),
+        (Maneuver.OVERTAKE, False, True),
+        (Maneuver.OVERTAKE, "rightmost", True),
+        (Maneuver.RIGHTMOST, "rightmost", False),
+        (Maneuver.RIGHTMOST, False, True),
+    ],
+)
+def test_without_the_assist_a_lane_change_goes_into_a_car_alongside(maneuver, assist, collides):
+    # the thesis's BE issues highway-env's unchecked "lane left" / "lane right": the change starts into the
+    # neighbour abreast; a slow leader (npv0) holds the ego back beside npv1 in the target lane
+    left = maneuver == Maneuver.OVERTAKE
+    ego_lane, target = (0, 1) if left else (1, 0)
     env = HighwayEnv(config={"ego": {"lane_change_assist": assist}})
-    npvs = [{"offset": 40.0, "lane": 0, "speed": 15.0}, {"offset": 0.0, "lane": 1, "speed": 20.0}]
+    npvs = [{"offset": 40.0, "lane": ego_lane, "speed": 15.0}, {"offset": 0.0, "lane": target, "speed": 20.0}]
     try:
-        env.reset(seed=5, options={"ego_s": STRAIGHT_S, "ego_lane": 0, "ego_speed": 20.0, "npvs": npvs})
+        env.reset(seed=5, options={"ego_s": STRAIGHT_S, "ego_lane": ego_lane, "ego_speed": 20.0, "npvs": npvs})
         libsumo.vehicle.setLaneChangeMode("npv1", 0)
-        infos = run_on(env, Maneuver.OVERTAKE, 4)
+        infos = run_on(env, maneuver, 4)
         assert infos[-1]["collision"] is collides
         if collides:
             assert infos[-1]["collided_with"] == "npv1" and len(infos) < 4
-    finally:
-        env.close()
-
-
-@pytest.mark.parametrize("assist, collides", [("rightmost", False), (False, True)])
-def test_rightmost_without_the_assist_changes_into_a_car_alongside(assist, collides):
-    env = HighwayEnv(config={"ego": {"lane_change_assist": assist}})
-    # the mirror image of the overtake case: a slow leader holds the ego back beside npv1 on its right
-    npvs = [{"offset": 40.0, "lane": 1, "speed": 15.0}, {"offset": 0.0, "lane": 0, "speed": 20.0}]
-    try:
-        env.reset(seed=5, options={"ego_s": STRAIGHT_S, "ego_lane": 1, "ego_speed": 20.0, "npvs": npvs})
-        libsumo.vehicle.setLaneChangeMode("npv1", 0)
-        infos = run_on(env, Maneuver.RIGHTMOST, 4)
-        assert infos[-1]["collision"] is collides
-        if collides:
-            assert infos[-1]["collided_with"] == "npv1"
         else:
-            assert sum(i["lane_changes_right"] for i in infos) == 0
+            assert sum(i["lane_changes_left" if left else "lane_changes_right"] for i in infos) == 0
     finally:
         env.close()
 

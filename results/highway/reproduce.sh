@@ -39,29 +39,27 @@ for style in comfort aggressive; do
     toolkit highway --style "$style" --seed 0 1 2 --config "$out/traffic_column.json" \
         --out "$col/$style-maneuver-curriculum" --from-model "$col/standard-maneuver/seed{seed}/model.zip" "$@"
 done
-# Tables 3.4 and 3.5 in highway-env's traffic with ent_coef 0.01 (2026-12-18): Table 3.4 every style 5 seeds.
+# Tables 3.4 (every style, 5 seeds) and 3.5 (3 seeds) for one traffic/executor config with ent_coef 0.01.
+tables_with_ent_coef_0_01() {
+    local dir=$1 config=$2 style
+    shift 2
+    for style in comfort standard aggressive; do
+        toolkit highway --style "$style" --seed "${seeds[@]}" --config "$config" \
+            --ppo "$out/ppo_ent_coef_0.01.json" --out "$dir/$style-maneuver" "$@"
+    done
+    for style in comfort aggressive; do
+        toolkit highway --style "$style" --seed 0 1 2 --config "$config" \
+            --ppo "$out/ppo_ent_coef_0.01.json" --out "$dir/$style-maneuver-curriculum" \
+            --from-model "$dir/standard-maneuver/seed{seed}/model.zip" "$@"
+    done
+}
+# In highway-env's traffic (2026-12-18).
 cent=results/highway/column_ent_coef_0.01
-for style in comfort standard aggressive; do
-    toolkit highway --style "$style" --seed "${seeds[@]}" --config "$out/traffic_column.json" \
-        --ppo "$out/ppo_ent_coef_0.01.json" --out "$cent/$style-maneuver" "$@"
-done
-for style in comfort aggressive; do                   # Table 3.5 there: 3 seeds
-    toolkit highway --style "$style" --seed 0 1 2 --config "$out/traffic_column.json" \
-        --ppo "$out/ppo_ent_coef_0.01.json" --out "$cent/$style-maneuver-curriculum" \
-        --from-model "$cent/standard-maneuver/seed{seed}/model.zip" "$@"
-done
-# Table 3.4 there with overtake's lane changes unchecked, rightmost's still assisted (2026-12-18;
-# traffic_column_rightmost_assist.json: ego.lane_change_assist "rightmost"), ent_coef 0.01, 5 seeds per style.
+tables_with_ent_coef_0_01 "$cent" "$out/traffic_column.json" "$@"
+# There with overtake's lane changes unchecked, rightmost's still assisted (2026-12-18;
+# traffic_column_rightmost_assist.json: ego.lane_change_assist "rightmost").
 rma=results/highway/column_rightmost_assist
-for style in comfort standard aggressive; do
-    toolkit highway --style "$style" --seed "${seeds[@]}" --config "$out/traffic_column_rightmost_assist.json" \
-        --ppo "$out/ppo_ent_coef_0.01.json" --out "$rma/$style-maneuver" "$@"
-done
-for style in comfort aggressive; do                   # Table 3.5 there: 3 seeds
-    toolkit highway --style "$style" --seed 0 1 2 --config "$out/traffic_column_rightmost_assist.json" \
-        --ppo "$out/ppo_ent_coef_0.01.json" --out "$rma/$style-maneuver-curriculum" \
-        --from-model "$rma/standard-maneuver/seed{seed}/model.zip" "$@"
-done
+tables_with_ent_coef_0_01 "$rma" "$out/traffic_column_rightmost_assist.json" "$@"
 toolkit report highway                                              # tables and figures in results/highway/report
 toolkit report highway --results "$out/ent_coef_0.01" --out "$out/report/ent_coef_0.01"
 toolkit report highway --results "$out/stochastic" --out "$out/report/stochastic"
