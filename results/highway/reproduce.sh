@@ -39,30 +39,33 @@ for style in comfort aggressive; do
     toolkit highway --style "$style" --seed 0 1 2 --config "$out/traffic_column.json" \
         --out "$col/$style-maneuver-curriculum" --from-model "$col/standard-maneuver/seed{seed}/model.zip" "$@"
 done
-# Tables 3.4 (every style, 5 seeds) and 3.5 (3 seeds) for one traffic/executor config with ent_coef 0.01.
-tables_with_ent_coef_0_01() {
-    local dir=$1 config=$2 style
-    shift 2
+# Tables 3.4 (every style, 5 seeds) and 3.5 (3 seeds) into DIR, with the options that follow (--config, --ppo).
+tables_3_4_and_3_5() {
+    local dir=$1 style
+    shift
     for style in comfort standard aggressive; do
-        toolkit highway --style "$style" --seed "${seeds[@]}" --config "$config" \
-            --ppo "$out/ppo_ent_coef_0.01.json" --out "$dir/$style-maneuver" "$@"
+        toolkit highway --style "$style" --seed "${seeds[@]}" --out "$dir/$style-maneuver" "$@"
     done
     for style in comfort aggressive; do
-        toolkit highway --style "$style" --seed 0 1 2 --config "$config" \
-            --ppo "$out/ppo_ent_coef_0.01.json" --out "$dir/$style-maneuver-curriculum" \
+        toolkit highway --style "$style" --seed 0 1 2 --out "$dir/$style-maneuver-curriculum" \
             --from-model "$dir/standard-maneuver/seed{seed}/model.zip" "$@"
     done
 }
 # In highway-env's traffic (2026-12-18).
 cent=results/highway/column_ent_coef_0.01
-tables_with_ent_coef_0_01 "$cent" "$out/traffic_column.json" "$@"
+tables_3_4_and_3_5 "$cent" --config "$out/traffic_column.json" --ppo "$out/ppo_ent_coef_0.01.json" "$@"
 # There with overtake's lane changes unchecked, rightmost's still assisted (2026-12-18;
 # traffic_column_rightmost_assist.json: ego.lane_change_assist "rightmost").
 rma=results/highway/column_rightmost_assist
-tables_with_ent_coef_0_01 "$rma" "$out/traffic_column_rightmost_assist.json" "$@"
+tables_3_4_and_3_5 "$rma" --config "$out/traffic_column_rightmost_assist.json" --ppo "$out/ppo_ent_coef_0.01.json" "$@"
+# The default traffic and PPO with overtake's lane changes unchecked, as the thesis's "lane left" (2026-12-18;
+# rightmost_assist.json: ego.lane_change_assist "rightmost").
+ra=results/highway/rightmost_assist
+tables_3_4_and_3_5 "$ra" --config "$out/rightmost_assist.json" "$@"
 toolkit report highway                                              # tables and figures in results/highway/report
 toolkit report highway --results "$out/ent_coef_0.01" --out "$out/report/ent_coef_0.01"
 toolkit report highway --results "$out/stochastic" --out "$out/report/stochastic"
 toolkit report highway --results "$col" --out "$out/report/column_traffic"
 toolkit report highway --results "$cent" --out "$out/report/column_ent_coef_0.01"
 toolkit report highway --results "$rma" --out "$out/report/column_rightmost_assist"
+toolkit report highway --results "$ra" --out "$out/report/rightmost_assist"
