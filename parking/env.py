@@ -50,6 +50,7 @@ from parking.layouts import Scenario, adjacent_slots, build_geometry, npv_corner
 from parking.lidar import Lidar
 from parking.replay import FailedScenarioReplay
 from parking.sim import ParkingSim
+from toolkit.spaces import EpisodeOverError, check_action
 
 REWARD_COMPONENTS: tuple[str, ...] = ("distance", "heading", "collision", "goal", "alignment", "far_side",
                                       "forward_pass", "clearance", "assist")
@@ -227,6 +228,7 @@ class ParkingEnv(gym.Env):
         self._half_wid_lim = 0.5 * t.width + m
 
         self._steps = 0
+        self._episode_over = False
         self._gear: bool | None = None
         self._gear_changes = 0
         self._assist_brakes = 0
@@ -263,10 +265,9 @@ class ParkingEnv(gym.Env):
         """Apply one decision for ``decision_period`` physics ticks (§4.2.2: 20 Hz physics, 5 Hz decisions)."""
         if self.scenario is None:
             raise RuntimeError("call reset() before step()")
-        a = action.tolist() if isinstance(action, np.ndarray) and action.ndim == 1 else (
-            np.asarray(action, dtype=np.float64).reshape(-1).tolist())
-        if len(a) != 4:
-            raise ValueError(f"action must have 4 values (throttle, steering, brake, reverse), got {len(a)}")
+        if self._episode_over:
+            raise EpisodeOverError()
+        a = check_action(self.action_space, action).tolist()  # (throttle, steering, brake, reverse)
         throttle = min(max(a[0], 0.0), 1.0)
         steer = min(max(a[1], -1.0), 1.0)
         brake = min(max(a[2], 0.0), 1.0)
@@ -436,6 +437,7 @@ class ParkingEnv(gym.Env):
                 "collision_object": self._collision_object,
                 **self._scenario_info,
             })
+        self._episode_over = terminated or truncated
         return self._observation(), reward, terminated, truncated, info
 
     # --------------------------------------------------------------------------------------------- helpers

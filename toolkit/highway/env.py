@@ -14,6 +14,7 @@ from toolkit.highway.observation import KinematicObservation, TrafficState, read
 from toolkit.highway.rewards import HighwayReward
 from toolkit.highway.simulation import EGO_ID, EGO_TYPE, NPV_TYPE, HighwaySimulation, SimulationError, fast
 from toolkit.highway.traffic import Placement, draw_traffic
+from toolkit.spaces import EpisodeOverError, check_action
 
 LANE_WIDTH = 3.2  # sumo_nets/build_highway.py LANE_WIDTH_M
 
@@ -88,6 +89,7 @@ class HighwayEnv(gym.Env):
         self.time = 0.0
         self.decisions = 0
         self.previous_action: int | None = None
+        self._episode_over = False
         self.traffic = read_traffic(geometry, LANE_WIDTH)
         obs = self.observer.observe(self.traffic, geometry)
         info = {"seed": episode_seed, "npv_count": len(npvs), "lane_index": self.lane, "speed": self.speed}
@@ -96,9 +98,9 @@ class HighwayEnv(gym.Env):
     def step(self, action):
         if self.traffic is None:
             raise RuntimeError("call reset() before step()")
-        action = int(action)
-        if not self.action_space.contains(action):
-            raise ValueError(f"action {action} outside {self.action_space}")
+        if self._episode_over:
+            raise EpisodeOverError()
+        action = check_action(self.action_space, action)
         cfg = self.config
         dt = cfg.step_length
         self.executor.set_action(action, self.time)
@@ -160,6 +162,7 @@ class HighwayEnv(gym.Env):
             "reward_components": components,
         }
         self.previous_action = action
+        self._episode_over = terminated or truncated
         return obs, float(reward), terminated, truncated, info
 
     def _scenario(
