@@ -106,6 +106,10 @@ def build_parser() -> argparse.ArgumentParser:
     tb = sub.add_parser("table", help="print a run's aggregated table beside the thesis's numbers (markdown)")
     tb.add_argument("runs", type=Path, nargs="+", metavar="RUN", help="one or more run folders")
     tb.add_argument("--thesis-table", default="3.4", help="3.4 (from scratch) or 3.5 (curriculum)")
+
+    cp = sub.add_parser("compact", help="compact finished run folders for committing: evaluation chunks into one "
+                        "episodes.parquet, training logs as parquet, checkpoints/ and tb/ deleted")
+    cp.add_argument("runs", type=Path, nargs="+", metavar="RUN", help="one or more run folders")
     return parser
 
 
@@ -139,6 +143,12 @@ def _dispatch(args: argparse.Namespace) -> int:
         return 0
     if args.command == "table":
         return _table(args)
+    if args.command == "compact":
+        from toolkit.evaluation.compact import compact_run
+
+        for run in args.runs:
+            print(compact_run(run).summary())
+        return 0
     if args.command == "failures":
         from toolkit.experiments.parking_report import shared_failures
 

@@ -1,4 +1,5 @@
-"""Training-curve tables (thesis Figs. 3.4/3.5) from SB3 monitor files, TensorBoard logs or a plain CSV.
+"""Training-curve tables (thesis Figs. 3.4/3.5) from SB3 monitor files, TensorBoard logs or a plain CSV, and
+the training episode logs the toolkit's trainer writes (:func:`read_training_log`).
 
 One simple long format for all sources, which :func:`toolkit.evaluation.plots.plot_training_curves`
 draws: one row per logged point, a ``timesteps`` column, one column per quantity (``episode_length``,
@@ -19,6 +20,9 @@ from pathlib import Path
 import pandas as pd
 
 from toolkit.errors import ToolkitError
+
+TRAINING_LOG_CSV = "training_episodes.csv"  # written while training (one row per episode, appended)
+TRAINING_LOG_PARQUET = "training_episodes.parquet"  # the same table after ``toolkit compact``
 
 
 def load_monitor_csv(path: str | os.PathLike[str], **constants: str | int | float) -> pd.DataFrame:
@@ -47,6 +51,29 @@ def load_monitor_csv(path: str | os.PathLike[str], **constants: str | int | floa
     curves.insert(0, "episode_length", raw["l"].astype(float))
     curves.insert(0, "timesteps", raw["l"].cumsum().astype(int))
     return _with_constants(curves, constants)
+
+
+def training_log_file(path: str | os.PathLike[str]) -> Path | None:
+    """A seed's training episode log: ``path`` is its seed folder or its ``training_episodes.csv``.
+
+    The compacted ``.parquet`` beside the CSV wins; None if there is neither.
+    """
+    path = Path(path)
+    csv = path / TRAINING_LOG_CSV if path.is_dir() else path
+    if csv.suffix != ".csv":
+        return None
+    for candidate in (csv.with_suffix(".parquet"), csv):
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def read_training_log(path: str | os.PathLike[str]) -> pd.DataFrame:
+    """The table of :func:`training_log_file` (``pd.read_csv`` of the CSV, or the parquet written from it)."""
+    log = training_log_file(path)
+    if log is None:
+        raise ToolkitError(f"no training log ({TRAINING_LOG_CSV} or {TRAINING_LOG_PARQUET}) at {path}")
+    return pd.read_parquet(log) if log.suffix == ".parquet" else pd.read_csv(log)
 
 
 def load_tensorboard_scalars(

@@ -166,8 +166,16 @@ def _claim_chunk(chunk_dir: Path, model_path: Path) -> None:
 
 
 def collect_episodes(out: Path, pattern: str = "seed*/eval/chunk*") -> pd.DataFrame:
-    """Every per-episode row of a run folder (all seeds, all chunks)."""
+    """Every per-episode row of a run folder (all seeds, all chunks), or of its compacted ``episodes.parquet``
+    (``toolkit compact``: the same table)."""
+    from toolkit.evaluation.compact import EPISODES_PARQUET, read_compacted_episodes
+
     chunks = sorted(out.glob(pattern))
+    if (out / EPISODES_PARQUET).is_file():
+        if chunks:
+            raise ToolkitError(f"{out} holds a compacted {EPISODES_PARQUET} and evaluation chunks recorded since; "
+                               f"delete one of them (or the chunks' seed*/eval folders) first")
+        return read_compacted_episodes(out)
     if not chunks:
         raise ToolkitError(f"no evaluated episodes under {out}")
     return pd.concat([read_episodes(c) for c in chunks], ignore_index=True)

@@ -30,6 +30,7 @@ from toolkit.evaluation import (
     aggregate,
     render_comparison,
 )
+from toolkit.evaluation.curves import read_training_log, training_log_file
 from toolkit.experiments.common import (
     EVAL_CHUNK,
     actions_note,
@@ -213,9 +214,9 @@ def steps_to_collision_free(training_csv: Path, window: int = 20) -> int | None:
     Table 3.1 compares how many steps each action space needs to reach collision-free episodes; the thesis
     reads it off the episode-length curve (60 s = no collision). None if it never happens.
     """
-    if not training_csv.is_file():
+    if training_log_file(training_csv) is None:
         return None
-    log = pd.read_csv(training_csv)
+    log = read_training_log(training_csv)
     if len(log) < window:
         return None
     clean = log["collided"].rolling(window).sum() == 0

@@ -15,6 +15,7 @@ import pandas as pd
 
 from toolkit.errors import ToolkitError
 from toolkit.evaluation import TABLE_3_1, TABLE_3_4, TABLE_3_5, render_comparison
+from toolkit.evaluation.curves import read_training_log, training_log_file
 from toolkit.evaluation.stats import welch_greater
 from toolkit.experiments.common import collect_episodes
 from toolkit.highway.config import STYLES
@@ -83,8 +84,8 @@ def training_curves(results: Path, names: list[str]) -> pd.DataFrame | None:
     """Training episodes of every seed, averaged per style in bins of ``CURVE_BIN`` steps (Fig. 3.5)."""
     frames = []
     for name in names:
-        for log in sorted((results / name).glob("seed*/training_episodes.csv")):
-            df = pd.read_csv(log)
+        for seed_dir in sorted(d for d in (results / name).glob("seed*") if training_log_file(d)):
+            df = read_training_log(seed_dir)
             df["style"] = name.split("-")[0]
             frames.append(df)
     if not frames:

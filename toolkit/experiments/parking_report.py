@@ -16,6 +16,7 @@ from matplotlib.figure import Figure
 
 from parking.env import COLLISION_OBJECTS, TERMINATION_REASONS
 from toolkit.errors import ToolkitError
+from toolkit.evaluation.curves import read_training_log, training_log_file
 from toolkit.evaluation.stats import wilson_interval
 from toolkit.experiments.common import actions_note
 from toolkit.experiments.parking import LAYOUTS, collect_parking_episodes
@@ -27,10 +28,9 @@ NPV_BINS = ((0, 5), (6, 10), (11, 15), (16, 20))
 
 def plot_training_success(seed_dir: Path, path: Path) -> Path:
     """Rolling success rate and collision rate over training steps, dashed lines at phase switches."""
-    log_file = seed_dir / "training_episodes.csv"
-    if not log_file.is_file():
+    if training_log_file(seed_dir) is None:
         raise ToolkitError(f"no training log in {seed_dir}")
-    log = pd.read_csv(log_file)
+    log = read_training_log(seed_dir)
     fig = Figure(figsize=(8, 3.5), layout="constrained")
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
@@ -176,7 +176,7 @@ def build_parking_report(results: Path, out: Path) -> list[Path]:
     sections: dict[str, list[str]] = {name: [] for name, _, _ in BREAKDOWNS}
     for run in sorted(p for p in results.iterdir() if (p / "run.json").is_file()):
         for seed_dir in sorted(run.glob("seed*")):
-            if (seed_dir / "training_episodes.csv").is_file():
+            if training_log_file(seed_dir):
                 written.append(plot_training_success(seed_dir, out / f"fig_4_14_{run.name}_{seed_dir.name}.png"))
         if (run / "table.md").is_file():
             tables.append(f"## {run.name}\n\n" + (run / "table.md").read_text())
