@@ -19,6 +19,7 @@ executed over ``--lanechange.duration`` seconds.
 from __future__ import annotations
 
 from enum import IntEnum
+from typing import Any
 
 import libsumo
 
@@ -52,10 +53,15 @@ def action_names(actions: str) -> tuple[str, ...]:
 
 
 class BehaviorExecutor:
-    """Runs one maneuver (or low-level action) on the ego, one simulation step at a time."""
+    """Runs one maneuver (or low-level action) on one car, one simulation step at a time.
 
-    def __init__(self, config: HighwayConfig) -> None:
+    ``vehicle_id`` is the car it drives: the ego by default; the adversarial scene (ch. 5.1) runs one executor
+    per learning-controlled car on one simulation.
+    """
+
+    def __init__(self, config: HighwayConfig, vehicle_id: str = EGO_ID) -> None:
         self.config = config
+        self.vehicle_id = vehicle_id
         self.ego = config.ego
         self.dt = config.step_length
         self.low_level = config.actions == "low-level"
@@ -70,15 +76,27 @@ class BehaviorExecutor:
         self.assist_rightmost = executor.lane_change_assist in (True, "rightmost")
 
     def reset(self, speed: float) -> None:
-        libsumo.vehicle.setSpeedMode(EGO_ID, 0)
-        libsumo.vehicle.setLaneChangeMode(EGO_ID, 0)
-        self.min_gap = libsumo.vehicle.getMinGap(EGO_ID)
+        self.take_control()
+        self.min_gap = libsumo.vehicle.getMinGap(self.vehicle_id)
         self.action = 0
         self.lane_change_until = -1.0
         self.lane_change_target = -1
         self.rightmost_ready_at = 0.0
         levels = self.ego.low_level_speeds
         self.target_speed_index = min(range(len(levels)), key=lambda i: abs(levels[i] - speed))
+
+    def take_control(self) -> None:
+        """Switch SUMO's own speed and lane-change control of the car off (again after a ``loadState``)."""
+        libsumo.vehicle.setSpeedMode(self.vehicle_id, 0)
+        libsumo.vehicle.setLaneChangeMode(self.vehicle_id, 0)
+
+    def snapshot(self) -> dict[str, Any]:
+        """The executor's Python-side state (all immutable values), for rewinding a simulation."""
+        return dict(vars(self))
+
+    def restore(self, state: dict[str, Any]) -> None:
+        vars(self).update(state)
+        self.take_control()
 
     def set_action(self, action: int, now: float) -> None:
         if self.low_level:
@@ -93,7 +111,7 @@ class BehaviorExecutor:
             target = self.ego.low_level_speeds[self.target_speed_index]
             self._command_speed(speed, self.ego.cruise_gain * (target - speed))
             return
-        leader = fast.vehicle_getLeader(EGO_ID, self.ego.overtake_trigger_distance)
+        leader = fast.vehicle_getLeader(self.vehicle_id, self.ego.overtake_trigger_distance)
         overtaking = self.action == Maneuver.OVERTAKE
         cruising = overtaking and self.cruise_overtake
         accel = self._cruise(speed) if cruising else self._acc(speed, leader)
@@ -136,7 +154,7 @@ class BehaviorExecutor:
     def _command_speed(self, speed: float, accel: float) -> None:
         accel = min(max(accel, -self.ego.max_decel), self.ego.max_accel)
         new_speed = min(max(speed + accel * self.dt, 0.0), self.ego.max_speed)
-        fast.vehicle_setSpeed(EGO_ID, new_speed)
+        fast.vehicle_setSpeed(self.vehicle_id, new_speed)
 
     # --- lateral control ------------------------------------------------------------------------
     def _changing(self, now: float) -> bool:
@@ -146,19 +164,18 @@ class BehaviorExecutor:
         """Start a lane change; with ``check`` only if the target lane's gaps are acceptable."""
         if not 0 <= target < self.config.lanes:
             return False
-        if check and not self._gap_acceptable(left=target > libsumo.vehicle.getLaneIndex(EGO_ID)):
+        if check and not self._gap_acceptable(left=target > libsumo.vehicle.getLaneIndex(self.vehicle_id)):
             return False
-        libsumo.vehicle.changeLane(EGO_ID, target, self.ego.lane_change_duration)
+        libsumo.vehicle.changeLane(self.vehicle_id, target, self.ego.lane_change_duration)
         self.lane_change_until = now + self.ego.lane_change_duration
         self.lane_change_target = target
         return True
 
-    @staticmethod
-    def _neighbours(left: bool, followers: bool = False) -> tuple[tuple[str, float], ...]:
-        veh = libsumo.vehicle
+    def _neighbours(self, left: bool, followers: bool = False) -> tuple[tuple[str, float], ...]:
+        veh, vid = libsumo.vehicle, self.vehicle_id
         if followers:
-            return veh.getLeftFollowers(EGO_ID) if left else veh.getRightFollowers(EGO_ID)
-        return veh.getLeftLeaders(EGO_ID) if left else veh.getRightLeaders(EGO_ID)
+            return veh.getLeftFollowers(vid) if left else veh.getRightFollowers(vid)
+        return veh.getLeftLeaders(vid) if left else veh.getRightLeaders(vid)
 
     def _freer_on_the_right(self, leader_gap: float) -> bool:
         """The right lane's nearest leader is farther ahead than this lane's (or there is none)."""
@@ -185,7 +202,7 @@ class BehaviorExecutor:
         new leader and (unless ``ego.lane_change_follower_safety`` is off) the new follower behind the ego able to
         brake in time (:meth:`_safe`)."""
         get_speed = libsumo.vehicle.getSpeed
-        speed = get_speed(EGO_ID)
+        speed = get_speed(self.vehicle_id)
         for vid, gap in self._neighbours(left):
             bumper = gap + self.min_gap
             closing = speed - get_speed(vid)
@@ -206,5 +223,5 @@ class BehaviorExecutor:
         elif action == LowLevelAction.SLOWER:
             self.target_speed_index = max(self.target_speed_index - 1, 0)
         elif action in (LowLevelAction.LANE_LEFT, LowLevelAction.LANE_RIGHT) and not self._changing(now):
-            lane = libsumo.vehicle.getLaneIndex(EGO_ID)
+            lane = libsumo.vehicle.getLaneIndex(self.vehicle_id)
             self._change_lane(lane + (1 if action == LowLevelAction.LANE_LEFT else -1), now, check=False)

@@ -26,6 +26,9 @@ class TrafficState:
     def ego(self) -> int:
         return self.ids.index(EGO_ID)
 
+    def index(self, vehicle_id: str) -> int:
+        return self.ids.index(vehicle_id)
+
 
 def read_traffic(geometry: LoopGeometry, lane_width: float) -> TrafficState:
     """Read all vehicles with plain getters (faster than subscriptions in libsumo, see the SUMO notes)."""
@@ -45,9 +48,14 @@ def read_traffic(geometry: LoopGeometry, lane_width: float) -> TrafficState:
 
 
 class KinematicObservation:
-    """A V×5 matrix; row 0 is the ego (absolute), then the V−1 closest vehicles (relative, ascending)."""
+    """A V×5 matrix; row 0 is the ego (absolute), then the V−1 closest vehicles (relative, ascending).
 
-    def __init__(self, config: HighwayConfig) -> None:
+    ``vehicle_id`` is the car the matrix is centred on: the ego by default, another learning-controlled car in
+    the adversarial scene (ch. 5.1), which sees the ego as one of its nearest vehicles.
+    """
+
+    def __init__(self, config: HighwayConfig, vehicle_id: str = EGO_ID) -> None:
+        self.vehicle_id = vehicle_id
         self.cfg = config.observation
         if self.cfg.features != ("presence", "x", "y", "vx", "vy"):
             raise ValueError("only the thesis's features (presence, x, y, vx, vy) are implemented")
@@ -62,7 +70,7 @@ class KinematicObservation:
         return gym.spaces.Box(low=-1.0, high=1.0, shape=shape, dtype=np.float32)
 
     def observe(self, traffic: TrafficState, geometry: LoopGeometry) -> np.ndarray:
-        e = traffic.ego
+        e = traffic.index(self.vehicle_id)
         dx = geometry.wrap(traffic.s - traffic.s[e])
         dy = traffic.d - traffic.d[e]
         dist = np.hypot(dx, dy)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -18,14 +20,19 @@ CAR_LENGTH, CAR_WIDTH = 5.0, 1.8  # sumo_nets/highway.vtypes.xml
 
 
 class BirdsEyeRenderer:
-    """Draws lanes and vehicles (ego green) into an RGB array; one figure reused across frames."""
+    """Draws lanes and vehicles (ego green) into an RGB array; one figure reused across frames.
+
+    ``colors`` (vehicle id -> matplotlib colour) marks other cars, e.g. the adversary purple as in Fig. 5.1.
+    """
 
     def __init__(self, config: HighwayConfig, lane_width: float) -> None:
         self.lanes = config.lanes
         self.lane_width = lane_width
         self.fig, self.ax = plt.subplots(figsize=(10, 2.0), dpi=80)
 
-    def draw(self, traffic: TrafficState, geometry: LoopGeometry, time: float) -> np.ndarray:
+    def draw(
+        self, traffic: TrafficState, geometry: LoopGeometry, time: float, colors: Mapping[str, str] | None = None
+    ) -> np.ndarray:
         ax = self.ax
         ax.clear()
         width = self.lanes * self.lane_width
@@ -39,7 +46,7 @@ class BirdsEyeRenderer:
         for i in range(len(traffic.ids)):
             if not -VIEW_BEHIND - CAR_LENGTH <= dx[i] <= VIEW_AHEAD:
                 continue
-            color = "tab:green" if i == e else "tab:blue"
+            color = "tab:green" if i == e else (colors or {}).get(traffic.ids[i], "tab:blue")
             ax.add_patch(Rectangle((dx[i] - CAR_LENGTH, traffic.d[i] - CAR_WIDTH / 2), CAR_LENGTH, CAR_WIDTH,
                                    color=color))
             if i != e:

@@ -75,6 +75,7 @@ def sumo_args(config: HighwayConfig, seed: int) -> list[str]:
         "--collision.mingap-factor", "0",
         "--lanechange.duration", str(config.ego.lane_change_duration),
         "--insertion-checks", "none",
+        "--save-state.precision", "17",  # decimals: the adversarial scene's saveState restores exact doubles
         "--no-step-log", "true",
         "--no-warnings", "true",
     ]
