@@ -64,10 +64,10 @@ def test_smoke_training_gives_a_loadable_model_and_tables(tmp_path):
     sampled = tmp_path / "sampled"
     assert main(["highway", "--model", str(out / "seed0" / "model.zip"), "--stochastic", "--eval-episodes", "2",
                  "--n-envs", "2", "--out", str(sampled), "--no-progress"]) == 0
-    rows = pd.concat([pd.read_csv(p) for p in sampled.glob("seed0/eval/chunk*/episodes.csv")])
+    rows = pd.concat([pd.read_csv(p) for p in sampled.glob("seed0/eval-stochastic/chunk*/episodes.csv")])
     assert len(rows) == 2 and not rows["deterministic"].any()
-    assert json.loads((sampled / "run.json").read_text())["deterministic_evaluation"] is False
-    assert "sampled from the policy" in (sampled / "table.md").read_text()
+    assert json.loads((sampled / "eval-stochastic" / "run.json").read_text())["deterministic_evaluation"] is False
+    assert "sampled from the policy" in (sampled / "eval-stochastic" / "table.md").read_text()
 
 
 def test_a_moved_run_folder_resumes_and_a_chunk_of_another_model_is_refused(tmp_path, monkeypatch, capsys):
@@ -90,7 +90,7 @@ def test_a_moved_run_folder_resumes_and_a_chunk_of_another_model_is_refused(tmp_
     capsys.readouterr()
     assert main(["parking", "--model", str(other), "--eval-episodes", "4", "--out", "moved", "--no-progress"]) == 2
     err = capsys.readouterr().err.strip()
-    assert "holds episodes of another model" in err and len(err.splitlines()) == 1
+    assert "holds another experiment" in err and "recipe" in err and len(err.splitlines()) == 1
 
 
 @pytest.mark.parametrize(
@@ -180,13 +180,14 @@ def test_parking_smoke_run_ppo_settings_finetune_curriculum_state_and_table(tmp_
     assert main(["parking", "--model", str(out / "seed0" / "model.zip"), "--config", str(assist),
                  "--stochastic-when-held", "--std-scale", "0.5", "--eval-episodes", "2", "--eval-seed", "2000000",
                  "--out", str(held), "--no-progress"]) == 0
-    rows = pd.read_csv(next(held.glob("seed0/eval/perpendicular/chunk000/episodes.csv")))
+    evaluation = held / "eval-seed2000000-sampled-after-assist_brake-std0.5"
+    rows = pd.read_csv(held / "seed0" / evaluation.name / "perpendicular" / "chunk000" / "episodes.csv")
     assert len(rows) == 2 and rows["deterministic"].all() and (rows["sampled_after"] == "assist_brake").all()
     assert sorted(rows["seed"]) == [2_000_000, 2_000_001] and (rows["std_scale"] == 0.5).all()
-    metadata = json.loads((held / "run.json").read_text())
+    metadata = json.loads((evaluation / "run.json").read_text())
     assert metadata["sampled_when_held"] is True and metadata["eval_seeds"] == [2_000_000, 2_000_001]
     assert "(--stochastic-when-held). The samples' standard deviation: the policy's times 0.5" in (
-        held / "table.md").read_text()
+        evaluation / "table.md").read_text()
 
 
 @pytest.mark.parametrize(

@@ -81,4 +81,5 @@ def test_the_cli_fine_tunes_a_model_onto_the_assist_hold_observation(trained, tm
     assert load_model(tuned).observation_space.shape == (342,)
     assert tune(tuned, "again") == 0  # a model that already reads the hold loads as it is
     assert tune(trained, "other", "--observation", "ego_frame") == 2  # another observation is refused
-    assert "reads 340 observation values, the env gives 352" in capsys.readouterr().err
+    err = capsys.readouterr().err  # refused before any work, by the check of every --from-model against the env
+    assert "does not fit this environment" in err and "(340,)" in err and "(352,)" in err

@@ -7,8 +7,10 @@ Bad input (unknown style, missing or corrupt model, impossible number, unwritabl
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -18,52 +20,77 @@ from toolkit.errors import ToolkitError
 EXIT_BAD_INPUT = 2
 
 
-def _add_common(p: argparse.ArgumentParser, *, default_n_envs: int = 4) -> None:
-    """Options named the same across the training subcommands."""
+class _Help(argparse.ArgumentDefaultsHelpFormatter):
+    """Help texts end with their default (where the text does not give it already)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if "default" in text or action.default in (None, False, argparse.SUPPRESS):
+            return text
+        return super()._get_help_string(action)
+
+
+def _add_common(p: argparse.ArgumentParser, *, default_n_envs: int, timesteps: str) -> None:
+    """Options named the same across the training subcommands; ``timesteps`` says their default."""
     p.add_argument("--model", type=Path, metavar="PATH",
                    help="evaluate this trained SB3 model, no training ('{seed}' in PATH: one model per --seed)")
     p.add_argument("--from-model", type=Path, metavar="PATH",
                    help="initialise from this trained model and fine-tune (curriculum); '{seed}' as for --model")
-    p.add_argument("--timesteps", type=int, metavar="N", help="training env steps per seed")
+    p.add_argument("--timesteps", type=int, metavar="N",
+                   help=f"training env steps per seed, rounded up to whole PPO rollouts (default: {timesteps})")
     p.add_argument("--seed", type=int, nargs="+", default=[0], metavar="N",
                    help="training seed(s); several seeds train several agents and report the spread (default: 0)")
     p.add_argument("--n-envs", type=int, default=default_n_envs, metavar="N",
                    help=f"parallel env processes for training and evaluation (default: {default_n_envs})")
-    p.add_argument("--eval-episodes", type=int, metavar="N", help="evaluation episodes per trained agent")
+    p.add_argument("--eval-episodes", type=int, metavar="N",
+                   help="evaluation episodes per trained agent (default: 1000, as the thesis's tables)")
     p.add_argument("--eval-seed", type=int, metavar="N",
                    help="seed of the first evaluation episode; episode i uses N+i (default: 1000000, the standard "
                    "evaluation episodes; another range, e.g. 2000000, to choose evaluation settings without them)")
     p.add_argument("--stochastic", action="store_true",
                    help="evaluate with actions sampled from the policy, the sampling seeded by each episode's seed "
                    "(default: its most likely action, the thesis's 'exploitation')")
-    p.add_argument("--ppo", type=Path, metavar="JSON",
-                   help='PPO setting overrides as a JSON file, e.g. {"learning_rate": 1e-4, "target_kl": 0.02}')
+    p.add_argument("--ppo", metavar="JSON",
+                   help='PPO setting overrides: a JSON file or inline JSON, e.g. \'{"learning_rate": 1e-4}\'')
     p.add_argument("--out", type=Path, metavar="DIR", help="run folder (default: runs/<experiment>/<name>)")
     p.add_argument("--resume", action="store_true",
-                   help="continue training from the newest checkpoint in --out (without checkpoints: its model.zip)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bars (for logs)")
+                   help="continue training from the newest checkpoint in --out (without checkpoints: its model.zip); "
+                   "--timesteps may be raised, every other setting must match the folder's")
+    p.add_argument("--force", action="store_true",
+                   help="discard what --out holds when its recorded settings differ from this command's, and start "
+                   "afresh there (default: such a command is refused)")
+    p.add_argument("--keep-checkpoints", type=int, default=2, metavar="K",
+                   help="checkpoints kept while training: the last K and the best")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress bar on a terminal (a log gets progress lines either way)")
     p.add_argument("--ray", action="store_true",
                    help="run seeds and evaluation chunks as Ray tasks (cluster in RAY_ADDRESS, else local); "
                    "the run folder must be on storage all nodes share")
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from toolkit import __version__
+
     parser = argparse.ArgumentParser(prog="toolkit", description="Robust DRL decision making for automated driving.")
+    parser.add_argument("--version", action="version", version=f"toolkit {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     hw = sub.add_parser(
-        "highway", help="train/evaluate a highway driving-style agent on SUMO (thesis ch. 3)",
+        "highway", formatter_class=_Help, help="train/evaluate a highway driving-style agent on SUMO (thesis ch. 3)",
         description="Train (or load with --model) a PPO agent of a driving style on the SUMO highway, "
         "evaluate it and write per-episode and aggregated tables (Table 3.4) under the run folder.",
     )
     hw.add_argument("--style", default="standard", help="comfort, standard or aggressive (Table 3.3; default standard)")
     hw.add_argument("--actions", default="maneuver", choices=["maneuver", "low-level"],
                     help="maneuver-level (Discrete 3) or low-level (Discrete 5) actions (default maneuver)")
-    hw.add_argument("--config", type=Path, metavar="JSON", help="env config overrides as a JSON file")
-    _add_common(hw)
+    hw.add_argument("--config", metavar="JSON",
+                    help='env config overrides: a JSON file or inline JSON, e.g. '
+                    '\'{"traffic": {"npv_count": [10, 15]}}\'')
+    _add_common(hw, default_n_envs=4, timesteps="200000 from scratch, 100000 fine-tuning (§3.2)")
 
     pk = sub.add_parser(
-        "parking", help="train/evaluate a parking agent on the pymunk simulator (thesis ch. 4.2-4.3)",
+        "parking", formatter_class=_Help,
+        help="train/evaluate a parking agent on the pymunk simulator (thesis ch. 4.2-4.3)",
         description="Train a PPO agent (MLP 2x512) on a parking layout with the curriculum of §4.2.1 (or "
         "fine-tune another layout's agent with --from-model, or load one with --model), evaluate it and "
         "write per-episode and success-rate tables (Table 4.13) under the run folder.",
@@ -81,10 +108,11 @@ def build_parser() -> argparse.ArgumentParser:
     pk.add_argument("--std-scale", type=float, default=1.0, metavar="S",
                     help="with --stochastic or --stochastic-when-held, sample with the policy's action standard "
                     "deviation times S (default: 1, the trained policy's)")
-    pk.add_argument("--config", type=Path, metavar="JSON",
-                    help='env config overrides as a JSON object of dotted keys, e.g. {"lidar.n_rays": 36}')
+    pk.add_argument("--config", metavar="JSON",
+                    help='env config overrides as a JSON object of dotted keys, in a file or inline, e.g. '
+                    '\'{"lidar.n_rays": 36}\'')
     pk.add_argument("--net", default="512,512", metavar="W,W", help="MLP hidden sizes (default 512,512, §4.2.1)")
-    _add_common(pk, default_n_envs=8)
+    _add_common(pk, default_n_envs=8, timesteps="10000000, also fine-tuning")
 
     ex = sub.add_parser("export", help="export a run's per-episode table as CSV or parquet")
     ex.add_argument("run", type=Path, metavar="RUN", help="run folder (or one of its seed/chunk folders)")
@@ -118,7 +146,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return _dispatch(args)
+        code = _dispatch(args)
+        sys.stdout.flush()  # a closed pipe shows here, inside the handler, not at interpreter exit
+        return code
+    except BrokenPipeError:  # `toolkit table ... | head`: the reader has what it wanted
+        with contextlib.suppress(OSError):  # Python's flush at exit must not complain either
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     except ToolkitError as exc:
         print(f"toolkit: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -178,9 +212,10 @@ def _highway(args: argparse.Namespace) -> int:
         model=args.model, from_model=args.from_model, out=args.out, resume=args.resume,
         progress=not args.no_progress, env_overrides=overrides, ray=args.ray, deterministic=not args.stochastic,
         ppo=ppo, eval_seed=EVAL_BASE_SEED if args.eval_seed is None else args.eval_seed,
+        force=args.force, keep_checkpoints=args.keep_checkpoints,
     )
     run_highway(run)
-    _print_run(run.out_dir)
+    _print_run(run.tables_dir)
     return 0
 
 
@@ -208,16 +243,17 @@ def _parking(args: argparse.Namespace) -> int:
         env_overrides=_read_json(args.config) if args.config else {}, deterministic=not args.stochastic,
         sample_when_held=args.stochastic_when_held, std_scale=args.std_scale,
         eval_seed=EVAL_BASE_SEED if args.eval_seed is None else args.eval_seed,
+        force=args.force, keep_checkpoints=args.keep_checkpoints,
     )
     run_parking(run)
-    _print_run(run.out_dir)
+    _print_run(run.tables_dir)
     return 0
 
 
-def _print_run(out: Path) -> None:
-    print(f"run folder: {out}")
-    if (out / "table.md").is_file():
-        print((out / "table.md").read_text())
+def _print_run(tables: Path) -> None:
+    print(f"run folder: {tables}")
+    if (tables / "table.md").is_file():
+        print((tables / "table.md").read_text())
 
 
 def _table(args: argparse.Namespace) -> int:
@@ -250,15 +286,22 @@ def _export_source(run: Path) -> Path:
     return merged
 
 
-def _read_json(path: Path) -> dict:
-    if not path.is_file():
-        raise ToolkitError(f"config file not found: {path}")
+def _read_json(source: str | Path) -> dict:
+    """A JSON object from inline text (starting with ``{``) or from the file named."""
+    text = str(source)
+    inline = text.lstrip().startswith("{")
+    what = "inline JSON" if inline else f"config file {text}"
+    if not inline:
+        path = Path(text)
+        if not path.is_file():
+            raise ToolkitError(f"config file not found: {path}")
+        text = path.read_text()
     try:
-        value = json.loads(path.read_text())
+        value = json.loads(text)
     except json.JSONDecodeError as exc:
-        raise ToolkitError(f"config file {path} is not valid JSON: {exc}") from None
+        raise ToolkitError(f"{what} is not valid JSON: {exc}") from None
     if not isinstance(value, dict):
-        raise ToolkitError(f"config file {path} must hold a JSON object of config keys")
+        raise ToolkitError(f"{what} must hold a JSON object of config keys")
     return value
 
 

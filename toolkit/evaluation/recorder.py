@@ -54,6 +54,7 @@ def record_episodes(
     constants: Mapping[str, Scalar] | None = None,
     max_steps: int | None = None,
     resume_key: Sequence[str] | None = None,
+    first_episode: int = 0,
 ) -> Iterator[RecordedRow]:
     """Yield one row per newly recorded episode (seeds ``base_seed .. base_seed + n_episodes - 1``).
 
@@ -63,13 +64,16 @@ def record_episodes(
     ``resume_key`` names the constants that do (default: all), so a column such as a file path that may
     change between runs of the same episodes can be recorded without making them look new.
     A log with other columns is refused, unless it already holds every requested episode (nothing to add).
-    ``max_steps`` caps an episode's length for envs without a time limit. Nothing runs until the
+    ``first_episode`` numbers the episodes from there (a chunk of a longer evaluation: its episode i is
+    seed ``base_seed + i - first_episode``, so numbers are global across chunks). ``max_steps`` caps an
+    episode's length for envs without a time limit. Nothing runs until the
     iterator is consumed, e.g. ``rows = list(record_episodes(...))``; the arguments are checked at once.
     Rows have the columns ``(*constants, "episode", "seed", "steps", *metrics.columns, "error")``.
     """
     constants = {name: _plain(value) for name, value in (constants or {}).items()}
     _check_int("n_episodes", n_episodes, minimum=0)
     _check_int("base_seed", base_seed, minimum=0)
+    _check_int("first_episode", first_episode, minimum=0)
     if max_steps is not None:
         _check_int("max_steps", max_steps, minimum=1)
     if not (isinstance(env, gym.Env) or callable(env)):
@@ -96,7 +100,7 @@ def record_episodes(
     todo = _pending(log, key, seeds) if log is not None else list(seeds)
     if log is not None and todo:
         log.check()
-    return _record(env, policy, metrics, seeds, todo, base_seed, log, constants, max_steps)
+    return _record(env, policy, metrics, seeds, todo, base_seed - first_episode, log, constants, max_steps)
 
 
 def _record(
@@ -105,7 +109,7 @@ def _record(
     metrics: EpisodeMetrics,
     seeds: range,
     todo: list[int],
-    base_seed: int,
+    seed_of_episode_0: int,
     log: EpisodeLog | None,
     constants: dict[str, Scalar],
     max_steps: int | None,
@@ -129,7 +133,7 @@ def _record(
                     assert factory is not None
                     env = factory()
                 row = _play_episode(env, policy, metrics, seed, max_steps)
-                row = {**constants, "episode": seed - base_seed, **row}
+                row = {**constants, "episode": seed - seed_of_episode_0, **row}
                 if row[ERROR_COLUMN]:
                     logger.error("episode %d (seed %d) failed: %s", row["episode"], seed, row[ERROR_COLUMN])
                     if factory is not None:

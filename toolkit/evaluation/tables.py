@@ -16,6 +16,7 @@ def render_comparison(
     *,
     row_column: str = "style",
     level: str | None = None,
+    episodes: tuple[int, int] | None = None,
 ) -> str:
     """A markdown table with the thesis's rows and columns; each cell ``ours (thesis x)``.
 
@@ -23,6 +24,8 @@ def render_comparison(
     picks ``"seeds"`` or ``"episodes"``; by default ``"seeds"`` when present. Thesis rows come first, in
     the thesis's order (matched case-insensitively), then our rows the thesis lacks. Symmetric t
     intervals print as ``mean ± half-width``, asymmetric Wilson intervals as ``mean [low, high]``.
+    ``episodes`` = (episodes per seed, seeds) puts our real episode count in the caption (the thesis's
+    caption gives its own).
     """
     for column in (row_column, "metric", "level", "mean", "ci_low", "ci_high"):
         if column not in aggregated.columns:
@@ -44,7 +47,7 @@ def render_comparison(
     row_keys = list(thesis_keys) + [k for k in dict.fromkeys(ours["_row"]) if k not in thesis_keys]
     header = [table.row_header, *(c.header for c in table.columns)]
     lines = [
-        f"Table {table.number} (thesis): {table.caption} Ours: 95% CI, level = {level}.",
+        f"Table {table.number} (thesis): {table.caption} Ours: {_count(episodes)}95% CI, level = {level}.",
         "",
         "| " + " | ".join(header) + " |",
         "|" + "|".join(["---"] * len(header)) + "|",
@@ -73,3 +76,10 @@ def format_estimate(estimate: pd.Series, decimals: int) -> str:
     if math.isclose(mean - low, high - mean, rel_tol=1e-6, abs_tol=1e-12):
         return f"{mean:.{decimals}f} ± {half:.{decimals}f}"
     return f"{mean:.{decimals}f} [{low:.{decimals}f}, {high:.{decimals}f}]"
+
+
+def _count(episodes: tuple[int, int] | None) -> str:
+    if episodes is None:
+        return ""
+    per_seed, seeds = episodes
+    return f"{per_seed} episodes per seed × {seeds} seed{'s' if seeds != 1 else ''}, "

@@ -17,6 +17,7 @@ from toolkit.evaluation.episode_log import EPISODES_FILE
 from toolkit.runinfo import utc_now
 
 EVAL_CHUNK = 100  # episodes per evaluation chunk: fixed seed ranges, so a resume never repeats one
+EVAL_BASE_SEED = 1_000_000  # the standard evaluation episodes' first seed; training seeds never reach it
 MODEL_STAMP = "model.sha256"  # in each chunk folder: the content hash of the model its episodes are of
 SAMPLED_ACTIONS = "Evaluated with actions sampled from the policy (--stochastic)."  # a run's tables say so
 SAMPLED_WHEN_HELD = ("Evaluated with the policy's most likely action, sampled instead on each decision after one "
@@ -41,11 +42,57 @@ def write_run_table(path: Path, rendered: str, note: str) -> None:
     path.write_text(rendered + "\n" + (f"\n{note}\n" if note else ""))
 
 
+def evaluation_name(eval_seed: int, deterministic: bool, sample_after: str | None = None,
+                    std_scale: float = 1.0) -> str:
+    """The folder name of an evaluation: ``eval`` for the standard one, else ``eval-<what differs>``.
+
+    Each combination of evaluation settings has its own folder (in each seed's folder for the episodes, in the
+    run folder for its tables), so evaluations of one model with other settings never share rows. The number
+    of episodes is not part of it: episode i is the same episode in a longer evaluation, which extends it.
+    """
+    parts = [] if eval_seed == EVAL_BASE_SEED else [f"seed{eval_seed}"]
+    if sample_after is not None:
+        parts.append(f"sampled-after-{sample_after}")
+    elif not deterministic:
+        parts.append("stochastic")
+    if std_scale != 1.0:
+        parts.append(f"std{std_scale:g}")
+    return "-".join(["eval", *parts])
+
+
+def chunk_starts(n_episodes: int) -> range:
+    """First episode of each evaluation chunk."""
+    return range(0, n_episodes, EVAL_CHUNK)
+
+
+def chunk_dir(eval_dir: Path, start: int) -> Path:
+    return eval_dir / f"chunk{start // EVAL_CHUNK:03d}"
+
+
+def collect_evaluation(eval_dirs: Sequence[Path], eval_seed: int, n_episodes: int) -> pd.DataFrame:
+    """The rows of exactly one evaluation: episodes ``0 .. n_episodes - 1`` in each of ``eval_dirs``.
+
+    A chunk may hold more episodes than asked for (an earlier, longer evaluation of the same model); they
+    are left out, so the tables describe the command that made them.
+    """
+    frames = [read_episodes(chunk_dir(d, start)) for d in eval_dirs for start in chunk_starts(n_episodes)]
+    if not frames:
+        raise ToolkitError(f"no evaluated episodes under {', '.join(map(str, eval_dirs))}")
+    rows = pd.concat(frames, ignore_index=True)
+    return rows[(rows["seed"] >= eval_seed) & (rows["seed"] < eval_seed + n_episodes)].reset_index(drop=True)
+
+
+def file_sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
 def check_run_options(
     timesteps: int | None, n_envs: int, eval_episodes: int, seeds: Sequence[int], model: Any, from_model: Any,
-    eval_seed: int = 0,
+    eval_seed: int = 0, keep_checkpoints: int = 1,
 ) -> None:
     """Refuse impossible numbers with the CLI option's name in the message."""
+    if keep_checkpoints < 1:
+        raise ToolkitError(f"--keep-checkpoints must be at least 1, got {keep_checkpoints}")
     if eval_seed < 0:
         raise ToolkitError(f"--eval-seed must be >= 0, got {eval_seed}")
     if timesteps is not None and timesteps <= 0:
@@ -63,6 +110,34 @@ def check_run_options(
 def seed_path(path: Path | None, seed: int) -> Path | None:
     """``--model``/``--from-model`` may hold ``{seed}``: each training seed gets its own file."""
     return Path(str(path).format(seed=seed)) if path else None
+
+
+def model_digests(path: Path, seeds: Sequence[int]) -> dict[str, str]:
+    """The sha256 of each seed's model file (``{seed}`` in ``path``): which agents a run folder is of."""
+    return {str(seed): file_sha256(seed_path(path, seed)) for seed in seeds}
+
+
+def check_models(
+    seeds: Sequence[int], model: Path | None, from_model: Path | None, env_id: str, env_kwargs: Mapping[str, Any],
+    appended_inputs: int = 0,
+) -> None:
+    """Load each seed's ``--model``/``--from-model`` now and check it fits the env: a missing, corrupt or
+    other-env model fails before any training or a worker's traceback."""
+    import gymnasium as gym
+
+    from toolkit.training.trainer import check_model_fits, import_env_package, load_model
+
+    checks = [(seed_path(model, seed), 0) for seed in seeds if model is not None]
+    checks += [(seed_path(from_model, seed), appended_inputs) for seed in seeds if from_model is not None]
+    if not checks:
+        return
+    import_env_package(env_id)
+    env = gym.make(env_id, **env_kwargs)
+    try:
+        for path, appended in checks:
+            check_model_fits(load_model(path), env, path, appended)
+    finally:
+        env.close()
 
 
 def finished_training(seed_dir: Path, timesteps: int) -> dict[str, Any] | None:
@@ -110,9 +185,11 @@ def evaluate_chunk(
     deterministic: bool = True,
     sample_after: str | None = None,
     std_scale: float = 1.0,
+    first_episode: int = 0,
 ) -> int:
     """Record one chunk of a model's evaluation episodes (in a worker process: its own simulator).
 
+    ``first_episode`` is the chunk's first episode number within its evaluation.
     ``deterministic``, ``sample_after`` and ``std_scale`` choose the actions as in ``SB3Policy``; the last two
     are recorded as the constant columns ``sampled_after`` and ``std_scale``, each only when set (so older
     chunks resume unchanged).
@@ -141,6 +218,7 @@ def evaluate_chunk(
         rows = record_episodes(
             env, policy, metrics, n_episodes, base_seed=base_seed,
             run_dir=chunk_dir, constants=constants, resume_key=[c for c in constants if c != "model_id"],
+            first_episode=first_episode,
         )
         return sum(1 for _ in rows)
     finally:
@@ -152,7 +230,7 @@ def _claim_chunk(chunk_dir: Path, model_path: Path) -> None:
 
     Chunks recorded before the stamp existed carry none and resume unchecked.
     """
-    digest = hashlib.sha256(model_path.read_bytes()).hexdigest()
+    digest = file_sha256(model_path)
     stamp = chunk_dir / MODEL_STAMP
     if stamp.exists():
         recorded = stamp.read_text(encoding="utf-8").strip()

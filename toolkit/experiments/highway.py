@@ -7,6 +7,10 @@ A run folder holds one experiment (a style, an action space, a recipe) over one 
     <out>/aggregated.csv, table.md   Table 3.4-style means with 95% CIs, beside the thesis's numbers
     <out>/seed<k>/model.zip          the trained policy (plus checkpoints/, tb/, training_episodes.csv)
     <out>/seed<k>/eval/chunk<j>/episodes.csv   per-episode rows, 100 seeds per chunk, appended live
+    <out>/seed<k>/eval-<settings>/chunk<j>/    another evaluation's (e.g. eval-stochastic, eval-seed2000000),
+    <out>/eval-<settings>/                     with its own run.json and tables
+
+``run.json`` records the folder's settings; a command that differs is refused (``toolkit.experiments.rundir``).
 
 Evaluation chunks are fixed seed ranges, so an interrupted evaluation resumes where it stopped whatever
 the number of worker processes, and chunks run in parallel processes (one libsumo each).
@@ -32,29 +36,34 @@ from toolkit.evaluation import (
 )
 from toolkit.evaluation.curves import read_training_log, training_log_file
 from toolkit.experiments.common import (
+    EVAL_BASE_SEED,
     EVAL_CHUNK,
     actions_note,
+    check_models,
     check_run_options,
     check_writable,
-    collect_episodes,
+    chunk_dir,
+    chunk_starts,
+    collect_evaluation,
     evaluate_chunk,
+    evaluation_name,
     finished_training,
+    model_digests,
     record_training,
     seed_path,
     write_run_table,
 )
+from toolkit.experiments.rundir import claim, locked, resolved
 from toolkit.highway import ENV_ID, HighwayConfig
 from toolkit.parallel import run_jobs
 from toolkit.runinfo import git_commit, write_metadata
 from toolkit.training import PPOConfig, train
-from toolkit.training.trainer import load_model
 
 logger = logging.getLogger(__name__)
 
 SCRATCH_TIMESTEPS = 200_000  # §3.2: "about 200k training updates"
 FINETUNE_TIMESTEPS = 100_000  # §3.2.2: curriculum for half the steps
 EVAL_EPISODES = 1000  # Tables 3.4/3.5: 1000 episodes
-EVAL_BASE_SEED = 1_000_000  # evaluation seeds never overlap training's
 TABLE_COLUMNS = (
     "episode_length_s", "collided_pct", "km_travelled", "avg_speed_mps", "avg_decel_mps2", "avg_accel_mps2",
     "decision_changes", "left_lane_changes", "right_lane_changes",
@@ -81,10 +90,12 @@ class HighwayRun:
     deterministic: bool = True  # evaluate the policy's most likely action ("exploitation", §3.2.1)
     env_overrides: dict[str, Any] = field(default_factory=dict)
     ppo: PPOConfig = field(default_factory=PPOConfig)
+    force: bool = False  # discard what the run folder holds when its settings differ (--force)
+    keep_checkpoints: int = 2  # the last K checkpoints kept (and the best)
 
     def __post_init__(self) -> None:
         check_run_options(self.timesteps, self.n_envs, self.eval_episodes, self.seeds, self.model, self.from_model,
-                          self.eval_seed)
+                          self.eval_seed, self.keep_checkpoints)
         HighwayConfig.from_dict(self.env_kwargs)  # refuses a bad style, action space or config before any work
 
     @property
@@ -106,6 +117,28 @@ class HighwayRun:
         suffix = {"scratch": "", "curriculum": "-curriculum", "loaded": "-loaded"}[self.recipe]
         return Path("runs") / "highway" / f"{self.style}-{self.actions}{suffix}"
 
+    @property
+    def eval_name(self) -> str:
+        return evaluation_name(self.eval_seed, self.deterministic)
+
+    @property
+    def tables_dir(self) -> Path:
+        """Where this evaluation's tables go: the run folder for the standard one, else its own subfolder."""
+        return self.out_dir if self.eval_name == "eval" else self.out_dir / self.eval_name
+
+    def settings(self) -> dict[str, Any]:
+        """What the run folder is (``toolkit.experiments.rundir``): all that changes the trained agents."""
+        settings = {
+            "experiment": "highway", "style": self.style, "actions": self.actions, "recipe": self.recipe,
+            "env_overrides": self.env_overrides, "env": resolved(HighwayConfig.from_dict(self.env_kwargs)),
+        }
+        if self.model is not None:
+            return {**settings, "model_sha256": model_digests(self.model, self.seeds)}
+        settings.update(timesteps_per_seed=self.total_timesteps, n_envs=self.n_envs, ppo=self.ppo.to_dict())
+        if self.from_model is not None:
+            settings["from_model_sha256"] = model_digests(self.from_model, self.seeds)
+        return settings
+
 
 def run_highway(run: HighwayRun) -> pd.DataFrame:
     """Train (or load) one agent per seed, evaluate each, and write the aggregated table."""
@@ -113,34 +146,43 @@ def run_highway(run: HighwayRun) -> pd.DataFrame:
     if run.ray:  # Ray workers need not share the driver's working directory
         run = replace(run, out=run.out_dir.absolute())
     out = run.out_dir
-    for seed in run.seeds:
-        for path in (seed_path(run.model, seed), seed_path(run.from_model, seed)):
-            if path is not None:
-                load_model(path)  # a missing or corrupt file fails now, not after training
+    check_models(run.seeds, run.model, run.from_model, ENV_ID, run.env_kwargs)
     check_writable(out)
+    with locked(out):
+        claim(out, run.settings(), resume=run.resume, force=run.force)
+        return _run(run, out, commit)
+
+
+def _run(run: HighwayRun, out: Path, commit: str) -> pd.DataFrame:
     t0 = time.perf_counter()
     results = run_jobs(
         _train_seed, [(run, seed, out / f"seed{seed}", commit) for seed in run.seeds],
         workers=1, use_ray=run.ray, cpus_per_job=run.n_envs,  # locally one seed at a time: it uses n_envs cores
     )
     trainings = dict(zip(run.seeds, results, strict=True))
+    run_info = {"git_commit": commit, "experiment": "highway", "settings": run.settings(), "training": trainings}
     t_eval = time.perf_counter()
     _evaluate(run, {seed: Path(t["model"]) for seed, t in trainings.items()}, out)
     eval_wall = time.perf_counter() - t_eval
     if run.eval_episodes == 0:  # training only
-        write_metadata(out / "run.json", git_commit=commit, experiment=run.__class__.__name__, training=trainings)
+        write_metadata(out / "run.json", **run_info)
         return pd.DataFrame()
-    episodes = collect_episodes(out)
+    episodes = collect_evaluation([out / f"seed{s}" / run.eval_name for s in run.seeds], run.eval_seed,
+                                  run.eval_episodes)
     table = aggregate(episodes, by=["style"], metrics=_table_metrics(episodes), seed_column="training_seed")
-    table.to_csv(out / "aggregated.csv", index=False)
+    tables = run.tables_dir
+    tables.mkdir(parents=True, exist_ok=True)
+    table.to_csv(tables / "aggregated.csv", index=False)
     thesis_table = TABLE_3_5 if run.recipe == "curriculum" else TABLE_3_4
     level = "seeds" if len(run.seeds) > 1 else "episodes"  # one seed: the CI over its episodes
-    write_run_table(out / "table.md", render_comparison(table, thesis_table, level=level),
+    write_run_table(tables / "table.md", render_comparison(table, thesis_table, level=level,
+                                                           episodes=(run.eval_episodes, len(run.seeds))),
                     actions_note(run.deterministic))
+    if tables != out:
+        write_metadata(out / "run.json", **run_info)
     write_metadata(
-        out / "run.json",
-        git_commit=commit,
-        experiment="highway",
+        tables / "run.json",
+        **run_info,
         style=run.style,
         actions=run.actions,
         executor=vars(HighwayConfig.from_dict(run.env_kwargs).executor),
@@ -153,7 +195,6 @@ def run_highway(run: HighwayRun) -> pd.DataFrame:
         n_envs=run.n_envs,
         ppo=run.ppo.to_dict(),
         env_overrides=run.env_overrides,
-        training=trainings,
         eval_episodes_per_seed=run.eval_episodes,
         eval_seeds=[run.eval_seed, run.eval_seed + run.eval_episodes - 1],
         eval_wall_time_s=round(eval_wall, 1),
@@ -172,7 +213,7 @@ def _train_seed(run: HighwayRun, seed: int, seed_dir: Path, commit: str) -> dict
     result = train(
         ENV_ID, run.env_kwargs, seed_dir, run.total_timesteps, seed=seed, n_envs=run.n_envs, ppo=run.ppo,
         from_model=seed_path(run.from_model, seed), resume=run.resume, progress_bar=run.progress,
-        reward_components=HIGHWAY_REWARD_COMPONENTS,
+        reward_components=HIGHWAY_REWARD_COMPONENTS, keep_checkpoints=run.keep_checkpoints,
     )
     info = {
         "model": str(result.model_path),
@@ -189,11 +230,7 @@ def _train_seed(run: HighwayRun, seed: int, seed_dir: Path, commit: str) -> dict
 
 
 def _evaluate(run: HighwayRun, models: dict[int, Path], out: Path) -> None:
-    jobs = [
-        (run, seed, model, start)
-        for seed, model in models.items()
-        for start in range(0, run.eval_episodes, EVAL_CHUNK)
-    ]
+    jobs = [(run, seed, model, start) for seed, model in models.items() for start in chunk_starts(run.eval_episodes)]
     run_jobs(_evaluate_chunk, jobs, workers=run.n_envs, use_ray=run.ray,
              progress="evaluating" if run.progress else None)
 
@@ -202,9 +239,9 @@ def _evaluate_chunk(run: HighwayRun, seed: int, model_path: Path, start: int) ->
     """Record episodes ``start .. start+99`` of one model."""
     return evaluate_chunk(
         ENV_ID, run.env_kwargs, model_path, HighwayEpisodeMetrics(), min(EVAL_CHUNK, run.eval_episodes - start),
-        run.eval_seed + start, run.out_dir / f"seed{seed}" / "eval" / f"chunk{start // EVAL_CHUNK:03d}",
+        run.eval_seed + start, chunk_dir(run.out_dir / f"seed{seed}" / run.eval_name, start),
         {"style": run.style, "actions": run.actions, "recipe": run.recipe, "training_seed": seed},
-        deterministic=run.deterministic,
+        deterministic=run.deterministic, first_episode=start,
     )
 
 

@@ -4,7 +4,8 @@ Same run-folder layout as the highway experiments (``toolkit.experiments.highway
 
     <out>/run.json, aggregated.csv, table.md      Table 4.13-style success rates with 95% CIs
     <out>/seed<k>/model.zip, checkpoints/, tb/, training_episodes.csv, curriculum.json
-    <out>/seed<k>/eval/<layout>/chunk<j>/episodes.csv
+    <out>/seed<k>/eval/<layout>/chunk<j>/episodes.csv   (another evaluation's: seed<k>/eval-<settings>/...)
+    <out>/eval-<settings>/run.json, aggregated.csv, table.md   the tables of an evaluation with other settings
 
 Training from scratch runs the curriculum of §4.2.1 (phase switches on a success rate over a window,
 saved in ``curriculum.json`` so ``--resume`` continues in the right phase); ``--from-model`` fine-tunes
@@ -14,6 +15,7 @@ another layout's agent in the final phase (the ODD-expansion recipe of §4.3.1).
 from __future__ import annotations
 
 import json
+import sys
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -29,28 +31,34 @@ from parking.metrics import ParkingEpisodeMetrics
 from toolkit.errors import ToolkitError
 from toolkit.evaluation import aggregate
 from toolkit.experiments.common import (
+    EVAL_BASE_SEED,
     EVAL_CHUNK,
     actions_note,
+    check_models,
     check_run_options,
     check_writable,
+    chunk_dir,
+    chunk_starts,
     collect_episodes,
+    collect_evaluation,
     evaluate_chunk,
+    evaluation_name,
     finished_training,
+    model_digests,
     record_training,
     seed_path,
     write_run_table,
 )
+from toolkit.experiments.rundir import claim, locked, resolved
 from toolkit.parallel import run_jobs
 from toolkit.runinfo import git_commit, write_metadata
 from toolkit.training import PPOConfig, train
 from toolkit.training.callbacks import EpisodeStatsCallback
-from toolkit.training.trainer import load_model
 
 LAYOUTS = ("perpendicular", "skewed", "parallel")
 DEFAULT_TIMESTEPS = 10_000_000  # issue target: >= 97% on perpendicular within 10M steps (thesis: ~60M)
 FINETUNE_TIMESTEPS = 10_000_000  # §4.3.2: ~10M steps for skewed (parallel needed ~40M)
 EVAL_EPISODES = 1000  # Table 4.13: 1,000 evaluation episodes
-EVAL_BASE_SEED = 1_000_000
 # §4.2.1: MLP 2×512. The rest are SB3's PPO defaults (the thesis gives none for parking), with a rollout of
 # 8192 steps = 1024 per env for the default 8 in-process envs.
 THESIS_PPO = PPOConfig(rollout_steps=8192, batch_size=256, gamma=0.99, ent_coef=0.0, net_arch=(512, 512))
@@ -87,6 +95,8 @@ class ParkingRun:
     observation_mode: str = "thesis"
     env_overrides: dict[str, Any] = field(default_factory=dict)  # dotted ParkingEnvConfig keys
     ppo: PPOConfig = field(default_factory=lambda: THESIS_PPO)
+    force: bool = False  # discard what the run folder holds when its settings differ (--force)
+    keep_checkpoints: int = 2  # the last K checkpoints kept (and the best)
 
     def __post_init__(self) -> None:
         for layout in (self.layout, *self.eval_layouts):
@@ -100,7 +110,7 @@ class ParkingRun:
             raise ToolkitError("--stochastic-when-held reacts to the brake assist: it needs assist.enabled "
                                "in the --config")
         check_run_options(self.timesteps, self.n_envs, self.eval_episodes, self.seeds, self.model, self.from_model,
-                          self.eval_seed)
+                          self.eval_seed, self.keep_checkpoints)
         if not self.std_scale > 0:
             raise ToolkitError(f"--std-scale must be positive, got {self.std_scale}")
         if self.std_scale != 1.0 and self.deterministic and not self.sample_when_held:
@@ -135,49 +145,84 @@ class ParkingRun:
         suffix = {"curriculum": "", "fine-tuned": "-finetuned", "loaded": "-loaded"}[self.recipe]
         return Path("runs") / "parking" / f"{self.layout}{suffix}"
 
+    @property
+    def eval_name(self) -> str:
+        sample_after = "assist_brake" if self.sample_when_held else None
+        return evaluation_name(self.eval_seed, self.deterministic, sample_after, self.std_scale)
+
+    @property
+    def tables_dir(self) -> Path:
+        """Where this evaluation's tables go: the run folder for the standard one, else its own subfolder."""
+        return self.out_dir if self.eval_name == "eval" else self.out_dir / self.eval_name
+
+    def settings(self) -> dict[str, Any]:
+        """What the run folder is (``toolkit.experiments.rundir``): all that changes the trained agents."""
+        settings = {
+            "experiment": "parking", "layout": self.layout, "recipe": self.recipe,
+            "observation": self.observation_mode, "env_overrides": self.env_overrides,
+            "env": resolved(self.env_config()),
+        }
+        if self.model is not None:
+            return {**settings, "model_sha256": model_digests(self.model, self.seeds)}
+        settings.update(timesteps_per_seed=self.total_timesteps, n_envs=self.n_envs, ppo=self.ppo.to_dict(),
+                        curriculum=self.curriculum and self.from_model is None)
+        if self.from_model is not None:
+            settings["from_model_sha256"] = model_digests(self.from_model, self.seeds)
+        return settings
+
 
 def run_parking(run: ParkingRun) -> pd.DataFrame:
     """Train (or load) one agent per seed, evaluate it on the evaluation layouts, write the tables."""
     commit = git_commit()  # the code that runs, even if the tree changes before the run ends
     if run.ray:
         run = replace(run, out=run.out_dir.absolute())
-    for seed in run.seeds:
-        for path in (seed_path(run.model, seed), seed_path(run.from_model, seed)):
-            if path is not None:
-                load_model(path)
+    env_kwargs = {"observation_mode": run.observation_mode, "overrides": run.env_overrides}
+    check_models(run.seeds, run.model, run.from_model, run.env_id, env_kwargs, run.appended_inputs)
     out = run.out_dir
     check_writable(out)
+    with locked(out):
+        claim(out, run.settings(), resume=run.resume, force=run.force)
+        return _run(run, out, commit)
+
+
+def _run(run: ParkingRun, out: Path, commit: str) -> pd.DataFrame:
     t0 = time.perf_counter()
     results = run_jobs(_train_seed, [(run, seed, commit) for seed in run.seeds], workers=1, use_ray=run.ray,
                        cpus_per_job=2)
     trainings = dict(zip(run.seeds, results, strict=True))
+    run_info = {"git_commit": commit, "experiment": "parking", "settings": run.settings(), "training": trainings}
     layouts = run.eval_layouts or (run.layout,)
     jobs = [
         (run, seed, Path(info["model"]), layout, start)
         for seed, info in trainings.items()
         for layout in layouts
-        for start in range(0, run.eval_episodes, EVAL_CHUNK)
+        for start in chunk_starts(run.eval_episodes)
     ]
     t_eval = time.perf_counter()
     run_jobs(_evaluate_chunk, jobs, workers=2, use_ray=run.ray, progress="evaluating" if run.progress else None)
     eval_wall = time.perf_counter() - t_eval
     if run.eval_episodes == 0:  # training only
-        write_metadata(out / "run.json", git_commit=commit, experiment=run.__class__.__name__, training=trainings)
+        write_metadata(out / "run.json", **run_info)
         return pd.DataFrame()
-    episodes = collect_parking_episodes(out)
+    episodes = collect_evaluation([out / f"seed{s}" / run.eval_name / layout for s in run.seeds for layout in layouts],
+                                  run.eval_seed, run.eval_episodes)
     metrics = [c for c in ("success", "collision", "timeout", "episode_length_s", "final_alignment_error_deg",
                            "gear_changes", "path_length_m", "min_lidar_distance_m", "return") if c in episodes]
     table = aggregate(episodes, by=["layout_eval"], metrics=metrics, seed_column="training_seed")
-    table.to_csv(out / "aggregated.csv", index=False)
-    write_run_table(out / "table.md", render_table_4_13(table, run),
+    tables = run.tables_dir
+    tables.mkdir(parents=True, exist_ok=True)
+    table.to_csv(tables / "aggregated.csv", index=False)
+    write_run_table(tables / "table.md", render_table_4_13(table, run),
                     actions_note(run.deterministic, run.sample_when_held, run.std_scale))
+    if tables != out:
+        write_metadata(out / "run.json", **run_info)
     write_metadata(
-        out / "run.json", git_commit=commit, experiment="parking", layout=run.layout, recipe=run.recipe,
+        tables / "run.json", **run_info, layout=run.layout, recipe=run.recipe,
         observation=run.observation_mode, env_overrides=run.env_overrides, training_seeds=list(run.seeds),
         deterministic_evaluation=run.deterministic, sampled_when_held=run.sample_when_held, std_scale=run.std_scale,
         eval_seeds=[run.eval_seed, run.eval_seed + run.eval_episodes - 1],
         timesteps_per_seed=None if run.model else run.total_timesteps, n_envs=run.n_envs, ppo=run.ppo.to_dict(),
-        training=trainings, eval_layouts=list(layouts), eval_episodes_per_seed_and_layout=run.eval_episodes,
+        eval_layouts=list(layouts), eval_episodes_per_seed_and_layout=run.eval_episodes,
         eval_wall_time_s=round(eval_wall, 1), total_wall_time_s=round(time.perf_counter() - t0, 1),
     )
     return table
@@ -203,6 +248,7 @@ def _train_seed(run: ParkingRun, seed: int, commit: str) -> dict[str, Any]:
         run.env_id, env_kwargs, seed_dir, run.total_timesteps, seed=seed, n_envs=run.n_envs, ppo=run.ppo,
         from_model=seed_path(run.from_model, seed), resume=run.resume, progress_bar=run.progress,
         extra_callbacks=callbacks, in_process=True, appended_inputs=run.appended_inputs,
+        keep_checkpoints=run.keep_checkpoints,
         episode_log=EpisodeStatsCallback(
             seed_dir / "training_episodes.csv", REWARD_COMPONENTS, time_key="episode_length_s",
             flags={"success": "is_success", "collided": "collision"},
@@ -230,6 +276,11 @@ class CurriculumLog(CurriculumCallback):
     def _on_step(self) -> bool:
         switches = len(self.curriculum.history)
         keep_going = super()._on_step()
+        if len(self.curriculum.history) != switches:
+            switch = self.curriculum.history[-1]
+            print(f"toolkit: {self.state_file.parent.name}: curriculum phase {switch.from_phase} -> {switch.to_phase} "
+                  f"at step {self.num_timesteps} (success {100 * switch.success_rate:.1f}% over its window, "
+                  f"{switch.episodes_in_phase} episodes in the phase)", file=sys.stderr, flush=True)
         if len(self.curriculum.history) != switches or not self.state_file.exists():
             state = {"phase": self.curriculum.phase, "switches": [vars(s) for s in self.curriculum.history]}
             self.state_file.write_text(json.dumps(state, indent=2) + "\n")
@@ -242,10 +293,10 @@ def _evaluate_chunk(run: ParkingRun, seed: int, model_path: Path, layout: str, s
     return evaluate_chunk(
         parking.ENV_IDS[layout], env_kwargs, model_path, ParkingEpisodeMetrics(),
         min(EVAL_CHUNK, run.eval_episodes - start), run.eval_seed + start,
-        run.out_dir / f"seed{seed}" / "eval" / layout / f"chunk{start // EVAL_CHUNK:03d}",
+        chunk_dir(run.out_dir / f"seed{seed}" / run.eval_name / layout, start),
         {"layout_trained": run.layout, "layout_eval": layout, "recipe": run.recipe, "training_seed": seed},
         deterministic=run.deterministic, sample_after="assist_brake" if run.sample_when_held else None,
-        std_scale=run.std_scale,
+        std_scale=run.std_scale, first_episode=start,
     )
 
 

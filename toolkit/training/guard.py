@@ -7,6 +7,8 @@ from typing import Any
 
 import gymnasium as gym
 
+from toolkit.spaces import EpisodeOverError
+
 logger = logging.getLogger(__name__)
 
 
@@ -14,7 +16,8 @@ class SimulatorErrorGuard(gym.Wrapper):
     """Turns a simulator error (``RuntimeError``, e.g. the highway's ``SimulationError``) into a truncated
     episode with ``info["simulator_error"]``, so the vectorised env resets and training goes on.
 
-    Bad configuration (``ValueError``, hence ``ToolkitError``) and interrupts still propagate.
+    Bad configuration or a bad action (``ValueError``, hence ``ToolkitError``), a step after the episode ended
+    (``EpisodeOverError``) and interrupts still propagate.
     """
 
     def __init__(self, env: gym.Env) -> None:
@@ -30,6 +33,8 @@ class SimulatorErrorGuard(gym.Wrapper):
     def step(self, action: Any):
         try:
             obs, reward, terminated, truncated, info = self.env.step(action)
+        except EpisodeOverError:  # a caller's bug, not the simulator's: loud
+            raise
         except RuntimeError as exc:
             self.errors += 1
             logger.warning("simulator error, episode truncated (%d so far): %s", self.errors, exc)

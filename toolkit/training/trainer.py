@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import importlib
+import math
 import re
+import sys
 import time
 import zipfile
 from collections.abc import Sequence
@@ -14,12 +16,12 @@ from typing import Any
 import gymnasium as gym
 import torch
 from stable_baselines3 import PPO
-from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
 from toolkit.errors import ToolkitError
-from toolkit.training.callbacks import EpisodeStatsCallback, LogStdCap
+from toolkit.training.callbacks import EpisodeStatsCallback, LogStdCap, ProgressLog, PrunedCheckpoints
 from toolkit.training.config import PPOConfig
 from toolkit.training.guard import SimulatorErrorGuard
 from toolkit.training.widen import load_widened
@@ -101,6 +103,26 @@ def load_model(path: str | Path, env: VecEnv | None = None, **settings: Any) -> 
         raise ToolkitError(f"model file is corrupt: {path} ({type(exc).__name__}: {exc})") from None
 
 
+def check_model_fits(model: PPO, env: gym.Env, path: Path, appended_inputs: int = 0) -> None:
+    """Refuse, before any work, a model whose spaces are not the env's (e.g. a parking model on the highway).
+
+    ``appended_inputs``: the env's observation may have that many values more (``toolkit.training.widen``).
+    """
+    obs, env_obs = model.observation_space, env.observation_space
+    widened = (appended_inputs and len(obs.shape) == len(env_obs.shape) == 1
+               and obs.shape[0] + appended_inputs == env_obs.shape[0])
+    if type(obs) is not type(env_obs) or (obs.shape != env_obs.shape and not widened):
+        raise ToolkitError(f"model {path} does not fit this environment: it observes {obs}, the env gives {env_obs}")
+    if model.action_space != env.action_space:
+        raise ToolkitError(f"model {path} does not fit this environment: it acts in {model.action_space}, the env "
+                           f"takes {env.action_space}")
+
+
+def whole_rollouts(timesteps: int, rollout_steps: int) -> int:
+    """PPO trains whole rollouts: the steps a request of ``timesteps`` really trains."""
+    return math.ceil(timesteps / rollout_steps) * rollout_steps
+
+
 def latest_checkpoint(out_dir: Path) -> Path | None:
     """The newest checkpoint; else the final model of a run folder copied without checkpoints (results/)."""
     found = [
@@ -125,6 +147,7 @@ def train(
     from_model: Path | None = None,
     resume: bool = False,
     checkpoint_every: int = 20_000,
+    keep_checkpoints: int = 2,
     progress_bar: bool = True,
     reward_components: Sequence[str] = (),
     extra_callbacks: Sequence[BaseCallback] = (),
@@ -139,10 +162,17 @@ def train(
     ``episode_log`` replaces the default per-episode CSV/TensorBoard logger (highway info keys).
     ``appended_inputs``: the env's last that many observation values may be new to ``from_model``, which
     then starts with zero weights on them (``toolkit.training.widen``).
+    ``timesteps`` is rounded up to whole rollouts (said on stderr when it is not one). Checkpoints: every
+    ``checkpoint_every`` steps, the last ``keep_checkpoints`` and the best kept. ``progress_bar`` shows a bar on
+    a terminal; otherwise (a log) a line per rollout says how training goes.
     """
     if timesteps <= 0:
         raise ToolkitError(f"timesteps must be positive, got {timesteps}")
     ppo = ppo or PPOConfig()
+    target = whole_rollouts(timesteps, ppo.rollout_steps)
+    if target != timesteps:
+        print(f"toolkit: {timesteps} timesteps is not a whole number of rollouts of {ppo.rollout_steps} steps: "
+              f"training {target}", file=sys.stderr)
     out_dir.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(1)  # small MLPs: threads only contend with the env processes on few cores
     torch.distributions.Distribution.set_default_validate_args(False)  # -130 µs per policy call (measured)
@@ -165,25 +195,30 @@ def train(
         else:
             model = PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0, **ppo.sb3_kwargs(n_envs))
         model.tensorboard_log = str(out_dir / "tb")
-        remaining = timesteps - resumed_from
+        remaining = target - resumed_from
         timer = _PhaseTimer()
+        episode_log = episode_log or EpisodeStatsCallback(out_dir / "training_episodes.csv", reward_components)
+        checkpoints = PrunedCheckpoints(out_dir / CHECKPOINT_DIR, checkpoint_every, keep_checkpoints)
+        bar = progress_bar and sys.stderr.isatty()
+        label = f"{out_dir.parent.name}/{out_dir.name}"
         callbacks = CallbackList([
             timer,
-            episode_log or EpisodeStatsCallback(out_dir / "training_episodes.csv", reward_components),
-            CheckpointCallback(max(checkpoint_every // n_envs, 1), str(out_dir / CHECKPOINT_DIR), name_prefix="ppo"),
+            episode_log,
+            checkpoints,
+            *([] if bar else [ProgressLog(label, target, episode_log.flags)]),
             *([] if ppo.log_std_max is None else [LogStdCap(ppo.log_std_max)]),
             *extra_callbacks,
         ])
         t0 = time.perf_counter()
         if remaining > 0:
             model.learn(
-                remaining, callback=callbacks, progress_bar=progress_bar, reset_num_timesteps=checkpoint is None,
+                remaining, callback=callbacks, progress_bar=bar, reset_num_timesteps=checkpoint is None,
                 tb_log_name="ppo",
             )
         wall = time.perf_counter() - t0
         model_path = out_dir / MODEL_FILE
         model.save(model_path)
-        model.save(out_dir / CHECKPOINT_DIR / f"ppo_{model.num_timesteps}_steps.zip")  # a longer --resume goes on
+        checkpoints.save(model)  # a longer --resume goes on from here
         return TrainingResult(
             model_path=model_path, timesteps=int(model.num_timesteps), wall_time_s=wall,
             rollout_time_s=timer.rollout, update_time_s=wall - timer.rollout, resumed_from=resumed_from,
