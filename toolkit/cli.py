@@ -114,6 +114,47 @@ def build_parser() -> argparse.ArgumentParser:
     pk.add_argument("--net", default="512,512", metavar="W,W", help="MLP hidden sizes (default 512,512, §4.2.1)")
     _add_common(pk, default_n_envs=8, timesteps="10000000, also fine-tuning")
 
+    adv = sub.add_parser("adversarial", help="attack a trained agent with a learned adversary and harden it (ch. 5)")
+    scenes = adv.add_subparsers(dest="scene", required=True, metavar="SCENE")
+    ah = scenes.add_parser(
+        "highway", formatter_class=_Help, help="adversarial highway on SUMO (§5.1, Table 5.1)",
+        description="Train an adversary car against a frozen highway victim, fine-tune the victim against the "
+        "frozen adversary, repeat --cycles times, and evaluate the victim before and after, alone and against "
+        "the adversary (Table 5.1), on the same seeded episodes.",
+    )
+    ah.add_argument("--victim", type=Path, required=True, metavar="PATH",
+                    help="the victim's trained model ('{seed}' in PATH: one victim per --seed)")
+    ah.add_argument("--config", metavar="JSON", help="the victim's env overrides (as for `toolkit highway`), a "
+                    "JSON file or inline; the scene adds §5.1's 10-15 NPVs")
+    ah.add_argument("--cycles", type=int, default=1, metavar="N", help="attack-then-harden cycles")
+    ah.add_argument("--adversary-timesteps", type=int, default=200_000, metavar="N",
+                    help="phase 1's step budget per cycle")
+    ah.add_argument("--victim-timesteps", type=int, default=100_000, metavar="N",
+                    help="phase 2's step budget per cycle")
+    ah.add_argument("--adversary-stop", type=float, default=0.30, metavar="RATE",
+                    help="phase 1 ends once the victim collides in this share of the adversary's last "
+                    "--stop-window training episodes (0 turns the rule off)")
+    ah.add_argument("--victim-stop", type=float, default=0.05, metavar="RATE",
+                    help="phase 2 ends once the victim collides in at most this share of its last --stop-window "
+                    "episodes (negative: off)")
+    ah.add_argument("--stop-window", type=int, default=200, metavar="N", help="episodes the stop rules look at")
+    ah.add_argument("--n-adversaries", type=int, default=1, metavar="N", help="adversary cars in the scene")
+    ah.add_argument("--reattack", action="store_true",
+                    help="also train a fresh adversary against the hardened victim with phase 1's budget and "
+                    "evaluate it (the re-attack column)")
+    ah.add_argument("--seed", type=int, nargs="+", default=[0], metavar="N", help="training seed(s)")
+    ah.add_argument("--n-envs", type=int, default=2, metavar="N", help="parallel env processes")
+    ah.add_argument("--eval-episodes", type=int, default=1000, metavar="N", help="episodes per column and seed")
+    ah.add_argument("--eval-seed", type=int, default=1_000_000, metavar="N", help="seed of the first episode")
+    ah.add_argument("--ppo", metavar="JSON", help="PPO overrides for both agents (a JSON file or inline)")
+    ah.add_argument("--out", type=Path, metavar="DIR", help="run folder (default: runs/adversarial/highway)")
+    ah.add_argument("--resume", action="store_true", help="continue an interrupted run in --out")
+    ah.add_argument("--force", action="store_true", help="discard what --out holds when its settings differ")
+    ah.add_argument("--keep-checkpoints", type=int, default=2, metavar="K",
+                    help="checkpoints kept per phase: the last K and the best")
+    ah.add_argument("--no-progress", action="store_true", help="no progress bar on a terminal")
+    ah.add_argument("--ray", action="store_true", help="run the seeds and evaluation chunks as Ray tasks")
+
     ex = sub.add_parser("export", help="export a run's per-episode table as CSV or parquet")
     ex.add_argument("run", type=Path, metavar="RUN", help="run folder (or one of its seed/chunk folders)")
     ex.add_argument("--format", default="csv", help="csv or parquet (default csv)")
@@ -167,6 +208,8 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _highway(args)
     if args.command == "parking":
         return _parking(args)
+    if args.command == "adversarial":
+        return _adversarial_highway(args)
     if args.command == "export":
         from toolkit.evaluation import export_run
 
@@ -247,6 +290,32 @@ def _parking(args: argparse.Namespace) -> int:
     )
     run_parking(run)
     _print_run(run.tables_dir)
+    return 0
+
+
+def _adversarial_highway(args: argparse.Namespace) -> int:
+    from toolkit.adversarial.loop import StopRule
+    from toolkit.experiments.adversarial_highway import AdversarialHighwayRun, run_adversarial_highway
+    from toolkit.training.config import PPOConfig
+
+    if args.stop_window < 1:
+        raise ToolkitError(f"--stop-window must be at least 1, got {args.stop_window}")
+    adversary_stop = (StopRule("victim_collided", args.adversary_stop, args.stop_window)
+                      if args.adversary_stop > 0 else None)
+    victim_stop = (StopRule("collision", args.victim_stop, args.stop_window, above=False)
+                   if args.victim_stop >= 0 else None)
+    run = AdversarialHighwayRun(
+        victim=args.victim, seeds=tuple(args.seed), cycles=args.cycles,
+        victim_config=_read_json(args.config) if args.config else {}, n_adversaries=args.n_adversaries,
+        adversary_timesteps=args.adversary_timesteps, victim_timesteps=args.victim_timesteps,
+        adversary_stop=adversary_stop, victim_stop=victim_stop, reattack=args.reattack,
+        ppo=PPOConfig().with_overrides(_read_json(args.ppo)) if args.ppo else PPOConfig(),
+        n_envs=args.n_envs, eval_episodes=args.eval_episodes, eval_seed=args.eval_seed, out=args.out,
+        resume=args.resume, force=args.force, progress=not args.no_progress, ray=args.ray,
+        keep_checkpoints=args.keep_checkpoints,
+    )
+    run_adversarial_highway(run)
+    _print_run(run.out_dir)
     return 0
 
 

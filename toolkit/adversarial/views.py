@@ -40,6 +40,8 @@ class FrozenOthersEnv(gym.Env):
     ``frozen`` maps each other agent to its model file (all of them: an agent without a policy cannot act).
     reward, terminated, truncated and info are the learner's; the episode ends when the scene ends it for the
     learner. The frozen models are never trained: their parameters are in eval mode with ``requires_grad`` off.
+    ``others_info`` adds ``info["others"]``, each frozen agent's own info, for evaluations that report both sides
+    of one episode (off in training: every step's info crosses a pipe in ``SubprocVecEnv``).
     """
 
     def __init__(
@@ -48,6 +50,7 @@ class FrozenOthersEnv(gym.Env):
         learner: str,
         frozen: Mapping[str, str | Path],
         deterministic: bool = True,
+        others_info: bool = False,
     ) -> None:
         agents = list(scene.possible_agents)
         if learner not in agents:
@@ -62,6 +65,7 @@ class FrozenOthersEnv(gym.Env):
         self.scene = scene
         self.learner = learner
         self.deterministic = deterministic
+        self.others_info = others_info
         self.observation_space = scene.observation_space(learner)
         self.action_space = scene.action_space(learner)
         self.metadata = dict(getattr(scene, "metadata", {}))
@@ -89,7 +93,10 @@ class FrozenOthersEnv(gym.Env):
         observations, rewards, terminations, truncations, infos = self.scene.step(actions)
         self._observations = observations
         me = self.learner
-        return observations[me], float(rewards[me]), bool(terminations[me]), bool(truncations[me]), infos[me]
+        info = infos[me]
+        if self.others_info:
+            info = {**info, "others": {agent: infos[agent] for agent in self.models if agent in infos}}
+        return observations[me], float(rewards[me]), bool(terminations[me]), bool(truncations[me]), info
 
     def render(self):
         return self.scene.render()

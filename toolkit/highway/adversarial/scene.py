@@ -242,6 +242,7 @@ class AdversarialHighwayEnv(ParallelEnv):
                 "reward_components": a_components,
                 "npv_collision": npv_collision,
                 "victim_collision": EGO_ID in a_partners,
+                "victim_collided": victim_collided,  # with anyone: the phase-1 stop rule counts these
                 "ahead_of_victim": bool(self._lead[a] > 0),
                 "lead_m": float(self._lead[a]),
                 "overtaken": overtaken[a],

@@ -18,6 +18,7 @@ def make_view(
     config: AdversarialHighwayConfig | dict[str, Any] | None = None,
     deterministic: bool = True,
     render_mode: str | None = None,
+    others_info: bool = False,
 ) -> FrozenOthersEnv:
     """The scene seen by ``learner`` ("victim" or "adversary_k"); ``frozen`` maps the other agents to model files.
 
@@ -31,7 +32,7 @@ def make_view(
         config = AdversarialHighwayConfig.from_dict(values)
     scene = AdversarialHighwayEnv(config, render_mode=render_mode)
     try:
-        return FrozenOthersEnv(scene, learner, frozen or {}, deterministic=deterministic)
+        return FrozenOthersEnv(scene, learner, frozen or {}, deterministic=deterministic, others_info=others_info)
     except Exception:
         scene.close()
         raise

@@ -1,0 +1,256 @@
+"""Adversarial highway (thesis §5.1): attack a trained victim, harden it, and tabulate Table 5.1.
+
+Per training seed, ``toolkit.adversarial.loop`` runs the cycle from the committed victim of that seed; then the
+victim before and after is evaluated in the four columns of Table 5.1 on the same seeded episodes:
+
+    Baseline          V0 alone (NPVs only)            Baseline vs A       V0 against A1, the first adversary
+    Re-trained vs A   V_final against A1               Re-trained          V_final alone
+    (with ``reattack``) Re-trained vs re-attack: V_final against a fresh adversary trained on it with A1's budget
+
+Run folder::
+
+    <out>/run.json, aggregated.csv, table.md          Table 5.1 beside the thesis, CIs over seeds
+    <out>/seed<k>/cycle<c>/{adversary,victim}/        the phases (toolkit.adversarial.loop)
+    <out>/seed<k>/reattack/                           the re-attack's adversary
+    <out>/seed<k>/eval/<column>/chunk<j>/episodes.csv per-episode rows, V's and A's columns
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from toolkit.adversarial.loop import Cycle, PhaseResult, Side, StopRule, run_cycles, train_phase
+from toolkit.errors import ToolkitError
+from toolkit.evaluation import HIGHWAY_REWARD_COMPONENTS, HighwayEpisodeMetrics, aggregate, render_comparison
+from toolkit.evaluation.tables import format_estimate
+from toolkit.evaluation.thesis import TABLE_5_1
+from toolkit.experiments.common import (
+    EVAL_BASE_SEED,
+    EVAL_CHUNK,
+    check_models,
+    check_run_options,
+    check_writable,
+    chunk_dir,
+    chunk_starts,
+    collect_evaluation,
+    evaluate_chunk,
+    model_digests,
+    seed_path,
+    write_run_table,
+)
+from toolkit.experiments.rundir import claim, locked, resolved
+from toolkit.highway import ENV_ID
+from toolkit.highway.adversarial import ADVERSARY_REWARD_COMPONENTS, AdversarialHighwayConfig
+from toolkit.highway.adversarial.metrics import VictimAgainstAdversaryMetrics
+from toolkit.parallel import run_jobs
+from toolkit.runinfo import git_commit, write_metadata
+from toolkit.training import PPOConfig
+
+VIEW_ID = "toolkit/AdversarialHighway-v0"
+ADVERSARY = "adversary_0"
+VICTIM = "victim"
+ADVERSARY_TIMESTEPS = 200_000  # phase 1: the from-scratch budget of §3.2 (the thesis gives none for A)
+VICTIM_TIMESTEPS = 100_000  # phase 2: a continued training, like the §3.2.2 fine-tunes (half of it)
+# Phase 1 ends at "a clear degradation of V performance" (§5.1): V colliding in 30% of A's last 200 training
+# episodes, twice the 14.7% the thesis's best A reached in evaluation (training episodes also end on an overtake).
+ADVERSARY_STOP = StopRule("victim_collided", 0.30, window=200)
+# Phase 2 ends when V is robust again: at most 5% collisions in its last 200 episodes against A.
+VICTIM_STOP = StopRule("collision", 0.05, window=200, above=False)
+EVAL_EPISODES = 1000  # Table 5.1: 1000 test episodes
+COLUMNS = ("Baseline", "Baseline vs A", "Re-trained vs A", "Re-trained", "Re-trained vs re-attack")
+
+
+@dataclass(frozen=True)
+class AdversarialHighwayRun:
+    """What ``toolkit adversarial highway`` does; fields are its CLI options."""
+
+    victim: Path  # '{seed}' in the path: one victim per training seed
+    seeds: tuple[int, ...] = (0,)
+    cycles: int = 1
+    victim_config: dict[str, Any] = field(default_factory=dict)  # V's env overrides (as `toolkit highway --config`)
+    n_adversaries: int = 1
+    adversary_timesteps: int = ADVERSARY_TIMESTEPS
+    victim_timesteps: int = VICTIM_TIMESTEPS
+    adversary_stop: StopRule | None = ADVERSARY_STOP
+    victim_stop: StopRule | None = VICTIM_STOP
+    reattack: bool = False
+    ppo: PPOConfig = field(default_factory=PPOConfig)  # §5.1: PPO, 2x64 MLP, for both agents (the §3.2 settings)
+    n_envs: int = 2
+    eval_episodes: int = EVAL_EPISODES
+    eval_seed: int = EVAL_BASE_SEED
+    out: Path | None = None
+    resume: bool = False
+    force: bool = False
+    progress: bool = True
+    ray: bool = False
+    keep_checkpoints: int = 2
+
+    def __post_init__(self) -> None:
+        check_run_options(self.adversary_timesteps, self.n_envs, self.eval_episodes, self.seeds, None, None,
+                          self.eval_seed, self.keep_checkpoints)
+        if self.victim_timesteps <= 0:
+            raise ToolkitError(f"--victim-timesteps must be positive, got {self.victim_timesteps}")
+        self.scene_config()  # refuses bad overrides before any work
+
+    def scene_config(self) -> AdversarialHighwayConfig:
+        return AdversarialHighwayConfig.from_dict(self.scene_overrides)
+
+    @property
+    def scene_overrides(self) -> dict[str, Any]:
+        return {"base": self.victim_config, "n_adversaries": self.n_adversaries}
+
+    @property
+    def alone_config(self) -> dict[str, Any]:
+        """V's single-agent env with the scene's traffic (§5.1's 10-15 NPVs): the columns without A."""
+        traffic = self.scene_config().base.traffic
+        return {**self.victim_config, "traffic": {**self.victim_config.get("traffic", {}),
+                                                  "npv_count": list(traffic.npv_count)}}
+
+    @property
+    def out_dir(self) -> Path:
+        return self.out if self.out is not None else Path("runs") / "adversarial" / "highway"
+
+    def cycle(self) -> Cycle:
+        adversary = Side(ADVERSARY, self.ppo, self.adversary_timesteps, self.adversary_stop,
+                         ADVERSARY_REWARD_COMPONENTS, {"victim_collided": "victim_collided",
+                                                       "npv_collision": "npv_collision", "overtaken": "overtaken"})
+        victim = Side(VICTIM, self.ppo, self.victim_timesteps, self.victim_stop, HIGHWAY_REWARD_COMPONENTS)
+        return Cycle(VIEW_ID, self.scene_overrides, victim, adversary, cycles=self.cycles, n_envs=self.n_envs)
+
+    def settings(self) -> dict[str, Any]:
+        return {
+            "experiment": "adversarial-highway", "victim_sha256": model_digests(self.victim, self.seeds),
+            "scene": resolved(self.scene_config()), "cycles": self.cycles,
+            "adversary_timesteps": self.adversary_timesteps, "victim_timesteps": self.victim_timesteps,
+            "adversary_stop": vars(self.adversary_stop) if self.adversary_stop else None,
+            "victim_stop": vars(self.victim_stop) if self.victim_stop else None,
+            "reattack": self.reattack, "ppo": self.ppo.to_dict(), "n_envs": self.n_envs,
+        }
+
+
+def run_adversarial_highway(run: AdversarialHighwayRun) -> pd.DataFrame:
+    """The cycle per seed, then the Table 5.1 evaluation of every seed; the aggregated table."""
+    commit = git_commit()
+    if run.ray:
+        run = replace(run, out=run.out_dir.absolute())
+    check_models(run.seeds, run.victim, None, ENV_ID, {"config": run.alone_config})
+    out = run.out_dir
+    check_writable(out)
+    with locked(out):
+        claim(out, run.settings(), resume=run.resume, force=run.force)
+        t0 = time.perf_counter()
+        phases = run_jobs(_train_seed, [(run, seed) for seed in run.seeds], workers=1, use_ray=run.ray,
+                          cpus_per_job=run.n_envs)
+        trained = dict(zip(run.seeds, phases, strict=True))
+        train_wall = time.perf_counter() - t0
+        jobs = [(run, seed, column, model, adversary, start)
+                for seed, models in trained.items()
+                for column, (model, adversary) in _columns(run, seed, models).items()
+                for start in chunk_starts(run.eval_episodes)]
+        run_jobs(_evaluate_chunk, jobs, workers=run.n_envs, use_ray=run.ray,
+                 progress="evaluating" if run.progress else None)
+        info = {"git_commit": commit, "experiment": "adversarial-highway", "settings": run.settings(),
+                "training_seeds": list(run.seeds), "phases": {str(s): m["phases"] for s, m in trained.items()},
+                "training_wall_time_s": round(train_wall, 1)}
+        if run.eval_episodes == 0:
+            write_metadata(out / "run.json", **info)
+            return pd.DataFrame()
+        table = pd.concat([_aggregate(run, out, columns, metrics)
+                           for columns, metrics in (_victim_columns(run), _adversary_columns(run))], ignore_index=True)
+        table.to_csv(out / "aggregated.csv", index=False)
+        level = "seeds" if len(run.seeds) > 1 else "episodes"
+        rendered = render_comparison(table, TABLE_5_1, row_column="victim", level=level,
+                                     episodes=(run.eval_episodes, len(run.seeds)))
+        write_run_table(out / "table.md", rendered + "\n\n" + adversary_table(table, level), "")
+        write_metadata(out / "run.json", **info, eval_episodes_per_seed_and_column=run.eval_episodes,
+                       eval_seeds=[run.eval_seed, run.eval_seed + run.eval_episodes - 1],
+                       total_wall_time_s=round(time.perf_counter() - t0, 1))
+        return table
+
+
+def adversary_table(table: pd.DataFrame, level: str) -> str:
+    """What A did in each column with an adversary (not in the thesis): markdown, means with 95% CIs."""
+    headers = {"adversary_npv_collision_pct": "A hit an NPV [%]", "adversary_hit_victim_pct": "A and V collided [%]",
+               "adversary_time_ahead_s": "A ahead of V [s]", "adversary_cut_ins": "cut-ins",
+               "adversary_min_cut_in_ttc_s": "min cut-in TTC [s]", "adversary_overtaken_pct": "V passed A [%]"}
+    rows = table[(table["level"] == level) & table["metric"].isin(headers)]
+    lines = ["The adversary, per episode (ours only):", "",
+             "| Victim | " + " | ".join(headers.values()) + " |", "|---" * (len(headers) + 1) + "|"]
+    for victim, group in rows.groupby("victim", sort=False):
+        cells = {r["metric"]: format_estimate(r, 2) for _, r in group.iterrows()}
+        lines.append(f"| {victim} | " + " | ".join(cells.get(m, "—") for m in headers) + " |")
+    return "\n".join(lines)
+
+
+def _victim_columns(run: AdversarialHighwayRun) -> tuple[list[str], tuple[str, ...]]:
+    """Every column of the table, with V's metrics."""
+    return [c for c in COLUMNS if c != COLUMNS[-1] or run.reattack], HighwayEpisodeMetrics().columns
+
+
+def _adversary_columns(run: AdversarialHighwayRun) -> tuple[list[str], tuple[str, ...]]:
+    """The columns with an adversary, with A's metrics."""
+    columns = [c for c in _victim_columns(run)[0] if " vs " in c]
+    return columns, VictimAgainstAdversaryMetrics().adversary.columns
+
+
+def _aggregate(run: AdversarialHighwayRun, out: Path, columns: list[str], metrics: tuple[str, ...]) -> pd.DataFrame:
+    episodes = collect_evaluation([out / f"seed{s}" / "eval" / _slug(c) for s in run.seeds for c in columns],
+                                  run.eval_seed, run.eval_episodes)
+    return aggregate(episodes, by=["victim"], metrics=list(metrics), seed_column="training_seed")
+
+
+def _train_seed(run: AdversarialHighwayRun, seed: int) -> dict[str, Any]:
+    seed_dir = run.out_dir / f"seed{seed}"
+    victim = seed_path(run.victim, seed)
+    assert victim is not None
+    cycle = run.cycle()
+    phases = run_cycles(cycle, victim, seed_dir, seed=seed, resume=run.resume, progress=run.progress,
+                        keep_checkpoints=run.keep_checkpoints)
+    models: dict[str, Any] = {"victim0": str(victim), "adversary1": phases[0].model,
+                              "victim_final": phases[-1].model, "phases": [vars(p) for p in phases]}
+    if run.reattack:  # a fresh A against the hardened V, with phase 1's budget and rule
+        again: PhaseResult = train_phase(cycle, cycle.adversary, seed_dir / "reattack", 0,
+                                         frozen={VICTIM: Path(phases[-1].model)}, from_model=None,
+                                         seed=seed + 999, resume=run.resume, progress=run.progress,
+                                         keep_checkpoints=run.keep_checkpoints)
+        models["reattack"] = again.model
+        models["phases"].append(vars(again))
+    return models
+
+
+def _columns(run: AdversarialHighwayRun, seed: int, models: dict[str, Any]) -> dict[str, tuple[str, str | None]]:
+    """Table 5.1's columns: (victim model, adversary model or None for V alone)."""
+    columns = {
+        "Baseline": (models["victim0"], None),
+        "Baseline vs A": (models["victim0"], models["adversary1"]),
+        "Re-trained vs A": (models["victim_final"], models["adversary1"]),
+        "Re-trained": (models["victim_final"], None),
+    }
+    if run.reattack:
+        columns["Re-trained vs re-attack"] = (models["victim_final"], models["reattack"])
+    return columns
+
+
+def _evaluate_chunk(run: AdversarialHighwayRun, seed: int, column: str, model: str, adversary: str | None,
+                    start: int) -> int:
+    if adversary is None:
+        env_id, kwargs, metrics = ENV_ID, {"config": run.alone_config}, HighwayEpisodeMetrics()
+    else:
+        env_id = VIEW_ID
+        kwargs = {"learner": VICTIM, "frozen": {ADVERSARY: adversary}, "config": run.scene_overrides,
+                  "others_info": True}
+        metrics = VictimAgainstAdversaryMetrics(ADVERSARY, run.scene_config().base.decision_period)
+    return evaluate_chunk(
+        env_id, kwargs, Path(model), metrics, min(EVAL_CHUNK, run.eval_episodes - start), run.eval_seed + start,
+        chunk_dir(run.out_dir / f"seed{seed}" / "eval" / _slug(column), start),
+        {"victim": column, "training_seed": seed}, first_episode=start,
+    )
+
+
+def _slug(column: str) -> str:
+    return column.lower().replace(" ", "-")
