@@ -127,7 +127,7 @@ class StopOnRate(BaseCallback):
                 self._episodes += 1
         if len(self.recent) == self.rule.window and self.rule.holds(self.rate):
             self.met = True
-            self.met_in_first_window = self._episodes <= self.rule.window + self.training_env.num_envs
+            self.met_in_first_window = self._episodes <= self.rule.window + len(self.locals["dones"])
             return False
         return True
 
