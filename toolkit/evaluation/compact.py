@@ -2,8 +2,8 @@
 
 A run records its evaluation in resumable 100-episode chunks (``seed*/eval/chunk*/episodes.csv``, or
 ``seed*/eval/<layout>/chunk*/episodes.csv`` for parking) and its training episodes in
-``seed*/training_episodes.csv``: working formats, right for a run in progress. :func:`compact_run` turns a
-finished run into what is committed:
+``seed*/training_episodes.csv`` (an adversarial cycle's phases: ``seed*/cycle*/<side>/``): working formats,
+right for a run in progress. :func:`compact_run` turns a finished run into what is committed:
 
 * every chunk of every seed merged into one ``<run>/episodes.parquet`` (zstd), in the order
   :func:`toolkit.experiments.common.collect_episodes` reads them, so every table built from it is the same;
@@ -14,8 +14,8 @@ finished run into what is committed:
 * the chunk folders, the training CSVs, ``checkpoints/`` and ``tb/`` deleted.
 
 Each parquet file is read back and compared with the table it was written from before anything is deleted.
-A compacted run is not resumable: a new evaluation into it records its chunks again, and the readers refuse a
-folder holding both (compact it afresh, or delete ``episodes.parquet`` first).
+A compacted run is final: the run commands refuse it as an ``--out`` (``toolkit.experiments.rundir.claim``), and
+the readers refuse a folder holding both a parquet and chunks.
 """
 
 from __future__ import annotations
@@ -113,8 +113,9 @@ def compact_run(run: str | os.PathLike[str]) -> Compaction:
     if not run.is_dir():
         raise ToolkitError(f"run folder {run} does not exist")
     chunks = evaluation_chunks(run)
-    logs = sorted(run.glob(f"seed*/{TRAINING_LOG_CSV}"))
-    dropped = sorted(p for name in DROPPED_DIRS for p in run.glob(f"seed*/{name}") if p.is_dir())
+    # seed*/**: a seed's own training and each phase of an adversarial cycle (seed*/cycle*/<side>/)
+    logs = sorted(run.glob(f"seed*/**/{TRAINING_LOG_CSV}"))
+    dropped = sorted(p for name in DROPPED_DIRS for p in run.glob(f"seed*/**/{name}") if p.is_dir())
     episodes_file = run / EPISODES_PARQUET
     if chunks and episodes_file.exists():
         raise ToolkitError(f"{run} holds {EPISODES_PARQUET} and evaluation chunks recorded beside it; "
@@ -124,7 +125,7 @@ def compact_run(run: str | os.PathLike[str]) -> Compaction:
             raise ToolkitError(f"{log.parent} holds {TRAINING_LOG_PARQUET} and {TRAINING_LOG_CSV}; "
                                "delete one of them first")
     if not (chunks or logs or dropped):
-        if episodes_file.is_file() or any(run.glob(f"seed*/{TRAINING_LOG_PARQUET}")):
+        if episodes_file.is_file() or any(run.glob(f"seed*/**/{TRAINING_LOG_PARQUET}")):
             return Compaction(run, 0, 0, 0, 0, 0, 0)
         raise ToolkitError(f"nothing to compact in {run}: no evaluation chunks ({', '.join(CHUNK_PATTERNS)}), "
                            f"no seed*/{TRAINING_LOG_CSV}, no seed*/checkpoints or seed*/tb")
