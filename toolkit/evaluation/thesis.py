@@ -113,24 +113,15 @@ TABLE_3_1 = ThesisTable(
 # Table 5.1 (§5.1.2), "Performance over 1000 episodes of the victim models", one row per column of the thesis's
 # table. Converted to our units: its collision counts per 1000 episodes as a rate in % (14 -> 1.4), its speeds
 # from km/h to m/s (111 km/h -> 30.83).
+TABLE_5_1_COLUMNS = tuple(c for c in DRIVING_STYLE_COLUMNS if c.metric != "decision_changes")  # not in 5.1
 TABLE_5_1 = ThesisTable(
     number="5.1",
     caption="Performance over 1000 episodes of the victim models (collisions per 1000 episodes given as %, "
     "speeds converted from km/h).",
     row_header="Victim",
-    columns=(
-        Column("episode_length_s", "Mean ep. duration [s]", 1),
-        Column("collided_pct", "Collision rate [%]", 1),
-        Column("km_travelled", "Avg. km travelled", 2),
-        Column("avg_speed_mps", "Avg. speed [m/s]", 1),
-        Column("avg_decel_mps2", "Avg. decel. [m/s²]", 2),
-        Column("avg_accel_mps2", "Avg. acc. [m/s²]", 2),
-        Column("left_lane_changes", "Avg. left change", 2),
-        Column("right_lane_changes", "Avg. right change", 2),
-    ),
+    columns=TABLE_5_1_COLUMNS,
     rows={
-        label: dict(zip(("episode_length_s", "collided_pct", "km_travelled", "avg_speed_mps", "avg_decel_mps2",
-                         "avg_accel_mps2", "left_lane_changes", "right_lane_changes"), values, strict=True))
+        label: dict(zip((c.metric for c in TABLE_5_1_COLUMNS), values, strict=True))
         for label, values in {
             "Baseline": (59, 1.4, 1.84, round(111 / 3.6, 1), -5.38, 1.62, 0.32, 1.33),
             "Baseline vs A": (53, 14.7, 1.5, round(89 / 3.6, 1), -4.52, 1.84, 0.38, 1.0),
