@@ -176,3 +176,18 @@ def test_cli_version_help_defaults_inline_json_and_a_closed_pipe(capsys):
     command = f"set -o pipefail; {sys.executable} -m toolkit.cli table {' '.join(runs)} | true"  # reads nothing
     piped = subprocess.run(command, shell=True, capture_output=True, text=True, executable="/bin/bash")
     assert piped.returncode == 0 and piped.stderr == ""
+
+
+def test_a_resumed_curriculum_drops_the_phase_switches_past_its_checkpoint(tmp_path):
+    from parking.curriculum import Curriculum
+    from toolkit.experiments.parking import resume_curriculum
+
+    (tmp_path / "checkpoints").mkdir()
+    (tmp_path / "checkpoints" / "ppo_3000_steps.zip").write_bytes(b"")  # found by its name, not loaded
+    state = tmp_path / "curriculum.json"
+    switches = [{"from_phase": 1, "to_phase": 2, "episodes_in_phase": 100, "success_rate": 0.96, "timesteps": 1000},
+                {"from_phase": 2, "to_phase": 3, "episodes_in_phase": 300, "success_rate": 0.95, "timesteps": 5000}]
+    state.write_text(json.dumps({"phase": 3, "switches": switches}))
+    curriculum = Curriculum(phase=1)
+    resume_curriculum(curriculum, state, tmp_path)
+    assert curriculum.phase == 2 and [s.timesteps for s in curriculum.history] == [1000]

@@ -25,7 +25,7 @@ import pandas as pd
 
 import parking
 from parking.config import ParkingEnvConfig
-from parking.curriculum import Curriculum, CurriculumCallback
+from parking.curriculum import Curriculum, CurriculumCallback, PhaseSwitch
 from parking.env import ASSIST_HOLD_INPUTS, REWARD_COMPONENTS
 from parking.metrics import ParkingEpisodeMetrics
 from toolkit.errors import ToolkitError
@@ -54,6 +54,7 @@ from toolkit.parallel import run_jobs
 from toolkit.runinfo import git_commit, write_metadata
 from toolkit.training import PPOConfig, train
 from toolkit.training.callbacks import EpisodeStatsCallback
+from toolkit.training.trainer import checkpoint_timesteps, latest_checkpoint
 
 LAYOUTS = ("perpendicular", "skewed", "parallel")
 DEFAULT_TIMESTEPS = 10_000_000  # issue target: >= 97% on perpendicular within 10M steps (thesis: ~60M)
@@ -238,10 +239,10 @@ def _train_seed(run: ParkingRun, seed: int, commit: str) -> dict[str, Any]:
         return done
     use_curriculum = run.curriculum and run.from_model is None
     state_file = seed_dir / "curriculum.json"
-    start_phase = 1 if use_curriculum else 3
+    curriculum = Curriculum(phase=1 if use_curriculum else 3)
     if use_curriculum and run.resume and state_file.is_file():
-        start_phase = json.loads(state_file.read_text())["phase"]
-    curriculum = Curriculum(phase=start_phase)
+        resume_curriculum(curriculum, state_file, seed_dir)
+    start_phase = curriculum.phase
     callbacks = [CurriculumLog(curriculum, state_file)] if use_curriculum else []
     env_kwargs = {"phase": start_phase, "observation_mode": run.observation_mode, "overrides": run.env_overrides}
     result = train(
@@ -264,6 +265,17 @@ def _train_seed(run: ParkingRun, seed: int, commit: str) -> dict[str, Any]:
         "final_phase": curriculum.phase,
     }
     return record_training(seed_dir, info, commit)
+
+
+def resume_curriculum(curriculum: Curriculum, state_file: Path, seed_dir: Path) -> None:
+    """Put ``curriculum`` back where the checkpoint a ``--resume`` continues from left it: the switches up to
+    its step (the ones after it were made in the discarded segment, which is trained again)."""
+    checkpoint = latest_checkpoint(seed_dir)
+    steps = checkpoint_timesteps(checkpoint) if checkpoint is not None else 0
+    switches = [PhaseSwitch(**s) for s in json.loads(state_file.read_text())["switches"]]
+    kept = [s for s in switches if s.timesteps is not None and s.timesteps <= steps]
+    curriculum.history.extend(kept)
+    curriculum.phase = kept[-1].to_phase if kept else curriculum.phase
 
 
 class CurriculumLog(CurriculumCallback):

@@ -135,6 +135,12 @@ def latest_checkpoint(out_dir: Path) -> Path | None:
     return model if model.is_file() else None
 
 
+def checkpoint_timesteps(path: Path) -> int:
+    """The step a checkpoint was saved at: from its name, else (a final ``model.zip``) from the model."""
+    match = _CHECKPOINT.search(path.name)
+    return int(match.group(1)) if match else load_model(path).num_timesteps
+
+
 def train(
     env_id: str,
     env_kwargs: dict[str, Any],
