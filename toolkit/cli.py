@@ -138,7 +138,6 @@ def build_parser() -> argparse.ArgumentParser:
                     help="phase 2 ends once the victim collides in at most this share of its last --stop-window "
                     "episodes (negative: off)")
     ah.add_argument("--stop-window", type=int, default=200, metavar="N", help="episodes the stop rules look at")
-    ah.add_argument("--n-adversaries", type=int, default=1, metavar="N", help="adversary cars in the scene")
     ah.add_argument("--reattack", action="store_true",
                     help="also train a fresh adversary against the hardened victim with phase 1's budget and "
                     "evaluate it (the re-attack column)")
@@ -306,7 +305,7 @@ def _adversarial_highway(args: argparse.Namespace) -> int:
                    if args.victim_stop >= 0 else None)
     run = AdversarialHighwayRun(
         victim=args.victim, seeds=tuple(args.seed), cycles=args.cycles,
-        victim_config=_read_json(args.config) if args.config else {}, n_adversaries=args.n_adversaries,
+        victim_config=_read_json(args.config) if args.config else {},
         adversary_timesteps=args.adversary_timesteps, victim_timesteps=args.victim_timesteps,
         adversary_stop=adversary_stop, victim_stop=victim_stop, reattack=args.reattack,
         ppo=PPOConfig().with_overrides(_read_json(args.ppo)) if args.ppo else PPOConfig(),

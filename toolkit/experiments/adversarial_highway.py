@@ -73,7 +73,6 @@ class AdversarialHighwayRun:
     seeds: tuple[int, ...] = (0,)
     cycles: int = 1
     victim_config: dict[str, Any] = field(default_factory=dict)  # V's env overrides (as `toolkit highway --config`)
-    n_adversaries: int = 1
     adversary_timesteps: int = ADVERSARY_TIMESTEPS
     victim_timesteps: int = VICTIM_TIMESTEPS
     adversary_stop: StopRule | None = ADVERSARY_STOP
@@ -102,7 +101,7 @@ class AdversarialHighwayRun:
 
     @property
     def scene_overrides(self) -> dict[str, Any]:
-        return {"base": self.victim_config, "n_adversaries": self.n_adversaries}
+        return {"base": self.victim_config}  # one adversary: the scene takes two, the cycle trains one
 
     @property
     def alone_config(self) -> dict[str, Any]:
