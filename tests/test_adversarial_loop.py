@@ -7,6 +7,7 @@ import shutil
 from dataclasses import replace
 from pathlib import Path
 
+import pandas as pd
 import pytest
 import torch
 
@@ -102,3 +103,24 @@ def test_the_cli_refuses_a_victim_of_the_other_env(tmp_path, capsys):
                  str(tmp_path / "adv")]) == 2
     err = capsys.readouterr().err.strip()
     assert "does not fit this environment" in err and len(err.splitlines()) == 1
+
+
+def test_the_cli_runs_a_tiny_table_5_1_and_its_report(tmp_path, capsys):
+    out = tmp_path / "adv"
+    args = ["adversarial", "highway", "--victim", str(VICTIM), "--adversary-timesteps", "256", "--victim-timesteps",
+            "256", "--ppo", '{"rollout_steps": 256, "batch_size": 128, "n_epochs": 1}', "--eval-episodes", "2",
+            "--n-envs", "1", "--no-progress"]
+    assert main([*args, "--out", str(out)]) == 0
+    table = (out / "table.md").read_text()
+    for row in ("| Baseline |", "| Baseline vs A |", "| Re-trained vs A |", "| Re-trained |", "A hit an NPV"):
+        assert row in table
+    assert "2 episodes per seed × 1 seed" in table
+    rows = pd.read_csv(out / "seed0" / "eval" / "baseline-vs-a" / "chunk000" / "episodes.csv")
+    assert len(rows) == 2 and {"adversary_cut_ins", "adversary_time_ahead_s"} <= set(rows.columns)
+    assert json.loads((out / "run.json").read_text())["settings"]["adversary_timesteps"] == 256
+    capsys.readouterr()
+    assert main([*args, "--victim-timesteps", "512", "--out", str(out)]) == 2  # the last value wins
+    assert "victim_timesteps: 256 -> 512" in capsys.readouterr().err
+    assert main(["report", "adversarial", "--results", str(out), "--out", str(tmp_path / "report")]) == 0
+    assert (tmp_path / "report" / "avoidability.md").is_file()
+    assert (tmp_path / "report" / "figures" / "space_time_seed1000000.png").stat().st_size > 0

@@ -160,7 +160,9 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--out", type=Path, metavar="PATH", help="output file (default RUN/export/episodes.<format>)")
 
     rp = sub.add_parser("report", help="assemble the thesis tables and figures from finished run folders")
-    rp.add_argument("experiment", choices=["highway", "parking"], help="which chapter's runs to assemble")
+    rp.add_argument("experiment", choices=["highway", "parking", "adversarial"],
+                    help="which chapter's runs to assemble (adversarial: one adversarial highway run folder's "
+                    "avoidability of collisions and episode figures)")
     rp.add_argument("--results", type=Path, metavar="DIR",
                     help="folder holding the run folders (default results/<experiment>)")
     rp.add_argument("--out", type=Path, metavar="DIR", help="where to write (default <results>/report)")
@@ -231,11 +233,14 @@ def _dispatch(args: argparse.Namespace) -> int:
         print(shared_failures(args.runs, args.layout))
         return 0
     if args.command == "report":
+        from toolkit.experiments.adversarial_highway import build_adversarial_report
         from toolkit.experiments.highway_report import build_highway_report
         from toolkit.experiments.parking_report import build_parking_report
 
-        build = build_highway_report if args.experiment == "highway" else build_parking_report
-        results = args.results or Path("results") / args.experiment
+        build = {"highway": build_highway_report, "parking": build_parking_report,
+                 "adversarial": build_adversarial_report}[args.experiment]
+        default = {"adversarial": Path("results") / "adversarial" / "table_5_1"}
+        results = args.results or default.get(args.experiment, Path("results") / args.experiment)
         for path in build(results, args.out or results / "report"):
             print(path)
         return 0

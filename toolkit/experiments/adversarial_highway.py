@@ -17,6 +17,7 @@ Run folder::
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -253,3 +254,70 @@ def _evaluate_chunk(run: AdversarialHighwayRun, seed: int, column: str, model: s
 
 def _slug(column: str) -> str:
     return column.lower().replace(" ", "-")
+
+
+def build_adversarial_report(results: Path, out: Path) -> list[Path]:
+    """From a finished run folder (working or compacted): the avoidability of V's collisions in each column with
+    an adversary (``avoidability.csv``, ``avoidability.md``) and the figures of one adversarial episode (the
+    first evaluated "Baseline vs A" episode in which V collides, of the first seed)."""
+    from toolkit.experiments.common import collect_episodes
+    from toolkit.highway.adversarial.avoidability import avoidability, avoidable_share
+    from toolkit.highway.adversarial.figures import episode_figures
+    run_file = results / "run.json"
+    if not run_file.is_file():
+        raise ToolkitError(f"no run.json in {results}: not an adversarial highway run folder")
+    meta = json.loads(run_file.read_text())
+    if meta.get("experiment") != "adversarial-highway":
+        raise ToolkitError(f"{results} is not an adversarial highway run (experiment {meta.get('experiment')!r})")
+    scene = meta["settings"]["scene"]
+    # the resolved scene's V env as overrides; its SUMO files are the toolkit's own (stored repository-relative)
+    overrides = {"base": {k: v for k, v in scene["base"].items() if k not in ("net_file", "additional_files")}}
+    episodes = collect_episodes(results, "seed*/eval/*/chunk*")
+    n_episodes = int(episodes.groupby(["training_seed", "victim"]).size().min())
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for seed_dir in sorted(results.glob("seed*")):
+        seed = int(seed_dir.name[4:])
+        models = phase_files(seed_dir)
+        for column, (victim, adversary) in models.items():
+            if adversary is None:
+                continue
+            frame = avoidability(victim, adversary, n_episodes, base_seed=int(episodes["seed"].min()),
+                                 config=overrides)
+            rows.append(frame.assign(victim_column=column, training_seed=seed))
+    checks = pd.concat(rows, ignore_index=True) if rows else pd.DataFrame()
+    written = [out / "avoidability.csv"]
+    checks.to_csv(written[0], index=False)
+    lines = [f"Avoidability of V's collisions ({n_episodes} episodes per column and seed; a collision is avoidable "
+             "if one of V's three maneuvers, held from the decision 3 s before, avoids it).", "",
+             "| column | seed | V collisions | avoidable | share |", "|---|---|---|---|---|"]
+    for (column, seed), group in checks.groupby(["victim_column", "training_seed"], sort=False):
+        lines.append(f"| {column} | {seed} | {len(group)} | {int(group['avoidable'].sum())} | "
+                     f"{avoidable_share(group):.2f} |")
+    (out / "avoidability.md").write_text("\n".join(lines) + "\n")
+    written.append(out / "avoidability.md")
+    first = sorted(results.glob("seed*"))[0]
+    victim, adversary = phase_files(first)["Baseline vs A"]
+    hits = episodes[(episodes["victim"] == "Baseline vs A") & episodes["collided"].astype(bool)
+                    & (episodes["training_seed"] == int(first.name[4:]))]
+    seed = int(hits["seed"].min()) if len(hits) else int(episodes["seed"].min())
+    figures = episode_figures(victim, adversary, out / "figures", seed=seed, config=overrides)
+    return [*written, figures.diagram, figures.gif]
+
+
+def phase_files(seed_dir: Path) -> dict[str, tuple[Path, Path | None]]:
+    """A seed's Table 5.1 columns as (victim model, adversary model) from its phase folders (paths found where
+    the folder is now, so a run moved under results/ still works)."""
+    cycles = sorted(seed_dir.glob("cycle*"), key=lambda p: int(p.name[5:]))
+    if not cycles:
+        raise ToolkitError(f"{seed_dir} holds no cycle folders")
+    first_victim = json.loads((cycles[0] / "victim" / "phase.json").read_text())
+    victim0 = Path(first_victim["from_model"])
+    adversary1, final = cycles[0] / "adversary" / "model.zip", cycles[-1] / "victim" / "model.zip"
+    columns: dict[str, tuple[Path, Path | None]] = {
+        "Baseline": (victim0, None), "Baseline vs A": (victim0, adversary1),
+        "Re-trained vs A": (final, adversary1), "Re-trained": (final, None),
+    }
+    if (seed_dir / "reattack" / "model.zip").is_file():
+        columns["Re-trained vs re-attack"] = (final, seed_dir / "reattack" / "model.zip")
+    return columns
