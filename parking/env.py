@@ -165,8 +165,10 @@ class ParkingEnv(gym.Env):
         """Start an episode (§4.2.1 / §4.3.1 spawning).
 
         ``options`` (all optional, for scripted tests and evaluation): ``target_index``, ``n_npvs``,
-        ``npv_slots`` (explicit list), ``ego_pose`` (x, y, yaw) and ``ego_speed``. With ``replay`` on, an
-        unseeded reset may replay a failed episode's seed (``parking.replay``).
+        ``npv_slots`` (explicit list), ``ego_pose`` (x, y, yaw), ``ego_speed`` and ``target_reversed`` (the
+        target's alignment turned by 180°: parked facing out of the slot; with ``rules.heading_symmetric_slot``
+        both alignments count alike). With ``replay`` on, an unseeded reset may replay a failed episode's seed
+        (``parking.replay``).
         """
         if self.replay is not None and not options:
             seed = self.replay.episode_seed(seed)
@@ -215,6 +217,8 @@ class ParkingEnv(gym.Env):
         t = self.geometry.slots[sc.target_index]
         self.target = t
         self._tx, self._ty, self._tyaw = t.cx, t.cy, t.yaw
+        if options.get("target_reversed"):
+            self._tyaw = wrap_angle(t.yaw + math.pi)
         self._tc, self._ts = math.cos(t.yaw), math.sin(t.yaw)
         rw = cfg.reward
         self._guide = None
