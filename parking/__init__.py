@@ -1,8 +1,9 @@
 """Low-speed parking on a pymunk rigid-body simulator (thesis ch. 4.2-4.3).
 
 Importing the package registers the Gymnasium ids ``parking/Perpendicular-v0``, ``parking/Skewed-v0`` and
-``parking/Parallel-v0``. ``gymnasium.make(id)`` gives the thesis's evaluation conditions (final curriculum
-phase: NPVs present, collisions terminal); pass ``phase=1`` / ``phase=2`` or a ``config`` for training.
+``parking/Parallel-v0`` (and §5.2's ``parking/AdversarialPerpendicular-v0``, ``parking.adversarial``).
+``gymnasium.make(id)`` gives the thesis's evaluation conditions (final curriculum phase: NPVs present,
+collisions terminal); pass ``phase=1`` / ``phase=2`` or a ``config`` for training.
 """
 
 from __future__ import annotations
@@ -35,6 +36,9 @@ ENV_IDS: dict[str, str] = {
     "skewed": "parking/Skewed-v0",
     "parallel": "parking/Parallel-v0",
 }
+# §5.2's single-agent views of the two-car perpendicular scene (kwargs: learner, frozen, config; see
+# parking.adversarial.view.make_view): RAFT's victim and adversary.
+ADVERSARIAL_ENV_ID = "parking/AdversarialPerpendicular-v0"
 
 
 def _register() -> None:
@@ -42,6 +46,8 @@ def _register() -> None:
         if env_id not in gym.registry:
             # No max_episode_steps here: the env truncates itself at SimConfig.max_episode_steps (240).
             gym.register(id=env_id, entry_point="parking.env:ParkingEnv", kwargs={"layout": layout})
+    if ADVERSARIAL_ENV_ID not in gym.registry:
+        gym.register(id=ADVERSARIAL_ENV_ID, entry_point="parking.adversarial.view:make_view")
 
 
 _register()
@@ -77,6 +83,7 @@ def env_fn(layout_or_id: str, **kwargs: Any) -> Callable[[], gym.Env]:
 
 
 __all__ = [
+    "ADVERSARIAL_ENV_ID",
     "ENV_IDS",
     "LAYOUT_NAMES",
     "THESIS_PHASES",

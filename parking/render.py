@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -50,8 +50,13 @@ def _unwrap(env: Any) -> ParkingEnv:
 
 
 def render_frame(env: Any, px_per_m: float | None = None, show_lidar: bool = True,
-                 show_trajectory: bool = True) -> np.ndarray:
-    """RGB array (H, W, 3) uint8 of the current state; longest side ~600 px unless ``px_per_m`` is given."""
+                 show_trajectory: bool = True,
+                 overlays: Sequence[tuple[tuple[int, int, int], np.ndarray, int]] = ()) -> np.ndarray:
+    """RGB array (H, W, 3) uint8 of the current state; longest side ~600 px unless ``px_per_m`` is given.
+
+    ``overlays``: more polygons ``(rgb, corners (K, 2) in metres, line width in px; 0 = filled)``, drawn over
+    the parked cars and under the ego (e.g. a second car and a region, ``parking.adversarial``).
+    """
     pg = _pygame()
     e = _unwrap(env)
     g = e.geometry
@@ -74,6 +79,8 @@ def render_frame(env: Any, px_per_m: float | None = None, show_lidar: bool = Tru
         pg.draw.polygon(surf, _COLORS["target"], to_px(e.target.corners), width=max(2, int(scale / 6)))
         for poly in e.npv_polygons:
             pg.draw.polygon(surf, _COLORS["npv"], to_px(poly))
+        for color, poly, width in overlays:
+            pg.draw.polygon(surf, color, to_px(poly), width=width)
         if show_trajectory and len(e.trajectory) > 1:
             pts = to_px(np.array([(p[0], p[1]) for p in e.trajectory]))
             for i in range(1, len(pts)):
