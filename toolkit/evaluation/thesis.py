@@ -132,3 +132,83 @@ TABLE_5_1 = ThesisTable(
 )
 
 THESIS_TABLES: dict[str, ThesisTable] = {t.number: t for t in (TABLE_3_1, TABLE_3_4, TABLE_3_5, TABLE_5_1)}
+
+# §5.2.2, RAFT for self-parking. Tables 5.2 and 5.3: the victim's success rate [%], alignment deviation A_err [°]
+# (our final_alignment_error_deg) and reverse changes N_rev (our gear_changes), per episode. Table 5.2 is V in its
+# static ODD (0-2 parked cars, no adversary) before and after re-training against each adversary; Table 5.3 is V
+# against each adversary ("Base ODD" repeats Table 5.2's first row).
+PARKING_VICTIM_COLUMNS: tuple[Column, ...] = (
+    Column("success_pct", "Success rate [%]", 2),
+    Column("final_alignment_error_deg", "A_err [°]", 2),
+    Column("gear_changes", "N_rev", 2),
+)
+_PARKING_VICTIM_METRICS = tuple(c.metric for c in PARKING_VICTIM_COLUMNS)
+TABLE_5_2 = ThesisTable(
+    number="5.2",
+    caption="Evaluation of the AP agent in the ODD environment, pre/post adversarial re-training, per episode.",
+    row_header="Agent",
+    columns=PARKING_VICTIM_COLUMNS,
+    rows={
+        label: dict(zip(_PARKING_VICTIM_METRICS, values, strict=True))
+        for label, values in {
+            "Unity Baseline Ch. 4.1": (96.98, 4.12, 3.21),
+            "Baseline": (93.36, 5.62, 3.19),
+            "Regularized": (97.15, 3.24, 1.83),
+        }.items()
+    },
+)
+TABLE_5_3 = ThesisTable(
+    number="5.3",
+    caption="Evaluation of the victim (V) in the adversarial environment.",
+    row_header="Environment",
+    columns=PARKING_VICTIM_COLUMNS,
+    rows={
+        label: dict(zip(_PARKING_VICTIM_METRICS, values, strict=True))
+        for label, values in {
+            "Base ODD": (96.98, 4.12, 3.21),
+            "Baseline Adversarial": (9.21, 41.21, 6.34),
+            "Proposed Adversarial": (31.43, 39.67, 4.47),
+        }.items()
+    },
+)
+# Tables 5.4 and 5.5: the adversary per episode: C_all total collisions, C_E collisions with E (parked cars) or
+# walls, CR_V collisions with V [% of episodes], T_block time steps of A in Ar_T.
+ADVERSARY_COLUMNS: tuple[Column, ...] = (
+    Column("adversary_collisions", "C_all", 2),
+    Column("adversary_collisions_environment", "C_E", 2),
+    Column("adversary_hit_victim_pct", "CR_V [%]", 2),
+    Column("adversary_steps_in_region", "T_block", 2),
+)
+_ADVERSARY_METRICS = tuple(c.metric for c in ADVERSARY_COLUMNS)
+TABLE_5_4 = ThesisTable(
+    number="5.4",
+    caption="Evaluation of the adversary models against V pre/post regularization, per episode.",
+    row_header="Adversarial Model",
+    columns=ADVERSARY_COLUMNS,
+    rows={
+        label: dict(zip(_ADVERSARY_METRICS, values, strict=True))
+        for label, values in {
+            "Baseline (-R_V)": (2.44, 1.82, 82.23, 11.87),
+            "-R_V + R_s": (4.52, 4.34, 44.02, 1.05),
+            "-R_V + R_r": (0.02, 0.02, 1.76, 8.08),
+            "Proposed (-R_V + R_rs)": (0.98, 0.34, 59.44, 1.43),
+        }.items()
+    },
+)
+TABLE_5_5 = ThesisTable(
+    number="5.5",
+    caption="Sensitivity analysis on weight ω (Eq. 5.3).",
+    row_header="ω",
+    columns=ADVERSARY_COLUMNS,
+    rows={
+        label: dict(zip(_ADVERSARY_METRICS, values, strict=True))
+        for label, values in {
+            "0.5": (1.13, 1.02, 61.21, 2.13),
+            "1": (0.98, 0.34, 59.44, 1.43),
+            "1.5": (0.99, 0.35, 59.64, 1.52),
+            "2": (0.08, 0.01, 1.03, 0.12),
+            "3": (0.02, 0.01, 0.52, 0.01),
+        }.items()
+    },
+)
+THESIS_TABLES.update({t.number: t for t in (TABLE_5_2, TABLE_5_3, TABLE_5_4, TABLE_5_5)})
