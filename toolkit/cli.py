@@ -154,6 +154,49 @@ def build_parser() -> argparse.ArgumentParser:
     ah.add_argument("--no-progress", action="store_true", help="no progress bar on a terminal")
     ah.add_argument("--ray", action="store_true", help="run the seeds and evaluation chunks as Ray tasks")
 
+    ap = scenes.add_parser(
+        "parking", formatter_class=_Help, help="RAFT for self-parking on pymunk (§5.2, Tables 5.2-5.5)",
+        description="Train an adversary car (reward variant --reward) against a frozen perpendicular parking "
+        "victim, fine-tune the victim against the frozen adversary until it parks in --victim-stop of its "
+        "episodes, repeat --cycles times, and evaluate the victim before and after, alone in its static ODD "
+        "(Table 5.2) and against the adversary (Tables 5.3-5.5), with its brake assist on and off.",
+    )
+    ap.add_argument("--victim", type=Path, required=True, metavar="PATH",
+                    help="the victim's trained model ('{seed}' in PATH: one victim per --seed), e.g. the committed "
+                    "results/parking/perpendicular-finetuned-egoframe-64x64-10kmh-terminal-lidar10-path-assist-steer-"
+                    "penalty-ent02-std1-6M-dense-anneal-seed2/seed2/model.zip")
+    ap.add_argument("--config", metavar="JSON", help="the victim's env overrides (dotted keys, as for `toolkit "
+                    "parking`, with \"obs.mode\"), a JSON file or inline; default: the committed victim's settings")
+    ap.add_argument("--reward", default="raft", choices=["baseline", "raft", "region", "collision"],
+                    help="the adversary's reward: -R_V, RAFT's -R_V + ω(R_r + R_s), or the ablations -R_V + ωR_s "
+                    "(region) and -R_V + ωR_r (collision)")
+    ap.add_argument("--omega", type=float, default=1.0, metavar="W", help="ω of Eq. 5.3")
+    ap.add_argument("--cycles", type=int, default=1, metavar="N", help="attack-then-harden cycles")
+    ap.add_argument("--adversary-timesteps", type=int, default=2_000_000, metavar="N",
+                    help="phase 1's step budget per cycle")
+    ap.add_argument("--victim-timesteps", type=int, default=2_000_000, metavar="N",
+                    help="phase 2's step budget per cycle")
+    ap.add_argument("--victim-stop", type=float, default=0.70, metavar="RATE",
+                    help="phase 2 ends once the victim parks in this share of its last --stop-window episodes "
+                    "(negative: off)")
+    ap.add_argument("--stop-window", type=int, default=200, metavar="N", help="episodes the stop rule looks at")
+    ap.add_argument("--seed", type=int, nargs="+", default=[0], metavar="N", help="training seed(s)")
+    ap.add_argument("--n-envs", type=int, default=8, metavar="N", help="envs per training (in one process)")
+    ap.add_argument("--eval-episodes", type=int, default=2000, metavar="N",
+                    help="episodes per column, assist mode and seed against the adversary")
+    ap.add_argument("--static-episodes", type=int, default=10_000, metavar="N",
+                    help="episodes per column, assist mode and seed in the static ODD (Table 5.2)")
+    ap.add_argument("--eval-seed", type=int, default=1_000_000, metavar="N", help="seed of the first episode")
+    ap.add_argument("--ppo", metavar="JSON", help="PPO overrides for both agents (a JSON file or inline)")
+    ap.add_argument("--out", type=Path, metavar="DIR",
+                    help="run folder (default: runs/adversarial/parking/<reward>[-omega<W>])")
+    ap.add_argument("--resume", action="store_true", help="continue an interrupted run in --out")
+    ap.add_argument("--force", action="store_true", help="discard what --out holds when its settings differ")
+    ap.add_argument("--keep-checkpoints", type=int, default=2, metavar="K",
+                    help="checkpoints kept per phase: the last K and the best")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bar on a terminal")
+    ap.add_argument("--ray", action="store_true", help="run the seeds and evaluation chunks as Ray tasks")
+
     ex = sub.add_parser("export", help="export a run's per-episode table as CSV or parquet")
     ex.add_argument("run", type=Path, metavar="RUN", help="run folder (or one of its seed/chunk folders)")
     ex.add_argument("--format", default="csv", help="csv or parquet (default csv)")
@@ -210,7 +253,7 @@ def _dispatch(args: argparse.Namespace) -> int:
     if args.command == "parking":
         return _parking(args)
     if args.command == "adversarial":
-        return _adversarial_highway(args)
+        return _adversarial_parking(args) if args.scene == "parking" else _adversarial_highway(args)
     if args.command == "export":
         from toolkit.evaluation import export_run
 
@@ -319,6 +362,34 @@ def _adversarial_highway(args: argparse.Namespace) -> int:
         keep_checkpoints=args.keep_checkpoints,
     )
     run_adversarial_highway(run)
+    _print_run(run.out_dir)
+    return 0
+
+
+def _adversarial_parking(args: argparse.Namespace) -> int:
+    from toolkit.adversarial.loop import StopRule
+    from toolkit.experiments.adversarial_parking import (
+        ADVERSARY_PPO,
+        VICTIM_PPO,
+        VICTIM_RECIPE,
+        AdversarialParkingRun,
+        run_adversarial_parking,
+    )
+
+    if args.stop_window < 1:
+        raise ToolkitError(f"--stop-window must be at least 1, got {args.stop_window}")
+    victim_stop = StopRule("is_success", args.victim_stop, args.stop_window) if args.victim_stop >= 0 else None
+    ppo = _read_json(args.ppo) if args.ppo else {}
+    run = AdversarialParkingRun(
+        victim=args.victim, seeds=tuple(args.seed), cycles=args.cycles, reward=args.reward, omega=args.omega,
+        victim_config=_read_json(args.config) if args.config else dict(VICTIM_RECIPE),
+        adversary_timesteps=args.adversary_timesteps, victim_timesteps=args.victim_timesteps,
+        victim_stop=victim_stop, adversary_ppo=ADVERSARY_PPO.with_overrides(ppo),
+        victim_ppo=VICTIM_PPO.with_overrides(ppo), n_envs=args.n_envs, eval_episodes=args.eval_episodes,
+        static_episodes=args.static_episodes, eval_seed=args.eval_seed, out=args.out, resume=args.resume,
+        force=args.force, progress=not args.no_progress, ray=args.ray, keep_checkpoints=args.keep_checkpoints,
+    )
+    run_adversarial_parking(run)
     _print_run(run.out_dir)
     return 0
 
