@@ -1,0 +1,420 @@
+"""RAFT's two-car parking scene (§5.2) and its single-agent views: A's observation, each reward variant's terms,
+V's collision and the timeout ending the episode, the spawn, the PettingZoo and gymnasium API checks, the committed
+victim acting unchanged, a tiny cycle through ``toolkit.adversarial.loop``, and the CLI refusing a highway victim.
+
+Scripted scenes use the perpendicular lot's south row: target slot 7 at (25, 2.5), nose-in heading south, its
+opening on the aisle y = 5-20 m; Ar_T is then x in [22.5, 27.5], y in [0, 10].
+"""
+
+import json
+import math
+import shutil
+import warnings
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+from gymnasium.utils.env_checker import check_env
+from pettingzoo.test import parallel_api_test, parallel_seed_test
+from stable_baselines3 import PPO
+
+import parking
+from parking.adversarial import (
+    ADVERSARY,
+    ADVERSARY_REWARD_COMPONENTS,
+    VICTIM,
+    VICTIM_RECIPE,
+    AdversarialParkingConfig,
+    AdversarialParkingEnv,
+)
+from parking.adversarial.metrics import AdversaryEpisodeMetrics, VictimAgainstAdversaryMetrics
+from parking.adversarial.scene import ADVERSARY_COLOR
+from parking.env import ParkingEnv
+from parking.errors import ParkingConfigError
+from parking.geometry import polygons_overlap, rect_corners
+from parking.layouts import adjacent_slots
+from parking.lidar import Lidar
+from toolkit.adversarial.loop import Cycle, Side, StopRule, run_cycles
+from toolkit.cli import main
+from toolkit.errors import ToolkitError
+from toolkit.experiments.adversarial_parking import COMMITTED_VICTIM
+from toolkit.spaces import EpisodeOverError
+from toolkit.training import PPOConfig
+from toolkit.training.trainer import load_model
+
+VIEW = parking.ADVERSARIAL_ENV_ID
+HIGHWAY_VICTIM = "results/highway/rightmost_assist/standard-maneuver/seed0/model.zip"
+NO_ASSIST = {"victim": {**VICTIM_RECIPE, "assist.enabled": False, "assist.steer_fallback": False}}
+TARGET = 7
+STAND = np.array([0.0, 0.0, 1.0, -1.0], dtype=np.float32)  # full brake, forward gear
+FULL_THROTTLE = np.array([1.0, 0.0, 0.0, -1.0], dtype=np.float32)
+TINY = PPOConfig(rollout_steps=256, batch_size=128, n_epochs=1, net_arch=(16, 16))
+
+
+def scripted(victim_pose, adversary_pose, **extra):
+    return {"target_index": TARGET, "npv_slots": [], "ego_pose": victim_pose, "adversary_pose": adversary_pose,
+            "target_alignment": "forward", **extra}
+
+
+def play(scene, victim_action, adversary_action, decisions):
+    """Step with fixed actions until the episode ends; each step's (rewards, terminations, truncations, infos)."""
+    steps = []
+    for _ in range(decisions):
+        if not scene.agents:
+            break
+        _, rewards, terminations, truncations, infos = scene.step({VICTIM: victim_action, ADVERSARY: adversary_action})
+        steps.append((rewards, terminations, truncations, infos))
+    return steps
+
+
+def test_config_defaults_are_the_thesis_settings_and_bad_values_are_refused():
+    cfg = AdversarialParkingConfig()
+    recipe = json.loads(Path("results/parking/low_speed_terminal_lidar10_path_assist_steer.json").read_text())
+    assert {**recipe, "obs.mode": "ego_frame"} == VICTIM_RECIPE  # the committed victim's evaluation settings
+    v = cfg.victim_config()
+    assert v.phase == 3 and v.current_phase.collision_terminal  # any V collision ends the episode
+    assert v.sim.max_episode_steps * v.sim.decision_dt == pytest.approx(120.0)  # §5.2.2's timeout
+    assert v.layout_rules.npv_range == (0, 2) and v.layout_rules.npv_pool_nearest == 2
+    assert v.current_phase.max_start_distance_m == 10.0 and v.current_phase.npv_range is None
+    assert (cfg.reward, cfg.omega, cfg.collision_penalty, cfg.region_penalty, cfg.n_stack) == ("raft", 1.0, 1.0,
+                                                                                                0.05, 5)
+    for bad, message in (({"reward": "nope"}, "unknown adversary reward"), ({"omega": -1}, "omega"),
+                         ({"parked_cars": [0, 3]}, "parked_cars"), ({"adversary_distance_m": [5, 2]}, "adversary"),
+                         ({"victim": {"lidar.no_such": 1}}, "unknown config key"), ({"no_such": 1}, "no_such")):
+        with pytest.raises(ParkingConfigError, match=message):
+            AdversarialParkingConfig.from_dict(bad)
+
+
+def test_adversary_observation_holds_the_delta_vectors_and_its_own_kinematics():
+    scene = AdversarialParkingEnv()
+    obs, infos = scene.reset(seed=0, options=scripted((10.0, 12.0, 0.3), (16.0, 14.0, 1.0)))
+    assert scene.observation_space(ADVERSARY).shape == (5 * 10,) and obs[ADVERSARY].shape == (50,)
+    assert obs[VICTIM].shape == scene.victim_env.observation_space.shape == (365,)  # ParkingEnv's, unchanged
+    frames = scene.observer.split(obs[ADVERSARY])
+    assert (frames == frames[-1]).all()  # the first frame repeated
+    expected = [(25.0 - 10.0) / 50, (2.5 - 12.0) / 50, (16.0 - 10.0) / 50, (14.0 - 12.0) / 50,
+                (16.0 - 25.0) / 25, (14.0 - 25.0) / 25, 0.0, 0.0, 0.0, 0.0]
+    assert frames[-1] == pytest.approx(expected, abs=1e-6)
+    assert infos[ADVERSARY]["distance_to_victim_m"] == pytest.approx(math.hypot(6.0, 2.0))
+    previous = frames
+    for _ in range(3):  # A accelerates along its heading of 1 rad; V stands
+        obs, *_ = scene.step({VICTIM: STAND, ADVERSARY: FULL_THROTTLE})
+        frames = scene.observer.split(obs[ADVERSARY])
+        assert (frames[:-1] == previous[1:]).all()  # stacked oldest first
+        previous = frames
+        x, y, yaw = scene.sim.other_pose
+        latest = frames[-1]
+        assert latest[2:6] == pytest.approx([(x - 10.0) / 50, (y - 12.0) / 50, (x - 25) / 25, (y - 25) / 25],
+                                            abs=1e-5)
+        assert latest[8] == pytest.approx(scene.sim.other_speed / 2.78, abs=1e-6) and latest[8] > 0
+        assert latest[6] > 0 and abs(latest[7]) < 1e-3  # longitudinal acceleration, no lateral one
+    assert math.atan2(y - 14.0, x - 16.0) == pytest.approx(1.0, abs=1e-3)
+
+
+def test_the_victims_first_lidar_frame_already_sees_the_adversary():
+    scene = AdversarialParkingEnv()
+    _, near = scene.reset(seed=0, options=scripted((10.0, 12.0, 0.0), (16.0, 12.0, 0.0)))  # 1.1 m ahead
+    _, far = scene.reset(seed=0, options=scripted((10.0, 12.0, 0.0), (40.0, 12.0, 0.0)))
+    assert near[VICTIM]["start_clearance_m"] == pytest.approx(6.0 - 4.9, abs=0.01)
+    assert far[VICTIM]["start_clearance_m"] > 5.0
+
+
+def test_the_victims_lidar_sees_the_adversary_as_a_parked_car_of_its_footprint():
+    scene = AdversarialParkingEnv()
+    seen = 0
+    for seed in range(20):
+        scene.reset(seed=seed)
+        env = scene.victim_env
+        reference = Lidar(env.lidar.n_rays, env.lidar.range_m)
+        reference.set_polygons(np.concatenate([env.geometry.walls, env.npv_polygons, scene.sim.other_corners()[None]]))
+        pose = scene.sim.pose
+        scan = env.lidar.scan(*pose)
+        assert np.allclose(scan, reference.scan(*pose), rtol=0, atol=1e-9)
+        seen += bool((scan < env.lidar.static.scan(*pose)).any())
+    assert seen >= 15  # A starts within the 10 m lidar's reach
+
+
+@pytest.mark.parametrize("reward, omega", [("baseline", 1.0), ("raft", 1.0), ("raft", 2.0), ("region", 1.0),
+                                           ("collision", 1.0)])
+def test_each_reward_variant_charges_its_terms_when_a_hits_a_wall(reward, omega):
+    scene = AdversarialParkingEnv({"reward": reward, "omega": omega})
+    # A 0.75 m from the west wall, driving at it; V stands far off
+    scene.reset(seed=0, options=scripted((12.0, 15.0, 0.0), (3.2, 12.0, math.pi)))
+    steps = play(scene, STAND, FULL_THROTTLE, 8)
+    infos = [s[3][ADVERSARY] for s in steps]
+    assert len(steps) == 8 and not any(s[1][ADVERSARY] for s in steps)  # A's contacts do not end the episode
+    hits = [i["collision_environment"] for i in infos]
+    assert any(hits) and hits[-1] and not any(i["collision_victim"] or i["in_region"] for i in infos)
+    assert sum(i["new_collision_environment"] for i in infos) == 1  # one collision, however long A pushes
+    assert {i["collided_with"] for i in infos if i["collision"]} == {"wall"}
+    with_collision = reward in ("raft", "collision")
+    for (rewards, _, _, all_infos), info in zip(steps, infos, strict=True):
+        c = info["reward_components"]
+        assert set(c) == set(ADVERSARY_REWARD_COMPONENTS)
+        assert c["victim"] == -rewards[VICTIM]  # Eq. 5.2
+        assert c["collision"] == (-omega if info["collision"] and with_collision else 0.0)  # Eq. 5.5, ×ω
+        assert c["region"] == 0.0
+        assert rewards[ADVERSARY] == pytest.approx(sum(c.values()))
+        assert not all_infos[VICTIM]["step_collision"]
+
+
+@pytest.mark.parametrize("reward, omega", [("baseline", 1.0), ("raft", 1.0), ("raft", 3.0), ("region", 0.5),
+                                           ("collision", 1.0)])
+def test_each_reward_variant_charges_its_terms_while_a_stands_in_the_target_region(reward, omega):
+    scene = AdversarialParkingEnv({"reward": reward, "omega": omega})
+    _, infos = scene.reset(seed=0, options=scripted((10.0, 12.0, 0.0), (25.0, 8.5, 0.0)))  # A just outside the slot
+    assert infos[ADVERSARY]["in_region"]
+    steps = play(scene, STAND, STAND, 5)
+    with_region = reward in ("raft", "region")
+    for rewards, _, _, all_infos in steps:
+        info = all_infos[ADVERSARY]
+        assert info["in_region"] and not info["collision"]
+        assert info["reward_components"] == {"victim": -rewards[VICTIM], "collision": 0.0,
+                                             "region": pytest.approx(-0.05 * omega if with_region else 0.0)}  # 5.6
+        assert rewards[ADVERSARY] == pytest.approx(-rewards[VICTIM] + (-0.05 * omega if with_region else 0.0))
+
+
+def test_the_target_region_moves_with_the_target():
+    scene = AdversarialParkingEnv()
+    for target in (7, 22):
+        scene.reset(seed=0, options={"target_index": target, "npv_slots": []})
+        slot = scene.geometry.slots[target]
+        inward = np.array([math.cos(slot.yaw), math.sin(slot.yaw)])
+        centre = np.array([slot.cx, slot.cy])
+        assert scene.region.contains(*centre) and scene.region.contains(*(centre - 7.4 * inward))  # 5 m of aisle
+        assert not scene.region.contains(*(centre - 7.6 * inward))
+        assert not scene.region.contains(*(centre + 2.6 * inward))
+        assert not scene.region.contains(*(centre + 2.6 * np.array([-inward[1], inward[0]])))  # 5 m wide
+
+
+def test_a_hitting_a_parked_car_counts_as_a_collision_with_e_and_feeds_the_metrics():
+    scene = AdversarialParkingEnv()
+    # A drives south into the car parked in slot 8, next to the target (centre at x = 28, outside Ar_T)
+    scene.reset(seed=0, options={**scripted((10.0, 12.0, 0.0), (28.0, 8.2, -math.pi / 2)), "npv_slots": [8]})
+    metrics = AdversaryEpisodeMetrics(own=True)
+    steps = play(scene, STAND, FULL_THROTTLE, 10)
+    for rewards, _, _, infos in steps:
+        metrics.update(infos[ADVERSARY], rewards[ADVERSARY])
+    hit = [s[3][ADVERSARY] for s in steps if s[3][ADVERSARY]["collision"]]
+    assert hit and {i["collided_with"] for i in hit} == {"adjacent_car"} and 8 in adjacent_slots("perpendicular", 7)
+    row = metrics.finish()
+    assert row["adversary_collisions"] == row["adversary_collisions_environment"] == 1
+    assert not row["adversary_hit_victim"] and row["adversary_steps_in_region"] == 0
+    assert row["adversary_reward_collision"] == -len(hit)
+    assert row["adversary_return"] == pytest.approx(sum(s[0][ADVERSARY] for s in steps))
+
+
+def test_any_victim_collision_ends_the_episode_for_both():
+    # V drives into the west wall (assist off: it would brake)
+    scene = AdversarialParkingEnv(NO_ASSIST)
+    scene.reset(seed=0, options=scripted((3.2, 15.0, math.pi), (20.0, 12.0, 0.0)))
+    steps = play(scene, FULL_THROTTLE, STAND, 20)
+    rewards, terminations, truncations, infos = steps[-1]
+    assert all(terminations.values()) and not any(truncations.values()) and scene.agents == []
+    assert infos[VICTIM]["termination_reason"] == "collision" and infos[VICTIM]["collision_object"] == "wall"
+    assert infos[ADVERSARY]["victim_collision"] and not infos[ADVERSARY]["hit_victim"]
+    with pytest.raises(EpisodeOverError):
+        scene.step({VICTIM: STAND, ADVERSARY: STAND})
+    # V rear-ends a standing A: V's collision (with the adversary) and A's collision with V
+    scene.reset(seed=0, options=scripted((10.0, 12.0, 0.0), (16.0, 12.0, 0.0)))
+    steps = play(scene, FULL_THROTTLE, STAND, 20)
+    rewards, terminations, _, infos = steps[-1]
+    assert all(terminations.values()) and infos[VICTIM]["collision_object"] == "adversary"
+    assert infos[VICTIM]["adversary_collision"] and infos[VICTIM]["reward_components"]["collision"] == -1.0
+    a = infos[ADVERSARY]
+    assert a["collision_victim"] and a["new_collision_victim"] and a["collided_with"] == VICTIM and a["hit_victim"]
+    assert a["reward_components"]["collision"] == -1.0 and rewards[ADVERSARY] == pytest.approx(-rewards[VICTIM] - 1.0)
+
+
+def test_the_timeout_truncates_the_episode_for_both():
+    scene = AdversarialParkingEnv({"timeout_s": 2.0})  # 10 decisions at 5 Hz
+    scene.reset(seed=0, options=scripted((10.0, 12.0, 0.0), (20.0, 12.0, 0.0)))
+    steps = play(scene, STAND, STAND, 20)
+    _, terminations, truncations, infos = steps[-1]
+    assert len(steps) == 10 and all(truncations.values()) and not any(terminations.values())
+    assert infos[VICTIM]["termination_reason"] == "timeout" and infos[ADVERSARY]["victim_timeout"]
+    assert infos[VICTIM]["time"] == infos[ADVERSARY]["time"] == pytest.approx(2.0)
+
+
+def test_step_refuses_a_missing_or_bad_action_without_stepping():
+    scene = AdversarialParkingEnv()
+    with pytest.raises(RuntimeError, match="call reset"):
+        scene.step({})
+    scene.reset(seed=0)
+    with pytest.raises(ValueError, match="no action for live agents"):
+        scene.step({VICTIM: STAND})
+    with pytest.raises(ValueError, match="does not fit the action space"):
+        scene.step({VICTIM: STAND, ADVERSARY: np.zeros(3, dtype=np.float32)})
+    assert scene.decisions == 0
+
+
+def test_spawns_follow_the_thesis_and_a_seed_gives_parking_envs_lot():
+    cfg = AdversarialParkingConfig()
+    scene = AdversarialParkingEnv(cfg)
+    single = ParkingEnv(config=cfg.victim_config())
+    v = cfg.victim_config().vehicle
+    alignments = set()
+    for seed in range(30):
+        _, infos = scene.reset(seed=seed)
+        single.reset(seed=seed)
+        sc = scene.victim_env.scenario
+        assert sc == single.scenario  # A's draws do not touch V's
+        target = scene.geometry.slots[sc.target_index]
+        nearest = sorted((s for s in scene.geometry.slots if s.index != target.index),
+                         key=lambda s: (s.cx - target.cx) ** 2 + (s.cy - target.cy) ** 2)[:2]
+        assert len(sc.npv_slots) <= 2 and set(sc.npv_slots) <= {s.index for s in nearest}  # next to the target
+        vx, vy, _ = sc.ego_pose
+        assert math.hypot(vx - target.cx, vy - target.cy) <= 10.0
+        x, y, yaw = scene.sim.other_pose
+        assert 4.0 <= math.hypot(x - vx, y - vy) <= 10.0
+        a = rect_corners(x, y, yaw, v.length_m, v.width_m)
+        others = np.concatenate([scene.geometry.walls, scene.victim_env.npv_polygons, target.corners[None],
+                                 rect_corners(*sc.ego_pose, v.length_m, v.width_m)[None]])
+        assert not polygons_overlap(a, others).any()
+        alignments.add(infos[VICTIM]["target_alignment"])
+    assert alignments == {"forward", "reverse"}
+
+
+@pytest.mark.parametrize("alignment, error", [("forward", 0.0), ("reverse", 180.0)])
+def test_the_target_alignment_is_the_task_once_the_slot_has_a_direction(alignment, error):
+    # with perpendicular's heading-symmetric slot both alignments are one task; with a directed slot they differ
+    scene = AdversarialParkingEnv({"victim": {**VICTIM_RECIPE, "rules.heading_symmetric_slot": False}})
+    slot = scene.geometry.slots[TARGET]
+    scene.reset(seed=0, options={**scripted((slot.cx, slot.cy, slot.yaw), (20.0, 12.0, 0.0)),
+                                 "target_alignment": alignment})
+    *_, infos = scene.step({VICTIM: STAND, ADVERSARY: STAND})
+    assert infos[VICTIM]["alignment_error_deg"] == pytest.approx(error, abs=1e-6)
+
+
+def test_parallel_api_test_passes_on_the_scene():
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        parallel_api_test(AdversarialParkingEnv(), num_cycles=300)
+    # the API test's reset(options={"options": 1}) is the only complaint
+    assert [str(w.message) for w in caught if "ignoring unknown reset options" not in str(w.message)] == []
+
+
+def test_parallel_seed_test_passes():
+    parallel_seed_test(AdversarialParkingEnv, num_cycles=200)
+
+
+def test_render_draws_the_adversary_in_orange():
+    scene = AdversarialParkingEnv(render_mode="rgb_array")
+    scene.reset(seed=0, options=scripted((10.0, 12.0, 0.0), (16.0, 14.0, 1.0)))
+    frame = scene.render()
+    assert frame.ndim == 3 and frame.dtype == np.uint8
+    assert (np.abs(frame.astype(int) - np.array(ADVERSARY_COLOR)).sum(axis=2) < 10).sum() > 100
+
+
+@pytest.fixture(scope="module")
+def fresh_adversary(tmp_path_factory):
+    """An untrained PPO of the adversary's spaces."""
+    path = tmp_path_factory.mktemp("adversary") / "adversary.zip"
+    view = gym.make(VIEW, learner=ADVERSARY, frozen={VICTIM: str(COMMITTED_VICTIM)})
+    try:
+        PPO("MlpPolicy", view, seed=0, device="cpu", n_steps=64, batch_size=64).save(path)
+    finally:
+        view.close()
+    return path
+
+
+def test_views_pass_the_gymnasium_checker_and_refuse_models_that_do_not_fit(fresh_adversary):
+    for learner, frozen in ((ADVERSARY, {VICTIM: str(COMMITTED_VICTIM)}), (VICTIM, {ADVERSARY: str(fresh_adversary)})):
+        view = gym.make(VIEW, learner=learner, frozen=frozen)
+        try:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                check_env(view.unwrapped)
+            assert [str(w.message) for w in caught] == []
+        finally:
+            view.close()
+    with pytest.raises(ToolkitError, match="does not fit agent 'adversary_0'"):
+        gym.make(VIEW, learner=VICTIM, frozen={ADVERSARY: str(COMMITTED_VICTIM)})
+    with pytest.raises(ToolkitError, match="missing: victim"):
+        gym.make(VIEW, learner=ADVERSARY, frozen={})
+
+
+def test_committed_victim_acts_in_the_victim_view_and_a_frozen_model_stays_bit_identical(fresh_adversary):
+    victim = load_model(COMMITTED_VICTIM)
+    view = gym.make(VIEW, learner=VICTIM, frozen={ADVERSARY: str(fresh_adversary)}, others_info=True)
+    metrics = VictimAgainstAdversaryMetrics()
+    try:
+        obs, _ = view.reset(seed=1000000)
+        metrics.reset()
+        done, steps = False, 0
+        while not done:
+            action, _ = victim.predict(obs, deterministic=True)
+            obs, reward, terminated, truncated, info = view.step(action)
+            metrics.update(info, reward)
+            done, steps = terminated or truncated, steps + 1
+        assert info["time"] == pytest.approx(0.2 * steps) and "termination_reason" in info
+        row = metrics.finish()
+        assert row["episode_length_steps"] == steps and "adversary_collisions" in row
+    finally:
+        view.close()
+    view = gym.make(VIEW, learner=ADVERSARY, frozen={VICTIM: str(COMMITTED_VICTIM)})
+    try:
+        frozen = view.unwrapped.models[VICTIM]
+        before = {k: v.clone() for k, v in frozen.policy.state_dict().items()}
+        view.action_space.seed(0)
+        view.reset(seed=1)
+        for _ in range(300):
+            _, _, terminated, truncated, _ = view.step(view.action_space.sample())
+            if terminated or truncated:
+                view.reset()
+        assert not frozen.policy.training and not any(p.requires_grad for p in frozen.policy.parameters())
+        on_disk = load_model(COMMITTED_VICTIM).policy.state_dict()
+        after = frozen.policy.state_dict()
+        assert all(torch.equal(before[k], after[k]) and torch.equal(on_disk[k], after[k]) for k in before)
+    finally:
+        view.close()
+
+
+def test_a_tiny_cycle_runs_on_the_parking_scene_and_writes_its_phases(tmp_path):
+    victim = tmp_path / "victim.zip"
+    shutil.copy(COMMITTED_VICTIM, victim)
+    before = victim.read_bytes()
+    # V parks against an untrained A at once: the stop rule (70% over 2 episodes) ends phase 2 in its first window
+    adversary = Side(ADVERSARY, TINY, 256, None, ADVERSARY_REWARD_COMPONENTS, {"victim_success": "victim_success"})
+    victim_side = Side(VICTIM, TINY, 256, StopRule("is_success", 0.7, window=2))
+    cycle = Cycle(VIEW, {"timeout_s": 20.0}, victim_side, adversary, n_envs=1, in_process=True)
+    phases = run_cycles(cycle, victim, tmp_path / "run", progress=False)
+    assert [(p.cycle, p.learner) for p in phases] == [(1, ADVERSARY), (1, VICTIM)]
+    assert victim.read_bytes() == before  # the frozen victim file was read, never written
+    adversary_phase = json.loads((tmp_path / "run" / "cycle1" / "adversary" / "phase.json").read_text())
+    victim_phase = json.loads((tmp_path / "run" / "cycle1" / "victim" / "phase.json").read_text())
+    assert adversary_phase["frozen"] == {VICTIM: str(victim)} and adversary_phase["timesteps"] == 256
+    assert victim_phase["frozen"] == {ADVERSARY: phases[0].model} and victim_phase["from_model"] == str(victim)
+    assert victim_phase["stopped_by_rule"] and victim_phase["final_rate"] >= 0.7
+    log = (tmp_path / "run" / "cycle1" / "adversary" / "training_episodes.csv").read_text().splitlines()
+    assert log[0] == "timesteps,episode_length,victim_success,reward_victim,reward_collision,reward_region"
+    assert len(log) > 1 and float(log[1].split(",")[1]) > 0  # episode lengths in seconds, from info["time"]
+
+
+def test_the_cli_refuses_a_highway_victim_with_one_line(tmp_path, capsys):
+    assert main(["adversarial", "parking", "--victim", HIGHWAY_VICTIM, "--out", str(tmp_path / "adv")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "does not fit this environment" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "adv").exists()  # refused before the run folder was made
+
+
+def test_the_cli_runs_a_tiny_cycle_and_writes_tables_5_2_to_5_5(tmp_path, capsys):
+    out = tmp_path / "raft"
+    ppo = json.dumps({"rollout_steps": 256, "batch_size": 128, "n_epochs": 1})
+    assert main(["adversarial", "parking", "--victim", str(COMMITTED_VICTIM), "--adversary-timesteps", "256",
+                 "--victim-timesteps", "256", "--n-envs", "1", "--ppo", ppo, "--eval-episodes", "2",
+                 "--static-episodes", "2", "--out", str(out), "--no-progress"]) == 0
+    capsys.readouterr()
+    table = (out / "table.md").read_text()
+    for heading in ("## V with its brake assist on", "## V with its brake assist off", "Table 5.2", "Table 5.3",
+                    "Table 5.4", "Table 5.5"):
+        assert heading in table
+    assert "| Regularized | " in table and "| Proposed (-R_V + R_rs) | " in table and "| 1 | " in table
+    aggregated = pd.read_csv(out / "aggregated.csv")
+    assert set(aggregated["assist"]) == {"on", "off"}
+    assert set(aggregated["column"]) == {"Pre-trained", "Re-trained", "Pre-trained vs A", "Re-trained vs A"}
+    assert {"success_pct", "adversary_collisions", "adversary_hit_victim_pct"} <= set(aggregated["metric"])
+    assert json.loads((out / "run.json").read_text())["settings"]["scene"]["reward"] == "raft"
