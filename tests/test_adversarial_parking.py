@@ -32,11 +32,13 @@ from parking.adversarial import (
 )
 from parking.adversarial.metrics import AdversaryEpisodeMetrics, VictimAgainstAdversaryMetrics
 from parking.adversarial.scene import ADVERSARY_COLOR
+from parking.adversarial.sim import TwoCarSim
 from parking.env import ParkingEnv
 from parking.errors import ParkingConfigError
 from parking.geometry import polygons_overlap, rect_corners
 from parking.layouts import adjacent_slots
 from parking.lidar import Lidar
+from parking.sim import ParkingSim
 from toolkit.adversarial.loop import Cycle, Side, StopRule, run_cycles
 from toolkit.cli import main
 from toolkit.errors import ToolkitError
@@ -120,6 +122,25 @@ def test_the_victims_first_lidar_frame_already_sees_the_adversary():
     _, far = scene.reset(seed=0, options=scripted((10.0, 12.0, 0.0), (40.0, 12.0, 0.0)))
     assert near[VICTIM]["start_clearance_m"] == pytest.approx(6.0 - 4.9, abs=0.01)
     assert far[VICTIM]["start_clearance_m"] > 5.0
+
+
+def test_the_adversary_drives_by_the_victims_dynamics():
+    # A's commands in the two-car sim move it exactly as the same commands move a lone ParkingSim ego
+    cfg = AdversarialParkingConfig().victim_config()
+    walls = AdversarialParkingEnv().geometry.walls
+    two, lone = TwoCarSim(cfg.vehicle, cfg.sim, walls), ParkingSim(cfg.vehicle, cfg.sim, walls)
+    two.place_ego(40.0, 40.0, 0.0)
+    two.place_other(20.0, 12.0, 0.3)
+    lone.place_ego(20.0, 12.0, 0.3)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        throttle, steer, brake = rng.uniform(0, 1), rng.uniform(-1, 1), rng.uniform(0, 0.3)
+        reverse = bool(rng.random() < 0.3)
+        two.set_other_command(throttle, steer, brake, reverse)
+        two.tick(0.0, 0.0, 1.0, False)
+        lone.tick(throttle, steer, brake, reverse)
+        assert two.other_pose == pytest.approx(lone.pose, abs=1e-9) and two.other_speed == pytest.approx(lone.speed)
+    assert math.hypot(two.other_pose[0] - 20.0, two.other_pose[1] - 12.0) > 1.0
 
 
 def test_the_victims_lidar_sees_the_adversary_as_a_parked_car_of_its_footprint():
