@@ -30,6 +30,7 @@ from typing import Any
 from stable_baselines3.common.callbacks import BaseCallback
 
 from toolkit.errors import ToolkitError
+from toolkit.runinfo import git_commit
 from toolkit.training import PPOConfig, train
 from toolkit.training.callbacks import EpisodeStatsCallback
 
@@ -180,7 +181,8 @@ def train_phase(cycle: Cycle, side: Side, folder: Path, index: int, *, frozen: M
         stopped_by_rule=bool(stop and stop.met), final_rate=stop.rate if stop else None,
         wall_time_s=round(result.wall_time_s, 1),
     )
-    record = {**vars(phase), "frozen": {a: str(p) for a, p in frozen.items()}, "from_model": str(from_model),
+    record = {**vars(phase), "git_commit": git_commit(), "frozen": {a: str(p) for a, p in frozen.items()},
+              "from_model": str(from_model),
               "rule": vars(side.stop) if side.stop else None,
               "robust_before_training": bool(stop and stop.met_in_first_window)}
     done.write_text(json.dumps(record, indent=2) + "\n")
