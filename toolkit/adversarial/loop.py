@@ -163,6 +163,7 @@ def train_phase(cycle: Cycle, side: Side, folder: Path, index: int, *, frozen: M
     done = folder / PHASE_FILE
     if done.is_file():
         return PhaseResult.read(done)
+    commit = git_commit()  # the code this phase trains with, even if the tree changes before it ends
     stop = StopOnRate(side.stop) if side.stop is not None else None
     kwargs = {"learner": side.agent, "frozen": {agent: str(path) for agent, path in frozen.items()},
               "config": dict(cycle.scene_config)}
@@ -181,7 +182,7 @@ def train_phase(cycle: Cycle, side: Side, folder: Path, index: int, *, frozen: M
         stopped_by_rule=bool(stop and stop.met), final_rate=stop.rate if stop else None,
         wall_time_s=round(result.wall_time_s, 1),
     )
-    record = {**vars(phase), "git_commit": git_commit(), "frozen": {a: str(p) for a, p in frozen.items()},
+    record = {**vars(phase), "git_commit": commit, "frozen": {a: str(p) for a, p in frozen.items()},
               "from_model": str(from_model),
               "rule": vars(side.stop) if side.stop else None,
               "robust_before_training": bool(stop and stop.met_in_first_window)}
