@@ -30,7 +30,7 @@ from parking.adversarial import (
     AdversarialParkingConfig,
     AdversarialParkingEnv,
 )
-from parking.adversarial.metrics import AdversaryEpisodeMetrics, VictimAgainstAdversaryMetrics
+from parking.adversarial.metrics import AdversaryEpisodeMetrics, victim_against_adversary
 from parking.adversarial.scene import ADVERSARY_COLOR
 from parking.adversarial.sim import TwoCarSim
 from parking.env import ParkingEnv
@@ -361,7 +361,7 @@ def test_views_pass_the_gymnasium_checker_and_refuse_models_that_do_not_fit(fres
 def test_committed_victim_acts_in_the_victim_view_and_a_frozen_model_stays_bit_identical(fresh_adversary):
     victim = load_model(COMMITTED_VICTIM)
     view = gym.make(VIEW, learner=VICTIM, frozen={ADVERSARY: str(fresh_adversary)}, others_info=True)
-    metrics = VictimAgainstAdversaryMetrics()
+    metrics = victim_against_adversary()
     try:
         obs, _ = view.reset(seed=1000000)
         metrics.reset()

@@ -11,6 +11,7 @@ from typing import Any
 
 from parking.adversarial.rewards import ADVERSARY_REWARD_COMPONENTS
 from parking.metrics import ParkingEpisodeMetrics, Row
+from toolkit.evaluation.metrics import CombinedMetrics
 
 
 class AdversaryEpisodeMetrics:
@@ -63,25 +64,7 @@ class AdversaryEpisodeMetrics:
         }
 
 
-class VictimAgainstAdversaryMetrics:
+def victim_against_adversary(agent: str = "adversary_0", decision_dt_s: float = 0.2) -> CombinedMetrics:
     """V's parking columns (:class:`ParkingEpisodeMetrics`: success, alignment error, gear changes, ...) and A's
     columns in one row, from V's view with ``others_info=True``."""
-
-    def __init__(self, agent: str = "adversary_0", decision_dt_s: float = 0.2) -> None:
-        self.victim = ParkingEpisodeMetrics(decision_dt_s=decision_dt_s)
-        self.adversary = AdversaryEpisodeMetrics(agent)
-
-    @property
-    def columns(self) -> tuple[str, ...]:
-        return (*self.victim.columns, *self.adversary.columns)
-
-    def reset(self) -> None:
-        self.victim.reset()
-        self.adversary.reset()
-
-    def update(self, info: Mapping[str, Any], reward: float) -> None:
-        self.victim.update(info, reward)
-        self.adversary.update(info, reward)
-
-    def finish(self) -> Row:
-        return {**self.victim.finish(), **self.adversary.finish()}
+    return CombinedMetrics(ParkingEpisodeMetrics(decision_dt_s=decision_dt_s), AdversaryEpisodeMetrics(agent))

@@ -170,3 +170,30 @@ class HighwayEpisodeMetrics:
 
 def _mean(total: float, count: int) -> float:
     return total / count if count else math.nan
+
+
+class CombinedMetrics:
+    """Several :class:`EpisodeMetrics` in one row, e.g. a victim's columns and its adversary's from one episode
+    (their columns must not clash)."""
+
+    def __init__(self, *parts: EpisodeMetrics) -> None:
+        names = [c for part in parts for c in part.columns]
+        clashes = sorted({c for c in names if names.count(c) > 1})
+        if clashes:
+            raise ValueError(f"combined metrics share columns {clashes}")
+        self.parts = parts
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        return tuple(c for part in self.parts for c in part.columns)
+
+    def reset(self) -> None:
+        for part in self.parts:
+            part.reset()
+
+    def update(self, info: Mapping[str, Any], reward: float) -> None:
+        for part in self.parts:
+            part.update(info, reward)
+
+    def finish(self) -> Row:
+        return {k: v for part in self.parts for k, v in part.finish().items()}

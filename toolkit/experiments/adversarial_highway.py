@@ -47,7 +47,7 @@ from toolkit.experiments.common import (
 from toolkit.experiments.rundir import claim, locked, resolved
 from toolkit.highway import ENV_ID
 from toolkit.highway.adversarial import ADVERSARY_REWARD_COMPONENTS, AdversarialHighwayConfig
-from toolkit.highway.adversarial.metrics import VictimAgainstAdversaryMetrics
+from toolkit.highway.adversarial.metrics import AdversaryEpisodeMetrics, victim_against_adversary
 from toolkit.parallel import run_jobs
 from toolkit.runinfo import git_commit, write_metadata
 from toolkit.training import PPOConfig
@@ -195,7 +195,7 @@ def _victim_columns(run: AdversarialHighwayRun) -> tuple[list[str], tuple[str, .
 def _adversary_columns(run: AdversarialHighwayRun) -> tuple[list[str], tuple[str, ...]]:
     """The columns with an adversary, with A's metrics."""
     columns = [c for c in _victim_columns(run)[0] if " vs " in c]
-    return columns, VictimAgainstAdversaryMetrics().adversary.columns
+    return columns, AdversaryEpisodeMetrics().columns
 
 
 def _aggregate(run: AdversarialHighwayRun, out: Path, columns: list[str], metrics: tuple[str, ...]) -> pd.DataFrame:
@@ -244,7 +244,7 @@ def _evaluate_chunk(run: AdversarialHighwayRun, seed: int, column: str, model: s
         env_id = VIEW_ID
         kwargs = {"learner": VICTIM, "frozen": {ADVERSARY: adversary}, "config": run.scene_overrides,
                   "others_info": True}
-        metrics = VictimAgainstAdversaryMetrics(ADVERSARY, run.scene_config().base.decision_period)
+        metrics = victim_against_adversary(ADVERSARY, run.scene_config().base.decision_period)
     return evaluate_chunk(
         env_id, kwargs, Path(model), metrics, min(EVAL_CHUNK, run.eval_episodes - start), run.eval_seed + start,
         chunk_dir(run.out_dir / f"seed{seed}" / "eval" / _slug(column), start),

@@ -32,7 +32,7 @@ import pandas as pd
 import parking
 from parking.adversarial import ADVERSARY, ADVERSARY_REWARD_COMPONENTS, REWARD_VARIANTS, VICTIM, VICTIM_RECIPE
 from parking.adversarial.config import AdversarialParkingConfig
-from parking.adversarial.metrics import VictimAgainstAdversaryMetrics
+from parking.adversarial.metrics import AdversaryEpisodeMetrics, victim_against_adversary
 from parking.env import REWARD_COMPONENTS
 from parking.metrics import ParkingEpisodeMetrics
 from toolkit.adversarial.loop import Cycle, Side, StopRule, run_cycles
@@ -252,7 +252,7 @@ def _evaluate_chunk(run: AdversarialParkingRun, seed: int, column: str, model: s
         env_id = VIEW_ID
         kwargs = {"learner": VICTIM, "frozen": {ADVERSARY: adversary}, "config": run.scene_overrides_for(assist),
                   "others_info": True}
-        metrics = VictimAgainstAdversaryMetrics(ADVERSARY, decision_dt)
+        metrics = victim_against_adversary(ADVERSARY, decision_dt)
     n = _episodes(run, adversary)
     return evaluate_chunk(
         env_id, kwargs, Path(model), metrics, min(EVAL_CHUNK, n - start), run.eval_seed + start,
@@ -271,7 +271,7 @@ def _aggregate(run: AdversarialParkingRun, out: Path) -> pd.DataFrame:
     frames = []
     for columns, n, metrics in ((STATIC_COLUMNS, run.static_episodes, VICTIM_METRICS),
                                 (ADVERSARIAL_COLUMNS, run.eval_episodes,
-                                 VICTIM_METRICS + VictimAgainstAdversaryMetrics().adversary.columns)):
+                                 VICTIM_METRICS + AdversaryEpisodeMetrics().columns)):
         if n == 0:
             continue
         dirs = [_eval_dir(run, s, c, a) for s in run.seeds for c in columns for a in run.assist_modes]

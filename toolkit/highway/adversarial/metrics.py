@@ -6,7 +6,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from toolkit.evaluation.metrics import HighwayEpisodeMetrics, Row
+from toolkit.evaluation.metrics import CombinedMetrics, HighwayEpisodeMetrics, Row
 
 
 class AdversaryEpisodeMetrics:
@@ -56,24 +56,6 @@ class AdversaryEpisodeMetrics:
         }
 
 
-class VictimAgainstAdversaryMetrics:
+def victim_against_adversary(agent: str = "adversary_0", decision_period: float = 1.0) -> CombinedMetrics:
     """V's Table 3.4 / 5.1 columns and A's columns in one row."""
-
-    def __init__(self, agent: str = "adversary_0", decision_period: float = 1.0) -> None:
-        self.victim = HighwayEpisodeMetrics()
-        self.adversary = AdversaryEpisodeMetrics(agent, decision_period)
-
-    @property
-    def columns(self) -> tuple[str, ...]:
-        return (*self.victim.columns, *self.adversary.columns)
-
-    def reset(self) -> None:
-        self.victim.reset()
-        self.adversary.reset()
-
-    def update(self, info: Mapping[str, Any], reward: float) -> None:
-        self.victim.update(info, reward)
-        self.adversary.update(info, reward)
-
-    def finish(self) -> Row:
-        return {**self.victim.finish(), **self.adversary.finish()}
+    return CombinedMetrics(HighwayEpisodeMetrics(), AdversaryEpisodeMetrics(agent, decision_period))
