@@ -282,18 +282,21 @@ def build_adversarial_report(results: Path, out: Path) -> list[Path]:
         for column, (victim, adversary) in models.items():
             if adversary is None:
                 continue
+            rows_of = episodes[(episodes["victim"] == column) & (episodes["training_seed"] == seed)]
+            collided = sorted(int(x) for x in rows_of.loc[rows_of["collided"].astype(bool), "seed"])
             frame = avoidability(victim, adversary, n_episodes, base_seed=int(episodes["seed"].min()),
-                                 config=overrides)
+                                 config=overrides, seeds=collided)
             rows.append(frame.assign(victim_column=column, training_seed=seed))
     checks = pd.concat(rows, ignore_index=True) if rows else pd.DataFrame()
     written = [out / "avoidability.csv"]
     checks.to_csv(written[0], index=False)
-    lines = [f"Avoidability of V's collisions ({n_episodes} episodes per column and seed; a collision is avoidable "
-             "if one of V's three maneuvers, held from the decision 3 s before, avoids it).", "",
-             "| column | seed | V collisions | avoidable | share |", "|---|---|---|---|---|"]
+    lines = [f"Avoidability of V's collisions ({n_episodes} episodes per column and seed; each episode in which the "
+             "evaluation saw V collide is replayed; a collision is avoidable if one of V's three maneuvers, held from "
+             "the decision 3 s before, avoids it; reproduced: the replay met the same collision).", "",
+             "| column | seed | V collisions replayed | reproduced | avoidable | share |", "|---|---|---|---|---|---|"]
     for (column, seed), group in checks.groupby(["victim_column", "training_seed"], sort=False):
-        lines.append(f"| {column} | {seed} | {len(group)} | {int(group['avoidable'].sum())} | "
-                     f"{avoidable_share(group):.2f} |")
+        lines.append(f"| {column} | {seed} | {len(group)} | {int(group['reproduced'].sum())} | "
+                     f"{int(group['avoidable'].sum())} | {avoidable_share(group):.2f} |")
     (out / "avoidability.md").write_text("\n".join(lines) + "\n")
     written.append(out / "avoidability.md")
     first = sorted(results.glob("seed*"))[0]

@@ -228,17 +228,20 @@ def avoidability(
     config: AdversarialHighwayConfig | Mapping[str, Any] | None = None,
     horizon: int = REWIND_DECISIONS,
     after: int = 0,
+    seeds: Sequence[int] | None = None,
 ) -> pd.DataFrame:
     """Play ``episodes`` seeded episodes (seeds ``base_seed + k``, the evaluation's own) and check every V collision.
 
-    One row per collision (:meth:`CollisionCheck.row`); ``frame.attrs["episodes"]`` holds how many were played,
-    so the collision rate is ``len(frame) / frame.attrs["episodes"]``.
+    ``seeds``: play only these of them (e.g. the ones an evaluation table shows V colliding in: the episodes are
+    deterministic, so the others hold no collision to check). One row per collision (:meth:`CollisionCheck.row`);
+    ``frame.attrs["episodes"]`` holds ``episodes``, so the collision rate is ``len(frame) / frame.attrs["episodes"]``.
     """
+    played = range(base_seed, base_seed + episodes) if seeds is None else seeds
     scene = AdversarialHighwayEnv(scene_config(config))
     try:
         policies = load_policies(scene, victim, adversary)
-        checks = [play_checked_episode(scene, policies, base_seed + k, horizon=horizon, after=after).collision
-                  for k in range(episodes)]
+        checks = [play_checked_episode(scene, policies, seed, horizon=horizon, after=after).collision
+                  for seed in played]
     finally:
         scene.close()
     rows = [c.row() for c in checks if c is not None]
