@@ -52,6 +52,20 @@ def test_a_command_that_differs_from_the_folder_is_refused_naming_the_setting(tr
     # the same command is welcome (nothing to train), and --force starts the other experiment afresh
     assert main(["highway", *TRAIN, "--eval-episodes", "0", "--out", str(out)]) == 0
     assert (out / "seed0" / "model.zip").read_bytes() == model
+    # a --model evaluation may gain seeds (each seed's model sha256 is its own setting); another model is refused
+    loaded = tmp_path / "loaded"
+    template = str(tmp_path / "m{seed}.zip")
+    for seed in (0, 1):
+        shutil.copy(out / "seed0" / "model.zip", template.format(seed=seed))
+    assert main(["highway", "--model", template, "--eval-episodes", "0", "--out", str(loaded)]) == 0
+    assert main(["highway", "--model", template, "--seed", "0", "1", "--eval-episodes", "0", "--out",
+                 str(loaded)]) == 0
+    assert set(json.loads((loaded / "run.json").read_text())["settings"]["model_sha256"]) == {"0", "1"}
+    shutil.copy(trained / "seed0" / "model.zip", tmp_path / "m1.zip")
+    with (tmp_path / "m1.zip").open("ab") as f:
+        f.write(b"\0")  # another file as seed 1's model: still a loadable zip, other bytes
+    err = refused(capsys, "highway", "--model", template, "--seed", "1", "--eval-episodes", "0", "--out", str(loaded))
+    assert "model_sha256.1" in err
     assert main(["highway", "--style", "aggressive", *TRAIN, "--eval-episodes", "0", "--out", str(out),
                  "--force"]) == 0
     assert json.loads((out / "run.json").read_text())["settings"]["style"] == "aggressive"

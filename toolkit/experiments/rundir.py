@@ -32,6 +32,8 @@ LOCK_FILE = ".lock"
 COMPACTED = "episodes.parquet"  # toolkit.evaluation.compact: a finished run, its chunks merged
 # Settings a --resume may raise: it continues the same training to a longer target.
 RESUMABLE = ("timesteps_per_seed",)
+# Settings kept per training seed ({seed: sha256}): a command with another seed extends the folder.
+PER_SEED = ("model_sha256", "from_model_sha256", "victim_sha256")
 # run.json of folders written before settings were recorded: these top-level fields mean the same.
 LEGACY_FIELDS = ("experiment", "style", "actions", "layout", "recipe", "observation", "timesteps_per_seed", "ppo",
                  "env_overrides")
@@ -85,7 +87,11 @@ def claim(out: Path, settings: Mapping[str, Any], *, resume: bool = False, force
             raise ToolkitError(f"run folder {out} holds another experiment ({shown}): choose a new --out, or "
                                "--force to discard it")
     previous = json.loads(run_file.read_text()) if run_file.is_file() else {}
-    write_json(run_file, {**previous, "settings": dict(settings)})
+    merged = dict(settings)
+    for key in PER_SEED:  # the folder's seeds so far and this command's
+        if key in settings and recorded is not None and isinstance(recorded.get("settings", {}).get(key), dict):
+            merged[key] = {**recorded["settings"][key], **settings[key]}
+    write_json(run_file, {**previous, "settings": merged})
 
 
 def differences(recorded: Mapping[str, Any], settings: Mapping[str, Any], *, resume: bool = False) -> list[str]:
@@ -104,7 +110,8 @@ def differences(recorded: Mapping[str, Any], settings: Mapping[str, Any], *, res
     for key in sorted(keys):
         a, b = flat_old.get(key), flat_new.get(key)
         top = key.split(".")[0]
-        if a != b and top not in first and not (resume and top in RESUMABLE):
+        new_seed = top in PER_SEED and (a is None or b is None)  # a seed only one side has: not a difference
+        if a != b and top not in first and not (resume and top in RESUMABLE) and not new_seed:
             first[top] = key
     both_set = sorted(first, key=lambda top: flat_old.get(first[top]) is None or flat_new.get(first[top]) is None)
     return [f"{first[t]}: {_show(flat_old.get(first[t]))} -> {_show(flat_new.get(first[t]))}" for t in both_set]
