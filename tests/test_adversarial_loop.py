@@ -123,4 +123,5 @@ def test_the_cli_runs_a_tiny_table_5_1_and_its_report(tmp_path, capsys):
     assert "victim_timesteps: 256 -> 512" in capsys.readouterr().err
     assert main(["report", "adversarial", "--results", str(out), "--out", str(tmp_path / "report")]) == 0
     assert (tmp_path / "report" / "avoidability.md").is_file()
+    assert (tmp_path / "report" / "table_5_1.md").read_text() == table  # regenerated from the episodes
     assert (tmp_path / "report" / "figures" / "space_time_seed1000000.png").stat().st_size > 0

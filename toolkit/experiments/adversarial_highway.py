@@ -160,13 +160,12 @@ def run_adversarial_highway(run: AdversarialHighwayRun) -> pd.DataFrame:
         if run.eval_episodes == 0:
             write_metadata(out / "run.json", **info)
             return pd.DataFrame()
-        table = pd.concat([_aggregate(run, out, columns, metrics)
-                           for columns, metrics in (_victim_columns(run), _adversary_columns(run))], ignore_index=True)
+        columns = [c for c in COLUMNS if c != COLUMNS[-1] or run.reattack]
+        episodes = collect_evaluation([out / f"seed{s}" / "eval" / _slug(c) for s in run.seeds for c in columns],
+                                      run.eval_seed, run.eval_episodes)
+        table = tabulate(episodes)
         table.to_csv(out / "aggregated.csv", index=False)
-        level = "seeds" if len(run.seeds) > 1 else "episodes"
-        rendered = render_comparison(table, TABLE_5_1, row_column="victim", level=level,
-                                     episodes=(run.eval_episodes, len(run.seeds)))
-        write_run_table(out / "table.md", rendered + "\n\n" + adversary_table(table, level), "")
+        write_run_table(out / "table.md", render_table_5_1(table, run.eval_episodes, len(run.seeds)), "")
         write_metadata(out / "run.json", **info, eval_episodes_per_seed_and_column=run.eval_episodes,
                        eval_seeds=[run.eval_seed, run.eval_seed + run.eval_episodes - 1],
                        total_wall_time_s=round(time.perf_counter() - t0, 1))
@@ -187,21 +186,22 @@ def adversary_table(table: pd.DataFrame, level: str) -> str:
     return "\n".join(lines)
 
 
-def _victim_columns(run: AdversarialHighwayRun) -> tuple[list[str], tuple[str, ...]]:
-    """Every column of the table, with V's metrics."""
-    return [c for c in COLUMNS if c != COLUMNS[-1] or run.reattack], HighwayEpisodeMetrics().columns
+def tabulate(episodes: pd.DataFrame) -> pd.DataFrame:
+    """Table 5.1's aggregate: V's metrics in every column, A's in the columns with an adversary."""
+    with_adversary = episodes[episodes["victim"].str.contains(" vs ")]
+    return pd.concat([
+        aggregate(episodes, by=["victim"], metrics=list(HighwayEpisodeMetrics().columns), seed_column="training_seed"),
+        aggregate(with_adversary, by=["victim"], metrics=list(AdversaryEpisodeMetrics().columns),
+                  seed_column="training_seed"),
+    ], ignore_index=True)
 
 
-def _adversary_columns(run: AdversarialHighwayRun) -> tuple[list[str], tuple[str, ...]]:
-    """The columns with an adversary, with A's metrics."""
-    columns = [c for c in _victim_columns(run)[0] if " vs " in c]
-    return columns, AdversaryEpisodeMetrics().columns
-
-
-def _aggregate(run: AdversarialHighwayRun, out: Path, columns: list[str], metrics: tuple[str, ...]) -> pd.DataFrame:
-    episodes = collect_evaluation([out / f"seed{s}" / "eval" / _slug(c) for s in run.seeds for c in columns],
-                                  run.eval_seed, run.eval_episodes)
-    return aggregate(episodes, by=["victim"], metrics=list(metrics), seed_column="training_seed")
+def render_table_5_1(table: pd.DataFrame, episodes_per_seed: int, seeds: int) -> str:
+    """Table 5.1 beside the thesis (CIs over seeds when there are several), then A's own numbers."""
+    level = "seeds" if seeds > 1 else "episodes"
+    rendered = render_comparison(table, TABLE_5_1, row_column="victim", level=level,
+                                 episodes=(episodes_per_seed, seeds))
+    return rendered + "\n\n" + adversary_table(table, level)
 
 
 def _train_seed(run: AdversarialHighwayRun, seed: int) -> dict[str, Any]:
@@ -257,8 +257,9 @@ def _slug(column: str) -> str:
 
 
 def build_adversarial_report(results: Path, out: Path) -> list[Path]:
-    """From a finished run folder (working or compacted): the avoidability of V's collisions in each column with
-    an adversary (``avoidability.csv``, ``avoidability.md``) and the figures of one adversarial episode (the
+    """From a finished run folder (working or compacted): Table 5.1 regenerated from its episodes, the
+    avoidability of V's collisions in each column with an adversary (``avoidability.csv``, ``avoidability.md``)
+    and the figures of one adversarial episode (the
     first evaluated "Baseline vs A" episode in which V collides, of the first seed)."""
     from toolkit.experiments.common import collect_episodes
     from toolkit.highway.adversarial.avoidability import avoidability, avoidable_share
@@ -275,6 +276,8 @@ def build_adversarial_report(results: Path, out: Path) -> list[Path]:
     episodes = collect_episodes(results, "seed*/eval/*/chunk*")
     n_episodes = int(episodes.groupby(["training_seed", "victim"]).size().min())
     out.mkdir(parents=True, exist_ok=True)
+    table_file = out / "table_5_1.md"  # the run's table.md, regenerated from its per-episode rows
+    table_file.write_text(render_table_5_1(tabulate(episodes), n_episodes, episodes["training_seed"].nunique()) + "\n")
     rows = []
     for seed_dir in sorted(results.glob("seed*")):
         seed = int(seed_dir.name[4:])
@@ -288,7 +291,7 @@ def build_adversarial_report(results: Path, out: Path) -> list[Path]:
                                  config=overrides, seeds=collided)
             rows.append(frame.assign(victim_column=column, training_seed=seed))
     checks = pd.concat(rows, ignore_index=True) if rows else pd.DataFrame()
-    written = [out / "avoidability.csv"]
+    written = [table_file, out / "avoidability.csv"]
     checks.to_csv(written[0], index=False)
     lines = [f"Avoidability of V's collisions ({n_episodes} episodes per column and seed; each episode in which the "
              "evaluation saw V collide is replayed; a collision is avoidable if one of V's three maneuvers, held from "
