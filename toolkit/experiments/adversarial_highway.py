@@ -292,7 +292,7 @@ def build_adversarial_report(results: Path, out: Path) -> list[Path]:
             rows.append(frame.assign(victim_column=column, training_seed=seed))
     checks = pd.concat(rows, ignore_index=True) if rows else pd.DataFrame()
     written = [table_file, out / "avoidability.csv"]
-    checks.to_csv(written[0], index=False)
+    checks.to_csv(out / "avoidability.csv", index=False)
     lines = [f"Avoidability of V's collisions ({n_episodes} episodes per column and seed; each episode in which the "
              "evaluation saw V collide is replayed; a collision is avoidable if one of V's three maneuvers, held from "
              "the decision 3 s before, avoids it; reproduced: the replay met the same collision).", "",
