@@ -222,29 +222,43 @@ class ParkingSim:
     @property
     def pose(self) -> tuple[float, float, float]:
         """(x, y, yaw) of the body's centre [m, m, rad]."""
-        if self._fast:
-            p = _cp.cpBodyGetPosition(self._cbody)
-            return p.x, p.y, _cp.cpBodyGetAngle(self._cbody)
-        p = self.body.position
-        return p.x, p.y, self.body.angle
+        return body_pose(self.body, self._cbody if self._fast else None)
 
     @property
     def velocity(self) -> tuple[float, float]:
         """World-frame velocity of the body's centre [m/s]."""
-        if self._fast:
-            v = _cp.cpBodyGetVelocity(self._cbody)
-            return v.x, v.y
-        v = self.body.velocity
-        return v.x, v.y
+        return body_velocity(self.body, self._cbody if self._fast else None)
 
     @property
     def yaw_rate(self) -> float:
         """Angular velocity of the body [rad/s]."""
-        if self._fast:
-            return _cp.cpBodyGetAngularVelocity(self._cbody)
-        return self.body.angular_velocity
+        return body_yaw_rate(self.body, self._cbody if self._fast else None)
 
     def query_overlaps(self) -> bool:
         """Whether the ego shape currently overlaps any obstacle (pymunk shape query)."""
         return any(hit.shape is not None and hit.shape.collision_type == OBSTACLE_COLLISION_TYPE
                    for hit in self._space.shape_query(self._ego_shape))
+
+
+def body_pose(body: pymunk.Body, cbody: object | None) -> tuple[float, float, float]:
+    """A body's (x, y, yaw) [m, m, rad]; through the C body ``cbody`` where given (pymunk's Python layer costs
+    more than the read)."""
+    if cbody is not None:
+        p = _cp.cpBodyGetPosition(cbody)
+        return p.x, p.y, _cp.cpBodyGetAngle(cbody)
+    p = body.position
+    return p.x, p.y, body.angle
+
+
+def body_velocity(body: pymunk.Body, cbody: object | None) -> tuple[float, float]:
+    """A body's world-frame velocity [m/s] (``cbody`` as for :func:`body_pose`)."""
+    if cbody is not None:
+        v = _cp.cpBodyGetVelocity(cbody)
+        return v.x, v.y
+    v = body.velocity
+    return v.x, v.y
+
+
+def body_yaw_rate(body: pymunk.Body, cbody: object | None) -> float:
+    """A body's angular velocity [rad/s] (``cbody`` as for :func:`body_pose`)."""
+    return _cp.cpBodyGetAngularVelocity(cbody) if cbody is not None else body.angular_velocity

@@ -24,7 +24,15 @@ import pymunk
 
 from parking.config import SimConfig, VehicleConfig
 from parking.geometry import rect_corners
-from parking.sim import EGO_COLLISION_TYPE, OBSTACLE_COLLISION_TYPE, ParkingSim, _cp
+from parking.sim import (
+    EGO_COLLISION_TYPE,
+    OBSTACLE_COLLISION_TYPE,
+    ParkingSim,
+    _cp,
+    body_pose,
+    body_velocity,
+    body_yaw_rate,
+)
 
 OTHER_COLLISION_TYPE = 3
 _AWAY = (-200.0, -200.0)  # where A waits outside the walls between episodes (the ego waits at -100, -100)
@@ -150,27 +158,17 @@ class TwoCarSim(ParkingSim):
     @property
     def other_pose(self) -> tuple[float, float, float]:
         """A's (x, y, yaw) [m, m, rad]."""
-        if self._fast:
-            p = _cp.cpBodyGetPosition(self._other_cbody)
-            return p.x, p.y, _cp.cpBodyGetAngle(self._other_cbody)
-        p = self.other_body.position
-        return p.x, p.y, self.other_body.angle
+        return body_pose(self.other_body, self._other_cbody if self._fast else None)
 
     @property
     def other_velocity(self) -> tuple[float, float]:
         """A's world-frame velocity [m/s]."""
-        if self._fast:
-            v = _cp.cpBodyGetVelocity(self._other_cbody)
-            return v.x, v.y
-        v = self.other_body.velocity
-        return v.x, v.y
+        return body_velocity(self.other_body, self._other_cbody if self._fast else None)
 
     @property
     def other_yaw_rate(self) -> float:
         """A's angular velocity [rad/s]."""
-        if self._fast:
-            return _cp.cpBodyGetAngularVelocity(self._other_cbody)
-        return self.other_body.angular_velocity
+        return body_yaw_rate(self.other_body, self._other_cbody if self._fast else None)
 
 
 __all__ = ["OTHER_COLLISION_TYPE", "TwoCarSim"]
