@@ -68,6 +68,19 @@ def _add_common(p: argparse.ArgumentParser, *, default_n_envs: int, timesteps: s
                    "the run folder must be on storage all nodes share")
 
 
+def _add_adversarial_common(p: argparse.ArgumentParser) -> None:
+    """Options named the same in every adversarial scene."""
+    p.add_argument("--seed", type=int, nargs="+", default=[0], metavar="N", help="training seed(s)")
+    p.add_argument("--eval-seed", type=int, default=1_000_000, metavar="N", help="seed of the first episode")
+    p.add_argument("--ppo", metavar="JSON", help="PPO overrides for both agents (a JSON file or inline)")
+    p.add_argument("--resume", action="store_true", help="continue an interrupted run in --out")
+    p.add_argument("--force", action="store_true", help="discard what --out holds when its settings differ")
+    p.add_argument("--keep-checkpoints", type=int, default=2, metavar="K",
+                   help="checkpoints kept per phase: the last K and the best")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on a terminal")
+    p.add_argument("--ray", action="store_true", help="run the seeds and evaluation chunks as Ray tasks")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from toolkit import __version__
 
@@ -141,18 +154,10 @@ def build_parser() -> argparse.ArgumentParser:
     ah.add_argument("--reattack", action="store_true",
                     help="also train a fresh adversary against the hardened victim with phase 1's budget and "
                     "evaluate it (the re-attack column)")
-    ah.add_argument("--seed", type=int, nargs="+", default=[0], metavar="N", help="training seed(s)")
     ah.add_argument("--n-envs", type=int, default=2, metavar="N", help="parallel env processes")
     ah.add_argument("--eval-episodes", type=int, default=1000, metavar="N", help="episodes per column and seed")
-    ah.add_argument("--eval-seed", type=int, default=1_000_000, metavar="N", help="seed of the first episode")
-    ah.add_argument("--ppo", metavar="JSON", help="PPO overrides for both agents (a JSON file or inline)")
     ah.add_argument("--out", type=Path, metavar="DIR", help="run folder (default: runs/adversarial/highway)")
-    ah.add_argument("--resume", action="store_true", help="continue an interrupted run in --out")
-    ah.add_argument("--force", action="store_true", help="discard what --out holds when its settings differ")
-    ah.add_argument("--keep-checkpoints", type=int, default=2, metavar="K",
-                    help="checkpoints kept per phase: the last K and the best")
-    ah.add_argument("--no-progress", action="store_true", help="no progress bar on a terminal")
-    ah.add_argument("--ray", action="store_true", help="run the seeds and evaluation chunks as Ray tasks")
+    _add_adversarial_common(ah)
 
     ap = scenes.add_parser(
         "parking", formatter_class=_Help, help="RAFT for self-parking on pymunk (§5.2, Tables 5.2-5.5)",
@@ -180,22 +185,14 @@ def build_parser() -> argparse.ArgumentParser:
                     help="phase 2 ends once the victim parks in this share of its last --stop-window episodes "
                     "(negative: off)")
     ap.add_argument("--stop-window", type=int, default=200, metavar="N", help="episodes the stop rule looks at")
-    ap.add_argument("--seed", type=int, nargs="+", default=[0], metavar="N", help="training seed(s)")
     ap.add_argument("--n-envs", type=int, default=8, metavar="N", help="envs per training (in one process)")
     ap.add_argument("--eval-episodes", type=int, default=2000, metavar="N",
                     help="episodes per column, assist mode and seed against the adversary")
     ap.add_argument("--static-episodes", type=int, default=10_000, metavar="N",
                     help="episodes per column, assist mode and seed in the static ODD (Table 5.2)")
-    ap.add_argument("--eval-seed", type=int, default=1_000_000, metavar="N", help="seed of the first episode")
-    ap.add_argument("--ppo", metavar="JSON", help="PPO overrides for both agents (a JSON file or inline)")
     ap.add_argument("--out", type=Path, metavar="DIR",
                     help="run folder (default: runs/adversarial/parking/<reward>[-omega<W>])")
-    ap.add_argument("--resume", action="store_true", help="continue an interrupted run in --out")
-    ap.add_argument("--force", action="store_true", help="discard what --out holds when its settings differ")
-    ap.add_argument("--keep-checkpoints", type=int, default=2, metavar="K",
-                    help="checkpoints kept per phase: the last K and the best")
-    ap.add_argument("--no-progress", action="store_true", help="no progress bar on a terminal")
-    ap.add_argument("--ray", action="store_true", help="run the seeds and evaluation chunks as Ray tasks")
+    _add_adversarial_common(ap)
 
     ex = sub.add_parser("export", help="export a run's per-episode table as CSV or parquet")
     ex.add_argument("run", type=Path, metavar="RUN", help="run folder (or one of its seed/chunk folders)")
