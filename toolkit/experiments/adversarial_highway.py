@@ -142,7 +142,7 @@ def run_adversarial_highway(run: AdversarialHighwayRun) -> pd.DataFrame:
     out = run.out_dir
     check_writable(out)
     with locked(out):
-        claim(out, run.settings(), resume=run.resume, force=run.force)
+        settings = claim(out, run.settings(), resume=run.resume, force=run.force)
         t0 = time.perf_counter()
         phases = run_jobs(_train_seed, [(run, seed) for seed in run.seeds], workers=1, use_ray=run.ray,
                           cpus_per_job=run.n_envs)
@@ -154,7 +154,7 @@ def run_adversarial_highway(run: AdversarialHighwayRun) -> pd.DataFrame:
                 for start in chunk_starts(run.eval_episodes)]
         run_jobs(_evaluate_chunk, jobs, workers=run.n_envs, use_ray=run.ray,
                  progress="evaluating" if run.progress else None)
-        info = {"git_commit": commit, "experiment": "adversarial-highway", "settings": run.settings(),
+        info = {"git_commit": commit, "experiment": "adversarial-highway", "settings": settings,
                 "training_seeds": list(run.seeds), "phases": {str(s): m["phases"] for s, m in trained.items()},
                 "training_wall_time_s": round(train_wall, 1)}
         if run.eval_episodes == 0:

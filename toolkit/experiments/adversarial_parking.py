@@ -191,7 +191,7 @@ def run_adversarial_parking(run: AdversarialParkingRun) -> pd.DataFrame:
     out = run.out_dir
     check_writable(out)
     with locked(out):
-        claim(out, run.settings(), resume=run.resume, force=run.force)
+        settings = claim(out, run.settings(), resume=run.resume, force=run.force)
         t0 = time.perf_counter()
         phases = run_jobs(_train_seed, [(run, seed) for seed in run.seeds], workers=1, use_ray=run.ray,
                           cpus_per_job=2)
@@ -203,7 +203,7 @@ def run_adversarial_parking(run: AdversarialParkingRun) -> pd.DataFrame:
                 for assist in run.assist_modes
                 for start in chunk_starts(_episodes(run, adversary))]
         run_jobs(_evaluate_chunk, jobs, workers=2, use_ray=run.ray, progress="evaluating" if run.progress else None)
-        info = {"git_commit": commit, "experiment": "adversarial-parking", "settings": run.settings(),
+        info = {"git_commit": commit, "experiment": "adversarial-parking", "settings": settings,
                 "training_seeds": list(run.seeds), "phases": {str(s): m["phases"] for s, m in trained.items()},
                 "training_wall_time_s": round(train_wall, 1)}
         if run.eval_episodes == 0 and run.static_episodes == 0:

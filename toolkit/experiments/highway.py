@@ -149,18 +149,18 @@ def run_highway(run: HighwayRun) -> pd.DataFrame:
     check_models(run.seeds, run.model, run.from_model, ENV_ID, run.env_kwargs)
     check_writable(out)
     with locked(out):
-        claim(out, run.settings(), resume=run.resume, force=run.force)
-        return _run(run, out, commit)
+        settings = claim(out, run.settings(), resume=run.resume, force=run.force)
+        return _run(run, out, commit, settings)
 
 
-def _run(run: HighwayRun, out: Path, commit: str) -> pd.DataFrame:
+def _run(run: HighwayRun, out: Path, commit: str, settings: dict[str, Any]) -> pd.DataFrame:
     t0 = time.perf_counter()
     results = run_jobs(
         _train_seed, [(run, seed, out / f"seed{seed}", commit) for seed in run.seeds],
         workers=1, use_ray=run.ray, cpus_per_job=run.n_envs,  # locally one seed at a time: it uses n_envs cores
     )
     trainings = dict(zip(run.seeds, results, strict=True))
-    run_info = {"git_commit": commit, "experiment": "highway", "settings": run.settings(), "training": trainings}
+    run_info = {"git_commit": commit, "experiment": "highway", "settings": settings, "training": trainings}
     t_eval = time.perf_counter()
     _evaluate(run, {seed: Path(t["model"]) for seed, t in trainings.items()}, out)
     eval_wall = time.perf_counter() - t_eval

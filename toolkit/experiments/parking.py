@@ -182,16 +182,16 @@ def run_parking(run: ParkingRun) -> pd.DataFrame:
     out = run.out_dir
     check_writable(out)
     with locked(out):
-        claim(out, run.settings(), resume=run.resume, force=run.force)
-        return _run(run, out, commit)
+        settings = claim(out, run.settings(), resume=run.resume, force=run.force)
+        return _run(run, out, commit, settings)
 
 
-def _run(run: ParkingRun, out: Path, commit: str) -> pd.DataFrame:
+def _run(run: ParkingRun, out: Path, commit: str, settings: dict[str, Any]) -> pd.DataFrame:
     t0 = time.perf_counter()
     results = run_jobs(_train_seed, [(run, seed, commit) for seed in run.seeds], workers=1, use_ray=run.ray,
                        cpus_per_job=2)
     trainings = dict(zip(run.seeds, results, strict=True))
-    run_info = {"git_commit": commit, "experiment": "parking", "settings": run.settings(), "training": trainings}
+    run_info = {"git_commit": commit, "experiment": "parking", "settings": settings, "training": trainings}
     layouts = run.eval_layouts or (run.layout,)
     jobs = [
         (run, seed, Path(info["model"]), layout, start)

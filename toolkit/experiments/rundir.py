@@ -63,12 +63,14 @@ def locked(out: Path) -> Iterator[None]:
         handle.close()
 
 
-def claim(out: Path, settings: Mapping[str, Any], *, resume: bool = False, force: bool = False) -> None:
+def claim(out: Path, settings: Mapping[str, Any], *, resume: bool = False, force: bool = False) -> dict[str, Any]:
     """Make ``out`` the folder of the experiment ``settings`` describes, or refuse (call it under ``locked``).
 
     A new folder records them; a folder holding the same experiment is reused (resumed, or extended); one
     holding another experiment is refused, unless ``force``, which empties it first. ``resume`` into a
     folder with nothing trained in it is refused: a silent fresh start would pass for a continuation.
+    Returns the settings recorded, which hold every seed's model so far (``PER_SEED``): the run's ``run.json``
+    is to carry them, not only this command's.
     """
     if force:
         _empty(out)
@@ -92,6 +94,7 @@ def claim(out: Path, settings: Mapping[str, Any], *, resume: bool = False, force
         if key in settings and recorded is not None and isinstance(recorded.get("settings", {}).get(key), dict):
             merged[key] = {**recorded["settings"][key], **settings[key]}
     write_json(run_file, {**previous, "settings": merged})
+    return merged
 
 
 def differences(recorded: Mapping[str, Any], settings: Mapping[str, Any], *, resume: bool = False) -> list[str]:
