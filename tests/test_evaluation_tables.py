@@ -9,8 +9,10 @@ import pytest
 
 from toolkit.errors import ToolkitError
 from toolkit.evaluation import TABLE_3_1, TABLE_3_4, TABLE_3_5, render_comparison
+from toolkit.evaluation.thesis import TABLE_5_1
 
-THESIS_TEXT = Path("/work/shared/thesis/000_bc7cb98a9fa4dddc.txt")
+# the thesis beside the repository (../shared/thesis/), where the project keeps it
+THESIS_TEXT = Path(__file__).resolve().parents[2] / "shared" / "thesis" / "000_bc7cb98a9fa4dddc.txt"
 
 
 def _thesis_rows(text, caption_start, n_rows):
@@ -27,6 +29,25 @@ def test_thesis_numbers_match_the_thesis_text(table):
     assert list(published) == list(table.rows)
     for row, values in published.items():
         assert [table.rows[row][m] for m in table.metrics] == values, row
+
+
+@pytest.mark.skipif(not THESIS_TEXT.exists(), reason="thesis text not available")
+def test_table_5_1_matches_the_thesis_text_in_our_units():
+    lines = THESIS_TEXT.read_text(encoding="utf-8").splitlines()
+    start = lines.index("Considered metrics\tBaseline\tBaseline vs. A\tRe-trained vs. A\tRe-trained")
+    rows = [line.split("\t") for line in lines[start + 1 : start + 9]]
+    published = {cells[0]: [float(c) for c in cells[1:]] for cells in rows}
+    ours = {  # the thesis's row -> our metric and the conversion TABLE_5_1 states
+        "Mean episode duration (s)": ("episode_length_s", 1), "Number of collisions": ("collided_pct", 0.1),
+        "Average travelled kilometers": ("km_travelled", 1), "Average speed (km/h)": ("avg_speed_mps", 1 / 3.6),
+        "Average deceleration (m/s^2)": ("avg_decel_mps2", 1), "Average acceleration (m/s^2)": ("avg_accel_mps2", 1),
+        "Average left lane changes": ("left_lane_changes", 1), "Average right lane changes": ("right_lane_changes", 1),
+    }
+    assert set(published) == set(ours)
+    for row, values in published.items():
+        metric, scale = ours[row]
+        got = [TABLE_5_1.rows[column][metric] for column in TABLE_5_1.rows]
+        assert got == pytest.approx([v * scale for v in values], abs=0.05), row
 
 
 def test_thesis_table_as_frame():
