@@ -3,8 +3,8 @@
 Not the thesis reproduction (that goes through the toolkit CLI); this answers two questions cheaply:
 how much of a PPO step is simulation vs gradient update for the thesis's 2x512 MLP, and does phase 1 learn.
 
-    python -m parking.sanity_train --timing --nets 512,512 64,64       # 2 PPO iterations per net
-    python -m parking.sanity_train --minutes 10 --net 512,512           # one time-boxed training run
+    python benchmarks/bench_parking_ppo.py --timing --nets 512,512 64,64       # 2 PPO iterations per net
+    python benchmarks/bench_parking_ppo.py --minutes 10 --net 512,512           # one time-boxed training run
 """
 
 from __future__ import annotations
