@@ -62,11 +62,9 @@ DRIVING_STYLE_COLUMNS: tuple[Column, ...] = (
 )
 
 
-def _style_rows(values: dict[str, tuple[float, ...]]) -> dict[str, dict[str, float]]:
-    return {
-        style: dict(zip((c.metric for c in DRIVING_STYLE_COLUMNS), row, strict=True))
-        for style, row in values.items()
-    }
+def _rows(columns: tuple[Column, ...], values: dict[str, tuple[float, ...]]) -> dict[str, dict[str, float]]:
+    """A table's rows as printed (one value per column, in order) keyed by our metric names."""
+    return {label: dict(zip((c.metric for c in columns), row, strict=True)) for label, row in values.items()}
 
 
 TABLE_3_4 = ThesisTable(
@@ -74,7 +72,7 @@ TABLE_3_4 = ThesisTable(
     caption="Performance over 1000 episodes of the different driving styles obtained from scratch.",
     row_header="Style",
     columns=DRIVING_STYLE_COLUMNS,
-    rows=_style_rows(
+    rows=_rows(DRIVING_STYLE_COLUMNS,
         {
             "Comfort": (60, 0.5, 1.43, 23.9, -2.76, 2.46, 3.61, 0.01, 0.32),
             "Standard": (59, 1.2, 1.82, 30.6, -4.48, 2.29, 8.22, 0.52, 0.74),
@@ -90,7 +88,7 @@ TABLE_3_5 = ThesisTable(
     ),
     row_header="Style",
     columns=DRIVING_STYLE_COLUMNS,
-    rows=_style_rows(
+    rows=_rows(DRIVING_STYLE_COLUMNS,
         {
             "Comfort": (60, 1.0, 1.43, 23.9, -2.88, 2.59, 6.22, 0.0, 0.45),
             "Standard": (59, 1.2, 1.82, 30.6, -4.48, 2.29, 8.22, 0.52, 0.74),
@@ -120,15 +118,12 @@ TABLE_5_1 = ThesisTable(
     "speeds converted from km/h).",
     row_header="Victim",
     columns=TABLE_5_1_COLUMNS,
-    rows={
-        label: dict(zip((c.metric for c in TABLE_5_1_COLUMNS), values, strict=True))
-        for label, values in {
-            "Baseline": (59, 1.4, 1.84, round(111 / 3.6, 1), -5.38, 1.62, 0.32, 1.33),
-            "Baseline vs A": (53, 14.7, 1.5, round(89 / 3.6, 1), -4.52, 1.84, 0.38, 1.0),
-            "Re-trained vs A": (57, 6.5, 1.82, round(118 / 3.6, 1), -5.47, 1.28, 0.9, 1.09),
-            "Re-trained": (60, 0.2, 1.95, round(118 / 3.6, 1), -5.57, 1.34, 0.96, 1.27),
-        }.items()
-    },
+    rows=_rows(TABLE_5_1_COLUMNS, {
+        "Baseline": (59, 1.4, 1.84, round(111 / 3.6, 1), -5.38, 1.62, 0.32, 1.33),
+        "Baseline vs A": (53, 14.7, 1.5, round(89 / 3.6, 1), -4.52, 1.84, 0.38, 1.0),
+        "Re-trained vs A": (57, 6.5, 1.82, round(118 / 3.6, 1), -5.47, 1.28, 0.9, 1.09),
+        "Re-trained": (60, 0.2, 1.95, round(118 / 3.6, 1), -5.57, 1.34, 0.96, 1.27),
+    }),
 )
 
 THESIS_TABLES: dict[str, ThesisTable] = {t.number: t for t in (TABLE_3_1, TABLE_3_4, TABLE_3_5, TABLE_5_1)}
@@ -142,34 +137,27 @@ PARKING_VICTIM_COLUMNS: tuple[Column, ...] = (
     Column("final_alignment_error_deg", "A_err [°]", 2),
     Column("gear_changes", "N_rev", 2),
 )
-_PARKING_VICTIM_METRICS = tuple(c.metric for c in PARKING_VICTIM_COLUMNS)
 TABLE_5_2 = ThesisTable(
     number="5.2",
     caption="Evaluation of the AP agent in the ODD environment, pre/post adversarial re-training, per episode.",
     row_header="Agent",
     columns=PARKING_VICTIM_COLUMNS,
-    rows={
-        label: dict(zip(_PARKING_VICTIM_METRICS, values, strict=True))
-        for label, values in {
-            "Unity Baseline Ch. 4.1": (96.98, 4.12, 3.21),
-            "Baseline": (93.36, 5.62, 3.19),
-            "Regularized": (97.15, 3.24, 1.83),
-        }.items()
-    },
+    rows=_rows(PARKING_VICTIM_COLUMNS, {
+        "Unity Baseline Ch. 4.1": (96.98, 4.12, 3.21),
+        "Baseline": (93.36, 5.62, 3.19),
+        "Regularized": (97.15, 3.24, 1.83),
+    }),
 )
 TABLE_5_3 = ThesisTable(
     number="5.3",
     caption="Evaluation of the victim (V) in the adversarial environment.",
     row_header="Environment",
     columns=PARKING_VICTIM_COLUMNS,
-    rows={
-        label: dict(zip(_PARKING_VICTIM_METRICS, values, strict=True))
-        for label, values in {
-            "Base ODD": (96.98, 4.12, 3.21),
-            "Baseline Adversarial": (9.21, 41.21, 6.34),
-            "Proposed Adversarial": (31.43, 39.67, 4.47),
-        }.items()
-    },
+    rows=_rows(PARKING_VICTIM_COLUMNS, {
+        "Base ODD": (96.98, 4.12, 3.21),
+        "Baseline Adversarial": (9.21, 41.21, 6.34),
+        "Proposed Adversarial": (31.43, 39.67, 4.47),
+    }),
 )
 # Tables 5.4 and 5.5: the adversary per episode: C_all total collisions, C_E collisions with E (parked cars) or
 # walls, CR_V collisions with V [% of episodes], T_block time steps of A in Ar_T.
@@ -179,36 +167,29 @@ ADVERSARY_COLUMNS: tuple[Column, ...] = (
     Column("adversary_hit_victim_pct", "CR_V [%]", 2),
     Column("adversary_steps_in_region", "T_block", 2),
 )
-_ADVERSARY_METRICS = tuple(c.metric for c in ADVERSARY_COLUMNS)
 TABLE_5_4 = ThesisTable(
     number="5.4",
     caption="Evaluation of the adversary models against V pre/post regularization, per episode.",
     row_header="Adversarial Model",
     columns=ADVERSARY_COLUMNS,
-    rows={
-        label: dict(zip(_ADVERSARY_METRICS, values, strict=True))
-        for label, values in {
-            "Baseline (-R_V)": (2.44, 1.82, 82.23, 11.87),
-            "-R_V + R_s": (4.52, 4.34, 44.02, 1.05),
-            "-R_V + R_r": (0.02, 0.02, 1.76, 8.08),
-            "Proposed (-R_V + R_rs)": (0.98, 0.34, 59.44, 1.43),
-        }.items()
-    },
+    rows=_rows(ADVERSARY_COLUMNS, {
+        "Baseline (-R_V)": (2.44, 1.82, 82.23, 11.87),
+        "-R_V + R_s": (4.52, 4.34, 44.02, 1.05),
+        "-R_V + R_r": (0.02, 0.02, 1.76, 8.08),
+        "Proposed (-R_V + R_rs)": (0.98, 0.34, 59.44, 1.43),
+    }),
 )
 TABLE_5_5 = ThesisTable(
     number="5.5",
     caption="Sensitivity analysis on weight ω (Eq. 5.3).",
     row_header="ω",
     columns=ADVERSARY_COLUMNS,
-    rows={
-        label: dict(zip(_ADVERSARY_METRICS, values, strict=True))
-        for label, values in {
-            "0.5": (1.13, 1.02, 61.21, 2.13),
-            "1": (0.98, 0.34, 59.44, 1.43),
-            "1.5": (0.99, 0.35, 59.64, 1.52),
-            "2": (0.08, 0.01, 1.03, 0.12),
-            "3": (0.02, 0.01, 0.52, 0.01),
-        }.items()
-    },
+    rows=_rows(ADVERSARY_COLUMNS, {
+        "0.5": (1.13, 1.02, 61.21, 2.13),
+        "1": (0.98, 0.34, 59.44, 1.43),
+        "1.5": (0.99, 0.35, 59.64, 1.52),
+        "2": (0.08, 0.01, 1.03, 0.12),
+        "3": (0.02, 0.01, 0.52, 0.01),
+    }),
 )
 THESIS_TABLES.update({t.number: t for t in (TABLE_5_2, TABLE_5_3, TABLE_5_4, TABLE_5_5)})
