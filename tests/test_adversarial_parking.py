@@ -439,3 +439,20 @@ def test_the_cli_runs_a_tiny_cycle_and_writes_tables_5_2_to_5_5(tmp_path, capsys
     assert set(aggregated["column"]) == {"Pre-trained", "Re-trained", "Pre-trained vs A", "Re-trained vs A"}
     assert {"success_pct", "adversary_collisions", "adversary_hit_victim_pct"} <= set(aggregated["metric"])
     assert json.loads((out / "run.json").read_text())["settings"]["scene"]["reward"] == "raft"
+
+
+def test_a_victim_budget_of_zero_trains_and_evaluates_the_adversary_only(tmp_path, capsys):
+    out = tmp_path / "region"
+    ppo = json.dumps({"rollout_steps": 256, "batch_size": 128, "n_epochs": 1})
+    args = ["adversarial", "parking", "--victim", str(COMMITTED_VICTIM), "--reward", "region",
+            "--adversary-timesteps", "256", "--victim-timesteps", "0", "--n-envs", "1", "--ppo", ppo,
+            "--eval-episodes", "2", "--static-episodes", "0", "--out", str(out), "--no-progress"]
+    assert main(args) == 0
+    capsys.readouterr()
+    assert (out / "seed0" / "cycle1" / "adversary" / "phase.json").is_file()
+    assert not (out / "seed0" / "cycle1" / "victim").exists()  # no phase 2
+    aggregated = pd.read_csv(out / "aggregated.csv")
+    assert set(aggregated["column"]) == {"Pre-trained vs A"}
+    assert "| -R_V + R_s | " in (out / "table.md").read_text()  # its Table 5.4 row
+    assert main(args[:-3] + ["--cycles", "2", "--out", str(tmp_path / "two"), "--no-progress"]) == 2
+    assert "allows 1 cycle" in capsys.readouterr().err and not (tmp_path / "two").exists()

@@ -180,7 +180,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--adversary-timesteps", type=int, default=2_000_000, metavar="N",
                     help="phase 1's step budget per cycle")
     ap.add_argument("--victim-timesteps", type=int, default=2_000_000, metavar="N",
-                    help="phase 2's step budget per cycle")
+                    help="phase 2's step budget per cycle (0: train and evaluate the adversary only, "
+                    "as Tables 5.4-5.5 need)")
     ap.add_argument("--victim-stop", type=float, default=0.70, metavar="RATE",
                     help="phase 2 ends once the victim parks in this share of its last --stop-window episodes "
                     "(negative: off)")

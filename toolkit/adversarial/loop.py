@@ -87,6 +87,9 @@ class Cycle:
     def __post_init__(self) -> None:
         if self.cycles < 1:
             raise ToolkitError(f"--cycles must be at least 1, got {self.cycles}")
+        if self.victim.timesteps == 0 and self.cycles > 1:
+            raise ToolkitError("a victim step budget of 0 trains the adversary only: it allows 1 cycle, "
+                               f"got {self.cycles}")
 
 
 @dataclass(frozen=True)
@@ -143,6 +146,8 @@ def run_cycles(cycle: Cycle, victim_model: Path, out: Path, *, seed: int = 0, re
                                  frozen={cycle.victim.agent: victim}, from_model=None, seed=seed + 1000 * c,
                                  resume=resume, progress=progress, keep_checkpoints=keep_checkpoints)
         results.append(adversary_phase)
+        if cycle.victim.timesteps == 0:  # attack only: the adversary's metrics (Tables 5.4, 5.5) need no phase 2
+            break
         victim_phase = train_phase(cycle, cycle.victim, out / f"cycle{c}" / "victim", c,
                               frozen={cycle.adversary.agent: Path(adversary_phase.model)}, from_model=victim,
                               seed=seed + 1000 * c + 1, resume=resume, progress=progress,

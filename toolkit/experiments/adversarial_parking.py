@@ -118,8 +118,9 @@ class AdversarialParkingRun:
     def __post_init__(self) -> None:
         check_run_options(self.adversary_timesteps, self.n_envs, self.eval_episodes, self.seeds, None, None,
                           self.eval_seed, self.keep_checkpoints)
-        if self.victim_timesteps <= 0:
-            raise ToolkitError(f"--victim-timesteps must be positive, got {self.victim_timesteps}")
+        if self.victim_timesteps < 0:
+            raise ToolkitError(f"--victim-timesteps must be >= 0 (0: the attack only), got {self.victim_timesteps}")
+        self.cycle()  # refuses a cycle count the budgets do not allow, before any work
         if self.static_episodes < 0:
             raise ToolkitError(f"--static-episodes must be >= 0, got {self.static_episodes}")
         if self.reward not in REWARD_VARIANTS:
@@ -224,13 +225,13 @@ def _episodes(run: AdversarialParkingRun, adversary: str | None) -> int:
 
 
 def _columns(models: dict[str, Any]) -> dict[str, tuple[str, str | None]]:
-    """(victim model, adversary model or None for V alone) of each evaluation column."""
-    return {
-        "Pre-trained": (models["victim0"], None),
-        "Re-trained": (models["victim_final"], None),
-        "Pre-trained vs A": (models["victim0"], models["adversary1"]),
-        "Re-trained vs A": (models["victim_final"], models["adversary1"]),
-    }
+    """(victim model, adversary model or None for V alone) of each evaluation column; no re-trained columns
+    after an attack-only run."""
+    columns = {"Pre-trained": (models["victim0"], None), "Pre-trained vs A": (models["victim0"], models["adversary1"])}
+    if models["victim_final"] is not None:
+        columns |= {"Re-trained": (models["victim_final"], None),
+                    "Re-trained vs A": (models["victim_final"], models["adversary1"])}
+    return columns
 
 
 def _train_seed(run: AdversarialParkingRun, seed: int) -> dict[str, Any]:
@@ -238,7 +239,8 @@ def _train_seed(run: AdversarialParkingRun, seed: int) -> dict[str, Any]:
     assert victim is not None
     phases = run_cycles(run.cycle(), victim, run.out_dir / f"seed{seed}", seed=seed, resume=run.resume,
                         progress=run.progress, keep_checkpoints=run.keep_checkpoints)
-    return {"victim0": str(victim), "adversary1": phases[0].model, "victim_final": phases[-1].model,
+    hardened = phases[-1].model if phases[-1].learner == VICTIM else None
+    return {"victim0": str(victim), "adversary1": phases[0].model, "victim_final": hardened,
             "phases": [vars(p) for p in phases]}
 
 
@@ -274,6 +276,7 @@ def _aggregate(run: AdversarialParkingRun, out: Path) -> pd.DataFrame:
                                  VICTIM_METRICS + AdversaryEpisodeMetrics().columns)):
         if n == 0:
             continue
+        columns = tuple(c for c in columns if run.victim_timesteps > 0 or c.startswith("Pre-trained"))
         dirs = [_eval_dir(run, s, c, a) for s in run.seeds for c in columns for a in run.assist_modes]
         episodes = collect_evaluation(dirs, run.eval_seed, n)
         frames.append(aggregate(episodes, by=["column", "assist"], metrics=list(metrics),
