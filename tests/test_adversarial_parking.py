@@ -456,3 +456,24 @@ def test_a_victim_budget_of_zero_trains_and_evaluates_the_adversary_only(tmp_pat
     assert "| -R_V + R_s | " in (out / "table.md").read_text()  # its Table 5.4 row
     assert main(args[:-3] + ["--cycles", "2", "--out", str(tmp_path / "two"), "--no-progress"]) == 2
     assert "allows 1 cycle" in capsys.readouterr().err and not (tmp_path / "two").exists()
+
+
+def test_the_raft_report_puts_each_runs_rows_into_one_set_of_tables(tmp_path, capsys):
+    ppo = json.dumps({"rollout_steps": 256, "batch_size": 128, "n_epochs": 1})
+    tiny = ["--victim", str(COMMITTED_VICTIM), "--adversary-timesteps", "256", "--n-envs", "1", "--ppo", ppo,
+            "--eval-episodes", "2", "--no-progress"]
+    results = tmp_path / "results"
+    assert main(["adversarial", "parking", *tiny, "--victim-timesteps", "256", "--static-episodes", "2",
+                 "--out", str(results / "raft")]) == 0
+    assert main(["adversarial", "parking", *tiny, "--reward", "collision", "--victim-timesteps", "0",
+                 "--static-episodes", "0", "--out", str(results / "collision")]) == 0
+    capsys.readouterr()
+    assert main(["report", "raft", "--results", str(results)]) == 0
+    tables = (results / "report" / "tables_5_2_to_5_5.md").read_text()
+    table_5_4 = tables.split("Table 5.4")[1].split("Table 5.5")[0]
+    assert "| -R_V + R_r | " in table_5_4 and "| Proposed (-R_V + R_rs) | " in table_5_4
+    assert "| Regularized | " in tables and "| Unity Baseline Ch. 4.1 | " in tables
+    per_seed = (results / "report" / "per_seed.md").read_text()
+    assert "| -R_V + R_r | 0 | " in per_seed
+    assert main(["report", "raft", "--results", str(tmp_path / "nothing")]) == 2
+    assert "no run folder of `toolkit adversarial parking`" in capsys.readouterr().err

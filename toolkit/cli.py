@@ -201,9 +201,10 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--out", type=Path, metavar="PATH", help="output file (default RUN/export/episodes.<format>)")
 
     rp = sub.add_parser("report", help="assemble the thesis tables and figures from finished run folders")
-    rp.add_argument("experiment", choices=["highway", "parking", "adversarial"],
+    rp.add_argument("experiment", choices=["highway", "parking", "adversarial", "raft"],
                     help="which chapter's runs to assemble (adversarial: one adversarial highway run folder's "
-                    "avoidability of collisions and episode figures)")
+                    "avoidability of collisions and episode figures; raft: Tables 5.2-5.5 from the adversarial "
+                    "parking run folders under --results)")
     rp.add_argument("--results", type=Path, metavar="DIR",
                     help="folder holding the run folders (default results/<experiment>)")
     rp.add_argument("--out", type=Path, metavar="DIR", help="where to write (default <results>/report)")
@@ -277,10 +278,12 @@ def _dispatch(args: argparse.Namespace) -> int:
         from toolkit.experiments.adversarial_highway import build_adversarial_report
         from toolkit.experiments.highway_report import build_highway_report
         from toolkit.experiments.parking_report import build_parking_report
+        from toolkit.experiments.raft_report import build_raft_report
 
         build = {"highway": build_highway_report, "parking": build_parking_report,
-                 "adversarial": build_adversarial_report}[args.experiment]
-        default = {"adversarial": Path("results") / "adversarial" / "table_5_1"}
+                 "adversarial": build_adversarial_report, "raft": build_raft_report}[args.experiment]
+        default = {"adversarial": Path("results") / "adversarial" / "table_5_1",
+                   "raft": Path("results") / "adversarial" / "raft"}
         results = args.results or default.get(args.experiment, Path("results") / args.experiment)
         for path in build(results, args.out or results / "report"):
             print(path)

@@ -1,0 +1,138 @@
+"""Tables 5.2–5.5 from several ``toolkit adversarial parking`` run folders (one per reward variant and ω).
+
+Each run fills only its own variant's rows; the thesis's tables compare variants, so the report gathers the
+per-episode rows of every run under one folder, labels each row by the table row it belongs to and renders the
+four tables per brake-assist mode. CIs pool the episodes of all training seeds (Wilson for rates, as the issue
+asks); ``per_seed.md`` lists every seed's numbers beside them. V's static-ODD episodes before any fine-tune are
+the same in every run and seed (one victim, the same lots), so Table 5.2's first row takes them once.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable
+from pathlib import Path
+
+import pandas as pd
+
+from toolkit.errors import ToolkitError
+from toolkit.evaluation import aggregate, render_comparison
+from toolkit.evaluation.thesis import TABLE_5_2, TABLE_5_3, TABLE_5_4, TABLE_5_5, ThesisTable
+from toolkit.experiments.adversarial_parking import (
+    ADVERSARIAL_ROWS,
+    ADVERSARY_ROWS,
+    RETRAINED_ROWS,
+    VICTIM_METRICS,
+)
+from toolkit.experiments.common import collect_episodes
+
+PRE_TRAINED_ROW = {TABLE_5_2.number: "Unity Baseline Ch. 4.1", TABLE_5_3.number: "Base ODD"}
+
+
+def raft_runs(results: Path) -> list[Path]:
+    """The adversarial parking run folders directly under ``results`` (or ``results`` itself)."""
+    candidates = [results, *sorted(p for p in results.iterdir() if p.is_dir())] if results.is_dir() else []
+    runs = [p for p in candidates if _experiment(p) == "adversarial-parking"]
+    if not runs:
+        raise ToolkitError(f"no run folder of `toolkit adversarial parking` (its run.json) in {results}")
+    return runs
+
+
+def _experiment(folder: Path) -> str | None:
+    meta = folder / "run.json"
+    return json.loads(meta.read_text()).get("experiment") if meta.is_file() else None
+
+
+def gather(runs: list[Path]) -> pd.DataFrame:
+    """Every evaluated episode of ``runs``, with the run's folder name in ``run``."""
+    frames = []
+    for run in runs:
+        episodes = collect_episodes(run, "seed*/eval/*/chunk*")
+        frames.append(episodes.assign(run=run.name))
+    return pd.concat(frames, ignore_index=True)
+
+
+def label_rows(episodes: pd.DataFrame) -> dict[str, pd.DataFrame]:
+    """Per thesis table, its episodes with the table row in ``row``."""
+    omega = episodes["omega"].astype(float)
+    raft1 = (episodes["reward"] == "raft") & (omega == 1.0)
+    variant = (episodes["reward"] != "raft") | raft1  # Table 5.4 compares the variants at ω = 1
+    static_pre = episodes[episodes["column"] == "Pre-trained"]
+    if len(static_pre):  # one run's first seed: every run and seed evaluated the same V0 on the same lots
+        static_pre = static_pre[(static_pre["run"] == static_pre["run"].iloc[0])
+                                & (static_pre["training_seed"] == static_pre["training_seed"].min())]
+    first = static_pre
+    tables: dict[str, pd.DataFrame] = {}
+    retrained = episodes[(episodes["column"] == "Re-trained") & variant]
+    tables[TABLE_5_2.number] = pd.concat([
+        first.assign(row=PRE_TRAINED_ROW[TABLE_5_2.number]),
+        retrained.assign(row=retrained["reward"].map(RETRAINED_ROWS)),
+    ])
+    against = episodes[(episodes["column"] == "Pre-trained vs A") & variant]
+    again = episodes[(episodes["column"] == "Re-trained vs A") & variant]
+    tables[TABLE_5_3.number] = pd.concat([
+        first.assign(row=PRE_TRAINED_ROW[TABLE_5_3.number]),
+        against.assign(row=against["reward"].map(ADVERSARIAL_ROWS)),
+        again.assign(row=again["reward"].map(lambda r: f"Re-trained vs its {ADVERSARY_ROWS[r]} A (ours only)")),
+    ])
+    tables[TABLE_5_4.number] = against.assign(row=against["reward"].map(ADVERSARY_ROWS))
+    sweep = episodes[(episodes["column"] == "Pre-trained vs A") & (episodes["reward"] == "raft")]
+    tables[TABLE_5_5.number] = sweep.assign(row=sweep["omega"].astype(float).map(lambda w: f"{w:g}"))
+    return tables
+
+
+def render_report(episodes: pd.DataFrame) -> tuple[str, str]:
+    """(the four tables per assist mode, every seed's numbers) as markdown."""
+    from toolkit.experiments.adversarial_parking import AdversaryEpisodeMetrics
+
+    metrics = [m for m in (*VICTIM_METRICS, *AdversaryEpisodeMetrics().columns) if m in episodes.columns]
+    tables = label_rows(episodes)
+    blocks, seeds = [], []
+    for assist in sorted(set(episodes["assist"]), reverse=True):  # "on" first, as the runs' own tables
+        blocks.append(f"## V with its brake assist {assist}"
+                      + (" (the thesis's victim has none)" if assist == "on" else " (as the thesis's victim)"))
+        seeds.append(f"## V with its brake assist {assist}")
+        for thesis in (TABLE_5_2, TABLE_5_3, TABLE_5_4, TABLE_5_5):
+            rows = tables[thesis.number]
+            rows = rows[rows["assist"] == assist]
+            if rows.empty:
+                continue
+            needed = _metrics_of(thesis, metrics)
+            table = aggregate(rows, by=["row"], metrics=needed, seed_column="training_seed")
+            n = rows.groupby(["row", "training_seed"]).size()
+            blocks.append(render_comparison(table, thesis, row_column="row", level="episodes",
+                                            episodes=(int(n.min()), int(rows["training_seed"].nunique()))))
+            seeds.append(_per_seed(rows, thesis))
+    note = ("Pooled over training seeds: every cell's CI is over all its episodes (Wilson for rates). "
+            "Table 5.2's and 5.3's first row is V before any fine-tune, evaluated once.")
+    return "\n\n".join([note, *blocks]) + "\n", "\n\n".join(seeds) + "\n"
+
+
+def _per_seed(rows: pd.DataFrame, thesis: ThesisTable) -> str:
+    table = aggregate(rows, by=["row", "training_seed"], seed_column=None,
+                      metrics=_metrics_of(thesis, rows.columns))
+    wide = table.pivot_table(index=["row", "training_seed"], columns="metric", values="mean", sort=False)
+    wide = wide[[m for m in thesis.metrics if m in wide.columns]]
+    header = "| Row | Seed | " + " | ".join(wide.columns) + " |"
+    lines = [f"{thesis.number}, per training seed (means over its episodes)", "", header,
+             "|" + "---|" * (len(wide.columns) + 2)]
+    for (row, seed), values in wide.iterrows():
+        lines.append(f"| {row} | {seed} | " + " | ".join(f"{v:.2f}" for v in values) + " |")
+    return "\n".join(lines)
+
+
+def _metrics_of(thesis: ThesisTable, columns: Iterable[str]) -> list[str]:
+    """The per-episode columns behind the table's metrics (a rate ``x_pct`` is the mean of bool ``x``)."""
+    return [m for m in columns if m in thesis.metrics or f"{m}_pct" in thesis.metrics]
+
+
+def build_raft_report(results: Path, out: Path) -> list[Path]:
+    """Tables 5.2–5.5 (``tables_5_2_to_5_5.md``), every seed's numbers (``per_seed.md``) and the pooled
+    aggregate (``aggregated.csv``) from the run folders under ``results``."""
+    episodes = gather(raft_runs(results))
+    tables, per_seed = render_report(episodes)
+    out.mkdir(parents=True, exist_ok=True)
+    written = [out / "tables_5_2_to_5_5.md", out / "per_seed.md"]
+    written[0].write_text(tables)
+    written[1].write_text(per_seed)
+    return written
