@@ -109,7 +109,13 @@ def build_parser() -> argparse.ArgumentParser:
         "write per-episode and success-rate tables (Table 4.13) under the run folder.",
     )
     pk.add_argument("--layout", default="perpendicular",
-                    help="perpendicular, skewed or parallel (default perpendicular)")
+                    help="perpendicular, skewed or parallel (default perpendicular); or §4.1's Unity scenes: "
+                    "garage or obstacles")
+    pk.add_argument("--level", type=int, metavar="N",
+                    help="obstacles: Table 4.5's level by its number of obstacles, 0, 1, 3, 4, 5 or 6 (default 6); "
+                    "the curriculum climbs the levels up to N, --no-curriculum trains at N from the start")
+    pk.add_argument("--one-lot", action="store_true",
+                    help="garage: train on one lot only (§4.1.1 subexperiment 1), test on all 10")
     pk.add_argument("--eval-layouts", nargs="+", metavar="LAYOUT",
                     help="layouts to evaluate on (default: the training layout; 'all' for Table 4.13's baseline row)")
     pk.add_argument("--observation", default="thesis", choices=["thesis", "ego_frame"],
@@ -222,6 +228,16 @@ def build_parser() -> argparse.ArgumentParser:
     cp = sub.add_parser("compact", help="compact finished run folders for committing: evaluation chunks into one "
                         "episodes.parquet, training logs as parquet, checkpoints/ and tb/ deleted")
     cp.add_argument("runs", type=Path, nargs="+", metavar="RUN", help="one or more run folders")
+
+    sw = sub.add_parser("sweep", help="run a grid or list of toolkit commands, or a hyperparameter search, from a "
+                        "TOML/YAML file (docs/training.md#sweeps-and-searches)")
+    sw.add_argument("file", type=Path, metavar="FILE", help="the sweep file, e.g. sweeps/table_3_4.toml")
+    sw.add_argument("--search", type=int, metavar="N", help="run the file's [search] until its study holds N trials")
+    sw.add_argument("--workers", type=int, metavar="N", help="trials at a time (default: the file's, else 1)")
+    sw.add_argument("--retries", type=int, metavar="N", help="retries of a crashed trial (default: the file's, else 1)")
+    sw.add_argument("--ray", action="store_true", help="trials as Ray tasks (cluster in RAY_ADDRESS, else local)")
+    sw.add_argument("--storage", metavar="URL", help="the search's study database (default: sqlite in the folder)")
+    sw.add_argument("--out", type=Path, metavar="DIR", help="sweep folder (default: the file's, else runs/sweeps/NAME)")
     return parser
 
 
@@ -274,6 +290,10 @@ def _dispatch(args: argparse.Namespace) -> int:
 
         print(shared_failures(args.runs, args.layout))
         return 0
+    if args.command == "sweep":
+        from toolkit.sweep import run_sweep
+
+        return run_sweep(args)
     if args.command == "report":
         from toolkit.experiments.adversarial_highway import build_adversarial_report
         from toolkit.experiments.highway_report import build_highway_report
@@ -334,7 +354,7 @@ def _parking(args: argparse.Namespace) -> int:
         env_overrides=_read_json(args.config) if args.config else {}, deterministic=not args.stochastic,
         sample_when_held=args.stochastic_when_held, std_scale=args.std_scale,
         eval_seed=EVAL_BASE_SEED if args.eval_seed is None else args.eval_seed,
-        force=args.force, keep_checkpoints=args.keep_checkpoints,
+        force=args.force, keep_checkpoints=args.keep_checkpoints, level=args.level, one_lot=args.one_lot,
     )
     run_parking(run)
     _print_run(run.tables_dir)
