@@ -1,23 +1,35 @@
-"""Hybrid A* parking planner and a pure-pursuit follower: the classical baseline of thesis §4.1 (Table 4.4).
+"""Hybrid A* parking planner and a path follower: the classical baseline of thesis §4.1 (Table 4.4).
 
 The thesis compared its DRL agent with a Unity Hybrid A* (25 cm cells, steering {-30°, 0°, 30°}, a safety
 margin around obstacles): 100% of plans found, 85% reached when the path was followed. This is the same idea
-on the pymunk lots:
+on the pymunk lots, after Dolgov et al. (2010), "Path planning for autonomous vehicles in unknown
+semi-structured environments", IJRR 29(5):
 
 * search state: rear-axle pose (x, y, yaw), continuous, closed per (xy cell, yaw bin);
 * motion primitives: arcs of ``step_m`` with steering {-30°, 0°, +30°} (§4.1), forward and reverse;
 * cost: length (reverse weighted), gear-change and steering penalties;
-* heuristic: max(Euclidean, 2D Dijkstra through free space) from the goal;
-* goal: a Reeds-Shepp shot to the slot pose (nose-in or tail-in) from nodes near the goal;
-* collisions: the car outline (sampled every 10 cm, inflated by ``safety_margin_m``) against an exact
-  distance field of walls and parked cars.
+* heuristic: max of the holonomic-with-obstacles cost-to-go (an 8-connected Dijkstra over the closed-set
+  grid, once per plan) and the non-holonomic-without-obstacles one (the Reeds-Shepp length, from a table
+  over poses relative to the goal built once per process);
+* goal: analytic Reeds-Shepp expansions (all 44 words, best few by cost) to the slot pose, nose-in or
+  tail-in, collision-checked as one numpy batch;
+* collisions: the car outline (sampled every ``outline_spacing_m``, inflated by ``safety_margin_m``)
+  looked up in a 10 cm clearance field of walls and parked cars (``DistanceField``), all poses of an
+  expansion's six primitives in one lookup.
 
-The path is then driven in the env by :func:`follow_plan` (pure pursuit on the rear axle, one gear segment
-at a time, stopping to change gear), so success is measured by the env's own rules.
+A plan that cannot exist ends at once with ``found=False`` and a ``reason``: the start's cell cut off from
+the goal's on the holonomic grid (``unreachable``), the goal pose itself blocked (``goal_blocked``); any other
+search stops at ``max_expansions`` or ``time_limit_s`` (``expansion_limit``, ``time_limit``) or when the
+open list runs dry (``exhausted``).
+
+The path is then driven in the env by :func:`follow_plan` (the plan's steering as feed-forward plus
+heading/cross-track feedback, one gear segment at a time, stopping to change gear), so success is measured by
+the env's own rules.
 """
 
 from __future__ import annotations
 
+import functools
 import heapq
 import math
 import time
@@ -30,34 +42,49 @@ from parking.config import VehicleConfig
 from parking.distance_field import DistanceField
 from parking.geometry import wrap_angle
 from parking.guidance import grid_dijkstra
-from parking.planning.reeds_shepp import RSPath, integrate, shortest_paths
+from parking.planning.reeds_shepp import RSPath, sample, scalar_candidates, shortest_lengths
 
 
 @dataclass(frozen=True)
 class HybridAStarConfig:
     """Planner settings."""
 
-    xy_resolution_m: float = 0.5  # closed-set cell; the thesis's Unity planner used 0.25 m (§4.1)
+    xy_resolution_m: float = 0.5  # closed-set and heuristic cell; the thesis's Unity planner used 0.25 m (§4.1)
     yaw_bins: int = 72  # 5° heading bins
     step_m: float = 1.0  # primitive arc length: longer than a cell diagonal so each expansion leaves its cell
     steer_deg: tuple[float, ...] = (-30.0, 0.0, 30.0)  # §4.1: three steering angles
     sample_m: float = 0.25  # collision samples along a primitive
     safety_margin_m: float = 0.15  # clearance kept to walls and cars (§4.1's "safety margin")
-    field_resolution_m: float = 0.1  # distance-field cell
+    field_resolution_m: float = 0.1  # clearance-field cell
     reverse_cost: float = 1.5  # cost multiplier per metre driven backwards
     gear_change_cost: float = 3.0  # [m-equivalent] per forward/reverse switch
     steer_cost: float = 0.2  # per primitive with non-zero steering
     steer_change_cost: float = 0.2  # per change of steering between primitives
-    shot_distance_m: float = 15.0  # try the Reeds-Shepp goal shot from nodes this close (heuristic) ...
-    shot_every: int = 5  # ... on every n-th such expansion
-    heuristic_weight: float = 2.0  # weighted A*: faster, paths at most this factor above optimal
+    shot_distance_m: float = 20.0  # try analytic Reeds-Shepp expansions from nodes this close (RS length) ...
+    shot_every: int = 3  # ... on every n-th such expansion, every one within ``step_m`` * shot_every of the goal
+    shot_candidates: int = 4  # Reeds-Shepp words checked per try, cheapest first ...
+    shot_goals: int = 2  # ... towards this many goal poses, the nearest by Reeds-Shepp length
+    # Weighted A*: paths at most this factor above optimal; 3 rather than 2 halved the median and the worst of 20
+    # parallel plans (0.087 -> 0.048 s, 3.9 -> 2.6 s, same 20/20 found; docs/findings.md, "Hybrid A* speed").
+    heuristic_weight: float = 3.0
     outline_spacing_m: float = 0.2  # car outline samples; clearance grows by half of it
     # The goal pose is the slot centre moved this far towards the opening (comb slots only): a 4.90 m car in
     # a 5.00 m slot is 5 cm from a wall or the NPV behind, closer than any margin; the env's success window
     # (0.25 m margin) still holds.
     goal_shift_m: float = 0.25
-    max_expansions: int = 40_000
-    time_limit_s: float = 20.0
+    # Goal poses beyond the nominal one: offsets inside the success window less this much (design choice: twice
+    # the ~0.1 m the follower ends off its path's end), at most ``max_goals`` offsets (x2 for two headings).
+    goal_tolerance_m: float = 0.2
+    max_goals: int = 3
+    # Bounds: a plan that finds nothing stops at the first of these and says so (``PlannedPath.info["reason"]``).
+    # 20k expansions is 10x the most any found plan of 200 evaluation episodes per layout needed at the defaults
+    # (docs/findings.md, "Hybrid A* speed"); 5 s is 10x the 99th-percentile target of issue 35.
+    max_expansions: int = 20_000
+    time_limit_s: float = 5.0
+    # Reeds-Shepp heuristic table: goal-frame poses within this half-width, at this cell (yaw: ``yaw_bins``).
+    # Beyond it the holonomic term alone (the two agree within a few metres there).
+    rs_table_half_width_m: float = 16.0
+    rs_table_resolution_m: float = 0.5
 
 
 @dataclass
@@ -72,6 +99,83 @@ class PlannedPath:
     gear_changes: int = 0
     info: dict[str, Any] = field(default_factory=dict)
 
+    @property
+    def reason(self) -> str:
+        """Why the search ended: ``found`` or one of the module docstring's no-path reasons."""
+        return str(self.info.get("reason", "found" if self.found else "unknown"))
+
+
+@dataclass(frozen=True)
+class Scene:
+    """What a plan needs of an episode: the lot, its obstacles, the start and the goal poses (rear axle)."""
+
+    width_m: float
+    height_m: float
+    obstacles: np.ndarray  # (K, n, 2) convex polygons: walls and parked cars
+    start: tuple[float, float, float]  # rear-axle pose
+    goals: tuple[tuple[float, float, float], ...]  # rear-axle poses, any of which will do
+
+
+@functools.lru_cache(maxsize=4)
+def _rs_table(radius: float, half_width: float, res: float, yaw_bins: int) -> np.ndarray:
+    """Shortest Reeds-Shepp length [m] to the origin pose from each cell-centre pose (x, y, yaw bin).
+
+    The length is symmetric (a path driven backwards joins the same poses) and depends only on the relative
+    pose, so one table serves every goal. ~1 s once per process (0.5 m, 72 bins, ±16 m: 300k poses).
+    """
+    n = int(round(2 * half_width / res)) + 1
+    xs = -half_width + res * np.arange(n)
+    yaws = (np.arange(yaw_bins) + 0.5) * 2 * math.pi / yaw_bins
+    gx, gy, gyaw = np.meshgrid(xs, xs, yaws, indexing="ij")
+    pts = np.stack([gx.ravel(), gy.ravel(), gyaw.ravel()], axis=1)
+    out = np.empty(len(pts))
+    origin = np.zeros((1, 3))
+    chunk = 20_000  # bounds the (44, chunk, 5) candidate array to ~35 MB
+    for i in range(0, len(pts), chunk):
+        part = pts[i:i + chunk]
+        out[i:i + chunk] = shortest_lengths(part, np.repeat(origin, len(part), axis=0), radius)
+    return out.reshape(n, n, yaw_bins).astype(np.float32)
+
+
+def clearance_field(obstacles: np.ndarray, width: float, height: float, resolution: float,
+                    cap_m: float = 1.5) -> DistanceField:
+    """A :class:`DistanceField` of ``obstacles`` (any convex polygons: walls too), built for the planner.
+
+    Rectangles (every wall and parked car of the lots) get the closed-form box distance in a window around
+    them, ~5x faster than the generic edge distance ``DistanceField`` uses for parked cars; other polygons
+    fall back to it. ``cap_m`` 1.5 m exceeds every clearance the planner asks (0.32 m outline, 0.77 m
+    heuristic disc), so the field stays exact where it matters and the windows small.
+    """
+    f = DistanceField.__new__(DistanceField)
+    f.res = resolution
+    f.nx, f.ny = int(math.ceil(width / resolution)), int(math.ceil(height / resolution))
+    grid = np.full((f.nx, f.ny), cap_m)
+    generic = []
+    for poly in obstacles:
+        e1, e2 = poly[1] - poly[0], poly[2] - poly[1]
+        if len(poly) != 4 or abs(float(e1 @ e2)) > 1e-9 * (e1 @ e1 + e2 @ e2):
+            generic.append(poly)
+            continue
+        lo = np.floor((poly.min(axis=0) - cap_m) / resolution).astype(int)
+        hi = np.ceil((poly.max(axis=0) + cap_m) / resolution).astype(int)
+        i0, j0, i1, j1 = max(lo[0], 0), max(lo[1], 0), min(hi[0], f.nx), min(hi[1], f.ny)
+        if i0 >= i1 or j0 >= j1:
+            continue
+        xs = (np.arange(i0, i1) + 0.5)[:, None] * resolution
+        ys = (np.arange(j0, j1) + 0.5)[None, :] * resolution
+        c = poly.mean(axis=0)
+        l1, l2 = math.hypot(*e1), math.hypot(*e2)
+        u1, u2 = e1 / l1, e2 / l2
+        a = np.abs((xs - c[0]) * u1[0] + (ys - c[1]) * u1[1]) - 0.5 * l1
+        b = np.abs((xs - c[0]) * u2[0] + (ys - c[1]) * u2[1]) - 0.5 * l2
+        d = np.hypot(np.maximum(a, 0.0), np.maximum(b, 0.0))
+        np.minimum(grid[i0:i1, j0:j1], d, out=grid[i0:i1, j0:j1])
+    if generic:
+        other = DistanceField(np.array(generic), width, height, resolution, cap_m)
+        np.minimum(grid, other.grid, out=grid)
+    f.grid = grid
+    return f
+
 
 class HybridAStarPlanner:
     """Plans from the ego's pose into the target slot of a :class:`parking.env.ParkingEnv` scene."""
@@ -82,7 +186,7 @@ class HybridAStarPlanner:
         v = self.vehicle
         self.lr = v.rear_axle_to_cg_m
         self.radius = v.wheelbase_m / math.tan(math.radians(v.max_steer_deg))  # rear-axle turning radius
-        # Car outline relative to the rear axle, sampled every 10 cm.
+        # Car outline relative to the rear axle, sampled every outline_spacing_m.
         x0, x1 = self.lr - 0.5 * v.length_m, self.lr + 0.5 * v.length_m
         hw = 0.5 * v.width_m
         pts = []
@@ -97,98 +201,199 @@ class HybridAStarPlanner:
         self._clearance = (self.cfg.safety_margin_m + self.cfg.field_resolution_m * math.sqrt(0.5)
                            + 0.5 * self.cfg.outline_spacing_m)
         # Primitive table: for each (steer, direction) the sampled relative rear-axle poses.
-        self._prims: list[tuple[float, float, np.ndarray]] = []
+        self._prims: list[tuple[float, float]] = []
+        rels = []
         for direction in (1.0, -1.0):
             for steer in self.cfg.steer_deg:
                 kind = "S" if steer == 0 else ("L" if steer > 0 else "R")
                 radius = self.vehicle.wheelbase_m / math.tan(math.radians(abs(steer))) if steer else 1.0
-                path = RSPath(((kind, direction * self.cfg.step_m),))
-                rel = integrate((0.0, 0.0, 0.0), path, radius, self.cfg.sample_m)[1:]
-                self._prims.append((steer, direction, np.array([(p[0], p[1], p[2]) for p in rel])))
-        self._rel = np.stack([r for _, _, r in self._prims])
+                rel = sample((0.0, 0.0, 0.0), RSPath(((kind, direction * self.cfg.step_m),)), radius,
+                             self.cfg.sample_m)[1:, :3]
+                self._prims.append((steer, direction))
+                rels.append(rel)
+        self._rel = np.stack(rels)  # (P, S, 3)
+        self._rs_table: np.ndarray | None = None
+
+    def rs_table(self) -> np.ndarray:
+        """The Reeds-Shepp heuristic table (built on first use, shared by planners of the same car)."""
+        if self._rs_table is None:
+            c = self.cfg
+            self._rs_table = _rs_table(self.radius, c.rs_table_half_width_m, c.rs_table_resolution_m, c.yaw_bins)
+        return self._rs_table
 
     # ------------------------------------------------------------------------------------------ collision
-    def _free(self, field_: DistanceField, poses: np.ndarray) -> np.ndarray:
+    def _free(self, field_: DistanceField, poses: np.ndarray, clearance: float | None = None) -> np.ndarray:
         """Collision-free mask for rear-axle poses (N, 3)."""
         c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
         ox, oy = self._outline[:, 0][None, :], self._outline[:, 1][None, :]
         pts = np.stack([poses[:, 0:1] + c * ox - s * oy, poses[:, 1:2] + s * ox + c * oy], axis=2)
-        return field_.lookup(pts).min(axis=1) > self._clearance
+        return field_.lookup(pts).min(axis=1) > (self._clearance if clearance is None else clearance)
 
-    def _heuristic_grid(self, field_: DistanceField, goal_xy: tuple[float, float], width: float,
-                        height: float) -> tuple[np.ndarray, float]:
-        """2D Dijkstra distance from the goal through cells a car-wide disc fits in."""
+    def _clearance_at(self, field_: DistanceField, pose: tuple[float, float, float]) -> float:
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        ox, oy = self._outline[:, 0], self._outline[:, 1]
+        pts = np.stack([pose[0] + c * ox - s * oy, pose[1] + s * ox + c * oy], axis=1)
+        return float(field_.lookup(pts).min())
+
+    def _holonomic(self, field_: DistanceField, scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+        """Cost-to-go [m] of the rear axle from each closed-set cell to the nearest goal, through cells a
+        0.8-car-wide disc fits in (8-connected Dijkstra, once per plan), and that free mask."""
         res = self.cfg.xy_resolution_m
-        nx, ny = int(math.ceil(width / res)), int(math.ceil(height / res))
+        nx, ny = int(math.ceil(scene.width_m / res)), int(math.ceil(scene.height_m / res))
         xs = (np.arange(nx) + 0.5) * res
         ys = (np.arange(ny) + 0.5) * res
         gx, gy = np.meshgrid(xs, ys, indexing="ij")
+        # 0.8 x half the car's width: a disc around the rear axle well inside the car (its half width and the
+        # 0.99 m from axle to rear bumper) even after the half-cell rounding of the lookup, so a cut-off cell
+        # is really cut off for the car.
         free = field_.lookup(np.stack([gx, gy], axis=2)) > 0.5 * self.vehicle.width_m * 0.8
-        sx = min(max(int(goal_xy[0] / res), 0), nx - 1)
-        sy = min(max(int(goal_xy[1] / res), 0), ny - 1)
-        dist, _ = grid_dijkstra(free, (sx, sy), res)
-        return dist.reshape(nx, ny), res
+        best = np.full(nx * ny, np.inf)
+        for gxy in scene.goals:
+            sx = min(max(int(gxy[0] / res), 0), nx - 1)
+            sy = min(max(int(gxy[1] / res), 0), ny - 1)
+            dist, _ = grid_dijkstra(free, (sx, sy), res)
+            np.minimum(best, dist, out=best)
+        return best.reshape(nx, ny), free
 
-    # --------------------------------------------------------------------------------------------- search
-    def plan(self, env: Any) -> PlannedPath:
-        """Plan for the env's current episode (call after ``reset``)."""
+    def scene(self, env: Any) -> Scene:
+        """The planning problem of an env's current episode (after ``reset``)."""
         e = env.unwrapped if hasattr(env, "unwrapped") else env
         cfg = self.cfg
-        t0 = time.perf_counter()
         g = e.geometry
-        field_ = DistanceField(e.npv_polygons, g.width_m, g.height_m, cfg.field_resolution_m)
         x, y, yaw = e.sim.pose
         start = (x - self.lr * math.cos(yaw), y - self.lr * math.sin(yaw), yaw)
         slot = e.target
-        goal_yaws = [slot.yaw] + ([slot.yaw + math.pi] if e.rules.heading_symmetric_slot else [])
+        tyaw = float(getattr(e, "_tyaw", slot.yaw))  # the target's heading (``target_reversed`` turns it)
+        goal_yaws = [tyaw] + ([tyaw + math.pi] if e.rules.heading_symmetric_slot else [])
         shift = cfg.goal_shift_m if g.name != "parallel" else 0.0
         gcx, gcy = slot.cx - shift * math.cos(slot.yaw), slot.cy - shift * math.sin(slot.yaw)
-        goals = [(gcx - self.lr * math.cos(a), gcy - self.lr * math.sin(a), a) for a in goal_yaws]
-        hgrid, hres = self._heuristic_grid(field_, (slot.cx, slot.cy), g.width_m, g.height_m)
+        # Goal poses spread over the success window (slot grown by ``slot_margin_m``), less what the follower may
+        # miss by (``goal_tolerance_m``): half the slack and all of it, along the slot axis and across it. More
+        # goals make more analytic expansions connect (a parallel slot's 1.6 m of slack is most of the
+        # manoeuvre); each offset is kept only where the car fits with the safety margin.
+        margin = float(getattr(e.rules, "slot_margin_m", 0.0))
+        along = 0.5 * (slot.length + 2 * margin - self.vehicle.length_m) - shift - cfg.goal_tolerance_m
+        across = 0.5 * (slot.width + 2 * margin - self.vehicle.width_m) - cfg.goal_tolerance_m
+        offsets = [(0.0, 0.0)]
+        for slack, axis in ((along, 0), (across, 1)):
+            if slack > 0.05:
+                for o in (0.5 * slack, -0.5 * slack, slack, -slack):
+                    offsets.append((o, 0.0) if axis == 0 else (0.0, o))
+        c0, s0 = math.cos(slot.yaw), math.sin(slot.yaw)
+        goals = tuple((gcx + a * c0 - b * s0 - self.lr * math.cos(y_), gcy + a * s0 + b * c0 - self.lr * math.sin(y_),
+                       wrap_angle(y_)) for a, b in offsets[:cfg.max_goals] for y_ in goal_yaws)
+        obstacles = np.concatenate([g.walls, e.npv_polygons], axis=0)  # what the env's lidar and sim see
+        return Scene(g.width_m, g.height_m, obstacles, start, goals)
 
-        def h(px: float, py: float) -> float:
-            i, j = int(px / hres), int(py / hres)
-            hd = hgrid[i, j] if 0 <= i < hgrid.shape[0] and 0 <= j < hgrid.shape[1] else math.inf
-            return max(min(math.hypot(px - gx, py - gy) for gx, gy, _ in goals), hd)
+    # --------------------------------------------------------------------------------------------- search
+    def plan(self, env: Any) -> PlannedPath:
+        """Plan for the env's current episode (call after ``reset``). The Reeds-Shepp table, built once per
+        process (~1-3 s), is not part of the planning time."""
+        self.rs_table()
+        t0 = time.perf_counter()
+        return self.plan_scene(self.scene(env), t0)
+
+    def plan_scene(self, scene: Scene, t0: float | None = None) -> PlannedPath:
+        """Plan for ``scene``; ``t0`` (``perf_counter``) is when the planning time starts counting."""
+        cfg = self.cfg
+        t0 = time.perf_counter() if t0 is None else t0
+        table = self.rs_table()
+        field_ = clearance_field(scene.obstacles, scene.width_m, scene.height_m, cfg.field_resolution_m)
+        start, goals = scene.start, list(scene.goals)
+
+        def done(reason: str, expansions: int = 0, **extra: Any) -> PlannedPath:
+            return PlannedPath([], False, expansions, time.perf_counter() - t0, info={"reason": reason, **extra})
+
+        # A start inside the margin (the env spawns >= 0.3 m from obstacles, the margin asks 0.32 m) plans with
+        # the start's own clearance, or the car could never leave.
+        clearance = min(self._clearance, self._clearance_at(field_, start) - 1e-6)
+        if clearance <= 0.0:
+            return done("start_blocked")
+        goals = [gp for gp in goals if self._free(field_, np.array([gp]), clearance)[0]]
+        if not goals:
+            return done("goal_blocked")
+        hgrid, hfree = self._holonomic(field_, Scene(scene.width_m, scene.height_m, scene.obstacles, start,
+                                                     tuple(goals)))
+        res = cfg.xy_resolution_m
+        nxc, nyc = hgrid.shape
+        si, sj = int(start[0] / res), int(start[1] / res)
+        if 0 <= si < nxc and 0 <= sj < nyc and hfree[si, sj] and not math.isfinite(hgrid[si, sj]):
+            return done("unreachable")
+        tres, tbins = cfg.rs_table_resolution_m, cfg.yaw_bins
+        thalf = (table.shape[0] - 1) // 2
+        gframes = [(gx_, gy_, math.cos(gyaw), math.sin(gyaw), gyaw) for gx_, gy_, gyaw in goals]
+        yaw_scale = tbins / (2 * math.pi)
+
+        def rs_h(px: float, py: float, pyaw: float) -> float:
+            best = math.inf
+            for gx_, gy_, c, s, gyaw in gframes:
+                dx, dy = px - gx_, py - gy_
+                i = int(round((c * dx + s * dy) / tres)) + thalf
+                j = int(round((-s * dx + c * dy) / tres)) + thalf
+                if 0 <= i < table.shape[0] and 0 <= j < table.shape[1]:
+                    k = int(((pyaw - gyaw) % (2 * math.pi)) * yaw_scale) % tbins
+                    best = min(best, float(table[i, j, k]))
+                else:
+                    best = min(best, math.hypot(dx, dy))
+            return best
+
+        def h(px: float, py: float, pyaw: float) -> tuple[float, float]:
+            i, j = int(px / res), int(py / res)
+            hol = hgrid[i, j] if 0 <= i < nxc and 0 <= j < nyc else math.inf
+            rs = rs_h(px, py, pyaw)
+            return (max(hol, rs) if math.isfinite(hol) else rs), rs
 
         def key(px: float, py: float, pyaw: float) -> tuple[int, int, int]:
-            return (int(px // cfg.xy_resolution_m), int(py // cfg.xy_resolution_m),
-                    int((pyaw % (2 * math.pi)) / (2 * math.pi) * cfg.yaw_bins) % cfg.yaw_bins)
+            return (int(px // res), int(py // res), int((pyaw % (2 * math.pi)) * yaw_scale) % tbins)
 
         nodes: list[tuple[float, float, float, float, int, float, float]] = []  # x, y, yaw, g, parent, steer, dir
         nodes.append((*start, 0.0, -1, 0.0, 0.0))
         best: dict[tuple[int, int, int], float] = {key(*start): 0.0}
+        closed: set[tuple[int, int, int]] = set()
         w_h = cfg.heuristic_weight
-        heap = [(w_h * h(start[0], start[1]), 0, 0)]
-        near = 0
-        counter = 1
-        expansions = 0
-        shot: list[tuple[float, float, float, bool]] | None = None
+        h0, rs0 = h(*start)
+        heap: list[tuple[float, int, int, float]] = [(w_h * h0, 0, 0, rs0)]
+        counter, expansions, near, shots = 1, 0, 0, 0
+        shot: np.ndarray | None = None
         end_node = -1
-        while heap and expansions < cfg.max_expansions and time.perf_counter() - t0 < cfg.time_limit_s:
-            f, _, ni = heapq.heappop(heap)
+        reason = "exhausted"
+        rel = self._rel
+        while heap:
+            if expansions >= cfg.max_expansions:
+                reason = "expansion_limit"
+                break
+            if expansions % 64 == 0 and time.perf_counter() - t0 > cfg.time_limit_s:
+                reason = "time_limit"
+                break
+            _, _, ni, rs_left = heapq.heappop(heap)
             nx_, ny_, nyaw, ng, _, nsteer, ndir = nodes[ni]
-            if ng > best.get(key(nx_, ny_, nyaw), math.inf) + 1e-9:
+            k0 = key(nx_, ny_, nyaw)
+            if k0 in closed:
                 continue
+            closed.add(k0)
             expansions += 1
-            if (f - ng) / w_h < cfg.shot_distance_m:
+            if rs_left < cfg.shot_distance_m:
                 near += 1
-                if near % cfg.shot_every == 1 or cfg.shot_every == 1:
-                    shot = self._goal_shot(field_, (nx_, ny_, nyaw), goals)
+                if rs_left < cfg.step_m * cfg.shot_every or near % cfg.shot_every == 1 or cfg.shot_every == 1:
+                    shots += 1
+                    shot = self._goal_shot(field_, (nx_, ny_, nyaw), goals, clearance)
                     if shot is not None:
                         end_node = ni
                         break
             c, s = math.cos(nyaw), math.sin(nyaw)
-            rel = self._rel  # (P, S, 3) all primitives' samples
             poses = np.empty_like(rel)
             poses[..., 0] = nx_ + c * rel[..., 0] - s * rel[..., 1]
             poses[..., 1] = ny_ + s * rel[..., 0] + c * rel[..., 1]
             poses[..., 2] = nyaw + rel[..., 2]
-            ok = self._free(field_, poses.reshape(-1, 3)).reshape(rel.shape[:2]).all(axis=1)
-            for (steer, direction, _), free, end in zip(self._prims, ok, poses[:, -1], strict=True):
+            ok = self._free(field_, poses.reshape(-1, 3), clearance).reshape(rel.shape[:2]).all(axis=1)
+            ends = poses[:, -1].tolist()
+            for (steer, direction), free, end in zip(self._prims, ok.tolist(), ends, strict=True):
                 if not free:
                     continue
-                cx, cy, cyaw = float(end[0]), float(end[1]), float(end[2])
+                cx, cy, cyaw = end
+                k = key(cx, cy, cyaw)
+                if k in closed:
+                    continue
                 cost = cfg.step_m * (1.0 if direction > 0 else cfg.reverse_cost)
                 if ndir and direction != ndir:
                     cost += cfg.gear_change_cost
@@ -197,132 +402,239 @@ class HybridAStarPlanner:
                 if ni and steer != nsteer:
                     cost += cfg.steer_change_cost
                 cg = ng + cost
-                k = key(cx, cy, cyaw)
                 if cg < best.get(k, math.inf):
                     best[k] = cg
                     nodes.append((cx, cy, cyaw, cg, ni, steer, direction))
-                    heapq.heappush(heap, (cg + w_h * h(cx, cy), counter, len(nodes) - 1))
+                    hh, rs = h(cx, cy, cyaw)
+                    heapq.heappush(heap, (cg + w_h * hh, counter, len(nodes) - 1, rs))
                     counter += 1
         dt = time.perf_counter() - t0
         if shot is None:
-            return PlannedPath([], False, expansions, dt, info={"nodes": len(nodes)})
+            return PlannedPath([], False, expansions, dt, info={"nodes": len(nodes), "shots": shots, "reason": reason})
         chain = []
         i = end_node
         while i >= 0:
             chain.append(i)
             i = nodes[i][4]
         chain.reverse()
-        poses: list[tuple[float, float, float, bool]] = [(start[0], start[1], start[2], False)]
+        parts = [np.array([[start[0], start[1], start[2], 0.0]])]
         for a, b in zip(chain, chain[1:], strict=False):
             steer, direction = nodes[b][5], nodes[b][6]
             kind = "S" if steer == 0 else ("L" if steer > 0 else "R")
             radius = self.vehicle.wheelbase_m / math.tan(math.radians(abs(steer))) if steer else 1.0
-            seg = integrate(nodes[a][:3], RSPath(((kind, direction * cfg.step_m),)), radius, 0.1)[1:]
-            poses.extend(seg)
-        poses.extend(shot[1:])
-        if len(poses) > 1:
-            poses[0] = (*poses[0][:3], poses[1][3])
-        length = sum(math.hypot(q[0] - p[0], q[1] - p[1]) for p, q in zip(poses, poses[1:], strict=False))
-        changes = sum(1 for p, q in zip(poses[1:], poses[2:], strict=False) if p[3] != q[3])
-        return PlannedPath(poses, True, expansions, dt, length, changes, {"nodes": len(nodes)})
+            parts.append(sample(nodes[a][:3], RSPath(((kind, direction * cfg.step_m),)), radius, 0.1)[1:])
+        parts.append(shot[1:])
+        arr = np.concatenate(parts)
+        if len(arr) > 1:
+            arr[0, 3] = arr[1, 3]
+        poses_out = [(float(a), float(b), float(c), bool(d)) for a, b, c, d in arr]
+        length = float(np.hypot(np.diff(arr[:, 0]), np.diff(arr[:, 1])).sum())
+        changes = int(np.count_nonzero(np.diff(arr[1:, 3])))
+        return PlannedPath(poses_out, True, expansions, dt, length, changes,
+                           {"nodes": len(nodes), "shots": shots, "reason": "found"})
+
+    def _rs_lookup(self, pose: tuple[float, float, float], goal: tuple[float, float, float]) -> float:
+        """Reeds-Shepp length from the table (Euclidean beyond it)."""
+        table, res = self.rs_table(), self.cfg.rs_table_resolution_m
+        half = (table.shape[0] - 1) // 2
+        c, s = math.cos(goal[2]), math.sin(goal[2])
+        dx, dy = pose[0] - goal[0], pose[1] - goal[1]
+        i, j = int(round((c * dx + s * dy) / res)) + half, int(round((-s * dx + c * dy) / res)) + half
+        if 0 <= i < table.shape[0] and 0 <= j < table.shape[1]:
+            k = int(((pose[2] - goal[2]) % (2 * math.pi)) * table.shape[2] / (2 * math.pi)) % table.shape[2]
+            return float(table[i, j, k])
+        return math.hypot(dx, dy)
 
     def _goal_shot(self, field_: DistanceField, pose: tuple[float, float, float],
-                   goals: list[tuple[float, float, float]]) -> list[tuple[float, float, float, bool]] | None:
-        cands: list[RSPath] = []
-        for goal in goals:
-            cands.extend(shortest_paths(pose, goal, self.radius))
-        cands.sort(key=lambda p: p.length + self.cfg.gear_change_cost * sum(
-            1 for a, b in zip(p.segments, p.segments[1:], strict=False) if (a[1] < 0) != (b[1] < 0)))
-        for path in cands[:4]:
-            pts = integrate(pose, path, self.radius, 0.1)
-            arr = np.array([(p[0], p[1], p[2]) for p in pts])
-            if self._free(field_, arr[::5]).all() and self._free(field_, arr).all():  # coarse pass first
+                   goals: list[tuple[float, float, float]], clearance: float) -> np.ndarray | None:
+        """The cheapest collision-free Reeds-Shepp path from ``pose`` to one of ``goals`` (poses (n, 4)), or None.
+
+        Candidates are ranked by the search's own cost (reverse metres, gear changes); the ``shot_candidates``
+        best are checked at 0.5 m, then at 0.1 m.
+        """
+        cfg = self.cfg
+        r = self.radius
+        cands: list[tuple[float, RSPath]] = []
+        if len(goals) > cfg.shot_goals:  # the goals nearest by Reeds-Shepp length (table) only: each costs ~0.1 ms
+            goals = sorted(goals, key=lambda g: self._rs_lookup(pose, g))[:cfg.shot_goals]
+        for gx_, gy_, gyaw in goals:
+            dx, dy = gx_ - pose[0], gy_ - pose[1]
+            c, s = math.cos(pose[2]), math.sin(pose[2])
+            x, y, phi = (c * dx + s * dy) / r, (-s * dx + c * dy) / r, wrap_angle(gyaw - pose[2])
+            for kinds, lens in scalar_candidates(x, y, phi):
+                segs = tuple((k, r * v) for k, v in zip(kinds, lens, strict=False) if abs(v) > 1e-9)
+                if not segs:
+                    continue
+                p = RSPath(segs)
+                rev = sum(abs(v) for _, v in segs if v < 0)
+                cost = p.length + (cfg.reverse_cost - 1.0) * rev + cfg.gear_change_cost * p.cusps
+                cands.append((cost, p))
+        cands.sort(key=lambda t: t[0])
+        for _, path in cands[:cfg.shot_candidates]:
+            if not self._free(field_, sample(pose, path, r, 0.5)[:, :3], clearance).all():
+                continue  # a coarse pass first: most blocked candidates fail there
+            pts = sample(pose, path, r, 0.1)
+            end = pts[-1]
+            if min(math.hypot(end[0] - g[0], end[1] - g[1]) + abs(wrap_angle(end[2] - g[2])) for g in goals) > 1e-6:
+                continue  # cannot happen for a correct word; kept so a formula slip fails the shot, not the car
+            if self._free(field_, pts[:, :3], clearance).all():
                 return pts
         return None
 
 
-def follow_plan(env: Any, plan: PlannedPath, cruise_mps: float = 1.5, heading_gain: float = 2.0,
-                cross_gain: float = 1.0, max_steps: int | None = None, stop_when_done: bool = False
-                ) -> dict[str, Any]:
-    """Drive the env along ``plan``, one gear segment at a time, stopping to change gear.
+_HOLD = np.array([-1.0, 0.0, 1.0, -1.0], dtype=np.float32)  # no throttle, full brake, forward gear
 
-    With ``stop_when_done`` it returns once the car stands at the path's end (else it holds still there
-    until the env ends the episode).
+
+class PathFollower:
+    """Drives the env along ``plan`` one decision at a time, one gear segment after another, stopping to change
+    gear: ``action()`` gives the next command, or None once the car stands at the path's end.
 
     Steering = the plan's own steering (feed-forward, recovered from the path's curvature) plus feedback on
     heading and cross-track error at the rear axle (position-only pure pursuit cannot execute the short
-    turning-on-the-spot segments parking paths end with). Returns the final step's info: the env's verdict.
+    turning-on-the-spot segments parking paths end with).
     """
-    e = env.unwrapped if hasattr(env, "unwrapped") else env
-    v = e.config.vehicle
-    lr, wheelbase = v.rear_axle_to_cg_m, v.wheelbase_m
-    max_steer = math.radians(v.max_steer_deg)
-    segs: list[np.ndarray] = []  # per gear segment: (n, 4) x, y, yaw, steer
-    revs: list[bool] = []
-    cur: list[tuple[float, float, float]] = []
-    cur_rev: bool | None = None
-    for p in plan.poses:
-        if cur_rev is not None and p[3] != cur_rev:
+
+    def __init__(self, env: Any, plan: PlannedPath, cruise_mps: float = 1.5, heading_gain: float = 2.0,
+                 cross_gain: float = 1.0) -> None:
+        self.e = env.unwrapped if hasattr(env, "unwrapped") else env
+        v = self.e.config.vehicle
+        self.lr, self.wheelbase = v.rear_axle_to_cg_m, v.wheelbase_m
+        self.max_steer = math.radians(v.max_steer_deg)
+        self.cruise, self.heading_gain, self.cross_gain = cruise_mps, heading_gain, cross_gain
+        segs: list[np.ndarray] = []  # per gear segment: (n, 4) x, y, yaw, steer
+        self.revs: list[bool] = []
+        cur: list[tuple[float, float, float]] = []
+        cur_rev: bool | None = None
+        for p in plan.poses:
+            if cur_rev is not None and p[3] != cur_rev:
+                segs.append(np.array(cur))
+                self.revs.append(cur_rev)
+                cur = [cur[-1]]
+            cur.append(p[:3])
+            cur_rev = p[3]
+        if len(cur) > 1:
             segs.append(np.array(cur))
-            revs.append(cur_rev)
-            cur = [cur[-1]]
-        cur.append(p[:3])
-        cur_rev = p[3]
-    if len(cur) > 1:
-        segs.append(np.array(cur))
-        revs.append(bool(cur_rev))
-    tables = []
-    for seg, rev in zip(segs, revs, strict=True):
-        ds = np.hypot(np.diff(seg[:, 0]), np.diff(seg[:, 1])) * (-1.0 if rev else 1.0)
-        dyaw = np.array([wrap_angle(b - a) for a, b in zip(seg[:-1, 2], seg[1:, 2], strict=True)])
-        steer = np.arctan(wheelbase * np.divide(dyaw, ds, out=np.zeros_like(ds), where=np.abs(ds) > 1e-9))
-        s_cum = np.r_[0.0, np.cumsum(np.abs(ds))]
-        tables.append((np.c_[seg, np.r_[steer, steer[-1:] if len(steer) else [0.0]]], s_cum))
-    info: dict[str, Any] = {}
-    seg_i, idx = 0, 0
-    limit = max_steps or e.config.sim.max_episode_steps
-    steps = 0
-    while steps < limit:
-        x, y, yaw = e.sim.pose
-        rx, ry = x - lr * math.cos(yaw), y - lr * math.sin(yaw)
-        path, s_cum = tables[seg_i]
-        rev = revs[seg_i]
-        sign = -1.0 if rev else 1.0
-        win = path[idx: idx + 40]
-        idx += int(np.argmin(np.hypot(win[:, 0] - rx, win[:, 1] - ry)))
-        px, py, pyaw, psteer = path[idx]
-        remaining = s_cum[-1] - s_cum[idx]
-        speed = e.sim.speed
-        last_seg = seg_i == len(tables) - 1
-        # Remaining distance past the nearest point (projection onto the path tangent).
-        along = (rx - px) * math.cos(pyaw) + (ry - py) * math.sin(pyaw)
-        remaining -= sign * along
-        if remaining < 0.03:
-            if abs(speed) < 0.05 and not last_seg:
-                seg_i, idx = seg_i + 1, 0
-                continue
-            if abs(speed) < 0.05 and stop_when_done:
-                return info
-            action = np.array([-1.0, 0.0, 1.0, 1.0 if rev else -1.0], dtype=np.float32)
-        else:
+            self.revs.append(bool(cur_rev))
+        self.tables = []
+        for seg, rev in zip(segs, self.revs, strict=True):
+            ds = np.hypot(np.diff(seg[:, 0]), np.diff(seg[:, 1])) * (-1.0 if rev else 1.0)
+            dyaw = np.array([wrap_angle(b - a) for a, b in zip(seg[:-1, 2], seg[1:, 2], strict=True)])
+            steer = np.arctan(self.wheelbase * np.divide(dyaw, ds, out=np.zeros_like(ds), where=np.abs(ds) > 1e-9))
+            s_cum = np.r_[0.0, np.cumsum(np.abs(ds))]
+            self.tables.append((np.c_[seg, np.r_[steer, steer[-1:] if len(steer) else [0.0]]], s_cum))
+        self.seg_i, self.idx = 0, 0
+
+    def action(self) -> np.ndarray | None:
+        """The next decision's action, or None when the car stands still at the end of the path."""
+        e = self.e
+        while True:
+            if not self.tables:
+                return None
+            x, y, yaw = e.sim.pose
+            rx, ry = x - self.lr * math.cos(yaw), y - self.lr * math.sin(yaw)
+            path, s_cum = self.tables[self.seg_i]
+            rev = self.revs[self.seg_i]
+            sign = -1.0 if rev else 1.0
+            win = path[self.idx: self.idx + 40]
+            self.idx += int(np.argmin(np.hypot(win[:, 0] - rx, win[:, 1] - ry)))
+            px, py, pyaw, psteer = path[self.idx]
+            remaining = s_cum[-1] - s_cum[self.idx]
+            speed = e.sim.speed
+            last_seg = self.seg_i == len(self.tables) - 1
+            # Remaining distance past the nearest point (projection onto the path tangent).
+            along = (rx - px) * math.cos(pyaw) + (ry - py) * math.sin(pyaw)
+            remaining -= sign * along
+            if remaining < 0.03:
+                if abs(speed) < 0.05 and not last_seg:
+                    self.seg_i, self.idx = self.seg_i + 1, 0
+                    continue
+                if abs(speed) < 0.05:
+                    return None
+                return np.array([-1.0, 0.0, 1.0, 1.0 if rev else -1.0], dtype=np.float32)
             d = -(rx - px) * math.sin(pyaw) + (ry - py) * math.cos(pyaw)  # left of the path > 0
             v_eff = sign * max(abs(speed), 0.3)
-            yaw_des = pyaw - sign * math.atan(cross_gain * d / (abs(speed) + 0.5))
-            yaw_rate = heading_gain * wrap_angle(yaw_des - yaw)
-            delta = math.atan(math.tan(psteer) + wheelbase * yaw_rate / v_eff)
-            v_ref = min(cruise_mps, math.sqrt(2.0 * 0.8 * remaining) + 0.1)
+            yaw_des = pyaw - sign * math.atan(self.cross_gain * d / (abs(speed) + 0.5))
+            yaw_rate = self.heading_gain * wrap_angle(yaw_des - yaw)
+            delta = math.atan(math.tan(psteer) + self.wheelbase * yaw_rate / v_eff)
+            v_ref = min(self.cruise, math.sqrt(2.0 * 0.8 * remaining) + 0.1)
             err = v_ref - abs(speed)
             thr = min(max(err * 1.5, 0.0), 1.0)
             brk = min(max(-err * 1.0, 0.0), 1.0)
             if (speed > 0.05 and rev) or (speed < -0.05 and not rev):
                 thr, brk = 0.0, 1.0
-            action = np.array([thr if thr > 0 else -1.0, max(-1.0, min(1.0, delta / max_steer)),
-                               brk if brk > 0 else -1.0, 1.0 if rev else -1.0], dtype=np.float32)
+            return np.array([thr if thr > 0 else -1.0, max(-1.0, min(1.0, delta / self.max_steer)),
+                             brk if brk > 0 else -1.0, 1.0 if rev else -1.0], dtype=np.float32)
+
+
+def follow_plan(env: Any, plan: PlannedPath, cruise_mps: float = 1.5, heading_gain: float = 2.0,
+                cross_gain: float = 1.0, max_steps: int | None = None, stop_when_done: bool = False
+                ) -> dict[str, Any]:
+    """Drive the env along ``plan`` with a :class:`PathFollower`; returns the final step's info (the env's
+    verdict). With ``stop_when_done`` it returns once the car stands at the path's end (else it holds still
+    there until the env ends the episode)."""
+    e = env.unwrapped if hasattr(env, "unwrapped") else env
+    follower = PathFollower(env, plan, cruise_mps, heading_gain, cross_gain)
+    info: dict[str, Any] = {}
+    limit = max_steps or e.config.sim.max_episode_steps
+    for _ in range(limit):
+        action = follower.action()
+        if action is None:
+            if stop_when_done:
+                return info
+            action = _HOLD
         _, _, terminated, truncated, info = env.step(action)
-        steps += 1
         if terminated or truncated:
             return info
     return info
+
+
+class PlannerPolicy:
+    """Plan-and-follow as a policy of the evaluation layer (``obs -> action``, with the recorder's ``reset``).
+
+    Plans at an episode's first decision, follows the plan, and re-plans from where the car stopped if it is not
+    parked yet, up to ``max_replans`` times; without a plan it holds still until the env ends the episode.
+    ``stats`` holds the episode's planning statistics for :class:`toolkit.experiments.plan`'s rows.
+    """
+
+    def __init__(self, env: Any, planner: HybridAStarPlanner | None = None, max_replans: int = 2,
+                 cruise_mps: float = 1.5) -> None:
+        self.env, self.planner = env, planner or HybridAStarPlanner()
+        self.max_replans, self.cruise = max_replans, cruise_mps
+        self.reset()
+
+    def reset(self, seed: int | None = None) -> None:
+        """Forget the last episode (the recorder calls it before each reset)."""
+        self.follower: PathFollower | None = None
+        self.done = False
+        self.stats: dict[str, Any] = {"plans": 0, "planning_time_s": 0.0, "plan_found": False,
+                                      "first_plan_time_s": math.nan, "planned_length_m": math.nan,
+                                      "planned_gear_changes": -1, "expansions": 0, "no_plan_reason": ""}
+
+    def __call__(self, obs: Any) -> np.ndarray:
+        """The next action."""
+        while not self.done:
+            if self.follower is None:
+                plan = self.planner.plan(self.env)
+                st = self.stats
+                st["plans"] += 1
+                st["planning_time_s"] += plan.plan_time_s
+                st["expansions"] += plan.expansions
+                if st["plans"] == 1:
+                    st.update(plan_found=plan.found, first_plan_time_s=plan.plan_time_s,
+                              planned_length_m=plan.length_m if plan.found else math.nan,
+                              planned_gear_changes=plan.gear_changes if plan.found else -1)
+                if not plan.found:
+                    st["no_plan_reason"] = plan.reason
+                    self.done = True
+                    break
+                self.follower = PathFollower(self.env, plan, self.cruise)
+            action = self.follower.action()
+            if action is not None:
+                return action
+            self.follower = None  # stopped at the path's end, not parked: re-plan from here, if allowed
+            if self.stats["plans"] > self.max_replans:
+                self.done = True
+        return _HOLD
 
 
 def plan_and_park(env: Any, planner: HybridAStarPlanner | None = None, max_replans: int = 2,
@@ -333,35 +645,11 @@ def plan_and_park(env: Any, planner: HybridAStarPlanner | None = None, max_repla
     ``plan_found`` (whether the first plan was found). ``max_replans=0`` is the thesis's open-loop setting
     (plan once, follow once).
     """
-    planner = planner or HybridAStarPlanner()
-    e = env.unwrapped if hasattr(env, "unwrapped") else env
+    policy = PlannerPolicy(env, planner, max_replans, cruise_mps)
     info: dict[str, Any] = {}
-    total_t, plans, first_found = 0.0, 0, False
-    for attempt in range(max_replans + 1):
-        plan = planner.plan(env)
-        plans += 1
-        total_t += plan.plan_time_s
-        if attempt == 0:
-            first_found = plan.found
-        if not plan.found:
+    while True:
+        _, _, terminated, truncated, info = env.step(policy(None))
+        if terminated or truncated:
             break
-        remaining = e.config.sim.max_episode_steps - e._steps
-        if attempt < max_replans:
-            # Leave the episode running after an unsuccessful follow so a new plan can be tried.
-            info = _follow_until_stop(env, plan, cruise_mps, remaining)
-        else:
-            info = follow_plan(env, plan, cruise_mps=cruise_mps, max_steps=remaining)
-        if "termination_reason" in info:
-            break
-    if "termination_reason" not in info:  # no plan / stopped short: idle until the env's own verdict
-        while True:
-            _, _, terminated, truncated, info = env.step(np.array([-1.0, 0.0, 1.0, -1.0], dtype=np.float32))
-            if terminated or truncated:
-                break
-    return {**info, "plans": plans, "plan_time_s": total_t, "plan_found": first_found}
-
-
-def _follow_until_stop(env: Any, plan: PlannedPath, cruise_mps: float, remaining: int) -> dict[str, Any]:
-    """follow_plan that returns as soon as the car stands still at the end of the path."""
-    return follow_plan(env, plan, cruise_mps=cruise_mps, max_steps=remaining, stop_when_done=True)
-
+    st = policy.stats
+    return {**info, "plans": st["plans"], "plan_time_s": st["planning_time_s"], "plan_found": st["plan_found"]}
