@@ -10,7 +10,7 @@ import pytest
 
 import parking
 from parking.geometry import polygons_overlap, rect_corners
-from parking.planning import HybridAStarPlanner, plan_and_park
+from parking.planning import HybridAStarConfig, HybridAStarPlanner, plan_and_park
 from parking.planning.reeds_shepp import integrate, shortest_paths
 
 
@@ -27,7 +27,7 @@ def test_reeds_shepp_paths_end_exactly_at_the_goal() -> None:
             assert math.hypot(end[0] - goal[0], end[1] - goal[1]) < 1e-6
             assert abs((end[2] - goal[2] + math.pi) % (2 * math.pi) - math.pi) < 1e-6
         assert [p.length for p in paths] == sorted(p.length for p in paths)
-    assert found >= 195  # the CSC + CCC subset connects almost any pair
+    assert found == 200  # all five word families connect every pair
 
 
 @pytest.mark.parametrize("layout,seed", [("perpendicular", 3), ("skewed", 0), ("parallel", 0)])
@@ -35,7 +35,7 @@ def test_plan_is_collision_free_and_parks_the_car(layout: str, seed: int) -> Non
     env = gym.make(parking.ENV_IDS[layout])
     env.reset(seed=seed)
     u = env.unwrapped
-    planner = HybridAStarPlanner()
+    planner = HybridAStarPlanner(HybridAStarConfig(time_limit_s=math.inf))  # bounded by expansions: no flakes
     plan = planner.plan(env)
     assert plan.found and plan.plan_time_s < 10.0
     v = u.config.vehicle

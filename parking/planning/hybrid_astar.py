@@ -42,7 +42,7 @@ from parking.config import VehicleConfig
 from parking.distance_field import DistanceField
 from parking.geometry import wrap_angle
 from parking.guidance import grid_dijkstra
-from parking.planning.reeds_shepp import RSPath, sample, scalar_candidates, shortest_lengths
+from parking.planning.reeds_shepp import RSPath, candidates, sample, scalar_candidates
 
 
 @dataclass(frozen=True)
@@ -118,23 +118,33 @@ class Scene:
 
 @functools.lru_cache(maxsize=4)
 def _rs_table(radius: float, half_width: float, res: float, yaw_bins: int) -> np.ndarray:
-    """Shortest Reeds-Shepp length [m] to the origin pose from each cell-centre pose (x, y, yaw bin).
+    """Shortest Reeds-Shepp length [m] between the origin pose and each cell-centre pose (x, y, yaw bin).
 
     The length is symmetric (a path driven backwards joins the same poses) and depends only on the relative
-    pose, so one table serves every goal. ~1 s once per process (0.5 m, 72 bins, ±16 m: 300k poses).
+    pose, so one table serves every goal. Only the quadrant x, y >= 0 is computed: reflection
+    (x, -y, -yaw) and time-flip (-x, y, -yaw) give the same length (Reeds & Shepp 1990, §7), so the other three
+    are copies. ~0.5-1 s once per process (0.5 m, 72 bins, ±16 m).
     """
-    n = int(round(2 * half_width / res)) + 1
-    xs = -half_width + res * np.arange(n)
+    half = int(round(half_width / res))
+    q = res * np.arange(half + 1)
     yaws = (np.arange(yaw_bins) + 0.5) * 2 * math.pi / yaw_bins
-    gx, gy, gyaw = np.meshgrid(xs, xs, yaws, indexing="ij")
+    gx, gy, gyaw = np.meshgrid(q, q, yaws, indexing="ij")
     pts = np.stack([gx.ravel(), gy.ravel(), gyaw.ravel()], axis=1)
-    out = np.empty(len(pts))
-    origin = np.zeros((1, 3))
+    quad = np.empty(len(pts))
     chunk = 20_000  # bounds the (44, chunk, 5) candidate array to ~35 MB
     for i in range(0, len(pts), chunk):
         part = pts[i:i + chunk]
-        out[i:i + chunk] = shortest_lengths(part, np.repeat(origin, len(part), axis=0), radius)
-    return out.reshape(n, n, yaw_bins).astype(np.float32)
+        phi = np.where(part[:, 2] > math.pi, part[:, 2] - 2 * math.pi, part[:, 2])
+        lengths, _ = candidates(part[:, 0] / radius, part[:, 1] / radius, phi)
+        quad[i:i + chunk] = radius * lengths.min(axis=0)
+    quad = quad.reshape(half + 1, half + 1, yaw_bins)
+    mirrored = quad[:, :, ::-1]  # yaw bin k -> bins - 1 - k: the heading negated
+    table = np.empty((2 * half + 1, 2 * half + 1, yaw_bins), dtype=np.float32)
+    table[half:, half:] = quad
+    table[half::-1, half:] = mirrored  # -x
+    table[half:, half::-1] = mirrored  # -y
+    table[half::-1, half::-1] = quad  # -x, -y
+    return table
 
 
 def clearance_field(obstacles: np.ndarray, width: float, height: float, resolution: float,
