@@ -238,6 +238,9 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--ray", action="store_true", help="trials as Ray tasks (cluster in RAY_ADDRESS, else local)")
     sw.add_argument("--storage", metavar="URL", help="the search's study database (default: sqlite in the folder)")
     sw.add_argument("--out", type=Path, metavar="DIR", help="sweep folder (default: the file's, else runs/sweeps/NAME)")
+    from toolkit.experiments.plan import add_plan_parser
+
+    add_plan_parser(sub, _Help)
     return parser
 
 
@@ -279,6 +282,10 @@ def _dispatch(args: argparse.Namespace) -> int:
         return 0
     if args.command == "table":
         return _table(args)
+    if args.command == "plan":
+        from toolkit.experiments.plan import main_plan
+
+        return main_plan(args)
     if args.command == "compact":
         from toolkit.evaluation.compact import compact_run
 
