@@ -77,8 +77,9 @@ class HybridAStarConfig:
     goal_tolerance_m: float = 0.2
     max_goals: int = 3
     # Bounds: a plan that finds nothing stops at the first of these and says so (``PlannedPath.info["reason"]``).
-    # 20k expansions is 10x the most any found plan of 200 evaluation episodes per layout needed at the defaults
-    # (docs/findings.md, "Hybrid A* speed"); 5 s is 10x the 99th-percentile target of issue 35.
+    # 20k expansions: ~6x the most (3,145) any plan of 200 evaluation episodes per layout needed at the defaults
+    # (docs/findings.md, "Hybrid A* speed"); 5 s: 10x issue 35's 99th-percentile target (a wall-clock bound, so
+    # on a loaded machine not reproducible: time_limit_s=inf bounds by expansions only).
     max_expansions: int = 20_000
     time_limit_s: float = 5.0
     # Reeds-Shepp heuristic table: goal-frame poses within this half-width, at this cell (yaw: ``yaw_bins``).
