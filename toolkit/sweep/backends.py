@@ -140,6 +140,8 @@ def _in_new_process(fn: TrialFn, trial: Trial, attempt: int) -> Outcome:
 def _child(send: Any, fn: TrialFn, trial: Trial, attempt: int) -> None:
     try:
         outcome = fn(trial, attempt)
+    except KeyboardInterrupt:  # Ctrl-C reaches the trials too: stopped, not crashed, so not retried
+        outcome = Outcome("interrupted", 0.0, "interrupted; rerun the sweep to resume it", attempt)
     except Exception as exc:  # noqa: BLE001 - fn is meant not to raise; if it does, it is the trial's crash
         outcome = Outcome("crashed", 0.0, f"{type(exc).__name__}: {exc}", attempt)
     send.send(outcome)

@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import math
 import time
+import warnings
 from concurrent.futures import FIRST_COMPLETED, Future, wait
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -64,14 +65,19 @@ def open_study(spec: SweepSpec, url: str, retries: int):
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     storage = optuna.storages.RDBStorage(
         url, heartbeat_interval=HEARTBEAT_S, grace_period=GRACE_S,
-        heartbeat_stale_trial_callback=optuna.storages.RetryFailedTrialCallback(
-            max_retry=retries, inherit_intermediate_values=True),
+        heartbeat_stale_trial_callback=_retry_callback(optuna)(max_retry=retries, inherit_intermediate_values=True),
     )
     return storage, optuna.create_study(
         storage=storage, study_name=spec.name, direction=search.direction, load_if_exists=True,
         sampler=optuna.samplers.TPESampler(seed=search.sampler_seed),
         pruner=optuna.pruners.MedianPruner(n_startup_trials=search.startup_trials),
     )
+
+
+def _retry_callback(optuna: Any) -> Any:
+    """Optuna >= 4.9's name for the callback that re-queues a dead process's trial, else the older one."""
+    storages = optuna.storages
+    return getattr(storages, "RetryHeartbeatStaleTrialCallback", None) or storages.RetryFailedTrialCallback
 
 
 def stage_targets(search: Search) -> list[int | None]:
@@ -128,6 +134,19 @@ def run_search(
     fn: TrialFn = run_trial, report: Any = None,
 ) -> Any:
     """Run trials until the study holds ``n_trials`` (retries of dead ones not counted); returns the study."""
+    import optuna
+
+    with warnings.catch_warnings():  # heartbeats with ask-and-tell are "experimental"; they are what we need
+        warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
+        warnings.filterwarnings("ignore", message="Heartbeat of storage is supposed to be used")
+        return _run_search(spec, n_trials, backend, workers=workers, retries=retries, storage=storage, fn=fn,
+                           report=report)
+
+
+def _run_search(
+    spec: SweepSpec, n_trials: int, backend: Backend, *, workers: int, retries: int, storage: str | None,
+    fn: TrialFn, report: Any,
+) -> Any:
     search = spec.search
     assert search is not None
     url = study_url(spec, storage)

@@ -50,7 +50,8 @@ class Trial:
 
 @dataclass
 class Outcome:
-    """How a trial ended: ``ok``, ``skipped`` (finished earlier), ``refused`` (bad input) or ``crashed``."""
+    """How a trial ended: ``ok``, ``skipped`` (finished earlier), ``refused`` (bad input), ``crashed`` or
+    ``interrupted`` (Ctrl-C)."""
 
     status: str
     wall_s: float = 0.0
