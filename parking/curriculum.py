@@ -20,6 +20,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from parking.config import THESIS_PHASES, CurriculumPhase, check_phase
 from parking.errors import ParkingConfigError
+from parking.scenes import SceneStage
 
 log = logging.getLogger(__name__)
 
@@ -37,9 +38,10 @@ class PhaseSwitch:
 
 @dataclass
 class Curriculum:
-    """Phase state and the success-rate-over-a-window switch rule."""
+    """Phase state and the success-rate-over-a-window switch rule (the CARLA lots' phases or a §4.1 scene's
+    stages, ``parking.scenes``: 99.5% success there, ``SCENE_SUCCESS_THRESHOLD``)."""
 
-    phases: tuple[CurriculumPhase, ...] = THESIS_PHASES
+    phases: tuple[CurriculumPhase, ...] | tuple[SceneStage, ...] = THESIS_PHASES
     # Design choice: §4.2.2 switched after phase 1 reached ~100% (Fig. 4.14a), §4.1 at > 99.5%; a stochastic
     # PPO policy rarely shows 100% over a window, so 95% over 100 episodes is the default.
     success_threshold: float = 0.95
@@ -64,7 +66,7 @@ class Curriculum:
         return len(self.phases)
 
     @property
-    def current(self) -> CurriculumPhase:
+    def current(self) -> CurriculumPhase | SceneStage:
         """The active phase object."""
         return self.phases[self.phase - 1]
 

@@ -10,6 +10,11 @@ Same run-folder layout as the highway experiments (``toolkit.experiments.highway
 Training from scratch runs the curriculum of §4.2.1 (phase switches on a success rate over a window,
 saved in ``curriculum.json`` so ``--resume`` continues in the right phase); ``--from-model`` fine-tunes
 another layout's agent in the final phase (the ODD-expansion recipe of §4.3.1).
+
+§4.1's Unity scenes (``parking.scenes``) run the same way: ``--layout garage`` (the two-stage curriculum of
+subexperiment 3, or ``one_lot``: subexperiment 1's single training lot) and ``--layout obstacles --level N``
+(Table 4.5's levels up to N obstacles, switching at 99.5% success, or N from the start without the curriculum);
+both are tested in their final stage, beside Tables 4.3 and 4.7-4.10.
 """
 
 from __future__ import annotations
@@ -28,6 +33,15 @@ from parking.config import ParkingEnvConfig
 from parking.curriculum import Curriculum, CurriculumCallback, PhaseSwitch
 from parking.env import ASSIST_HOLD_INPUTS, REWARD_COMPONENTS
 from parking.metrics import ParkingEpisodeMetrics
+from parking.obstacles import FINAL_LEVEL, OBSTACLE_LEVELS
+from parking.scenes import (
+    SCENE_NAMES,
+    SCENE_REWARD_COMPONENTS,
+    SCENE_SUCCESS_THRESHOLD,
+    SCENE_WINDOW,
+    SceneEnvConfig,
+    scene_config,
+)
 from toolkit.errors import ToolkitError
 from toolkit.evaluation import aggregate
 from toolkit.experiments.common import (
@@ -70,6 +84,10 @@ THESIS_TABLE_4_13 = {
     "skewed": {"baseline": 63.0, "fine-tuned": 99.0},
     "parallel": {"baseline": 2.0, "fine-tuned": 95.0},
 }
+# §4.1.1's test success rates [%]: the garage (Table 4.3: 100 episodes, any of the 10 lots) per recipe, and the
+# obstacle agents trained up to N obstacles, tested at N (Tables 4.7-4.10: 1,000 episodes); None: not reported.
+THESIS_GARAGE = {"curriculum": 94.0, "one_lot": 50.0, "no_curriculum": None}  # the last: 0% in training (§4.1.1)
+THESIS_OBSTACLES = {0: None, 1: None, 3: 99.3, 4: 98.2, 5: 98.3, 6: 97.8}
 
 
 @dataclass(frozen=True)
@@ -98,16 +116,35 @@ class ParkingRun:
     ppo: PPOConfig = field(default_factory=lambda: THESIS_PPO)
     force: bool = False  # discard what the run folder holds when its settings differ (--force)
     keep_checkpoints: int = 2  # the last K checkpoints kept (and the best)
+    level: int | None = None  # obstacles: Table 4.5's level by its number of obstacles (None: the final, 6)
+    one_lot: bool = False  # garage: train on the one training lot only (§4.1.1 subexperiment 1)
 
     def __post_init__(self) -> None:
         for layout in (self.layout, *self.eval_layouts):
-            if layout not in LAYOUTS:
-                raise ToolkitError(f"unknown layout {layout!r}; choose one of {', '.join(LAYOUTS)}")
+            if layout not in LAYOUTS + SCENE_NAMES:
+                raise ToolkitError(f"unknown layout {layout!r}; choose one of {', '.join(LAYOUTS + SCENE_NAMES)}")
+        if self.level is not None and self.layout != "obstacles":
+            raise ToolkitError("--level picks the obstacles scene's difficulty (Table 4.5): it needs "
+                               "--layout obstacles")
+        if self.level is not None and self.level not in OBSTACLE_LEVELS:
+            raise ToolkitError(f"unknown obstacle level {self.level} (its number of obstacles, Table 4.5); "
+                               f"choose one of {', '.join(str(k) for k in OBSTACLE_LEVELS)}")
+        if self.one_lot and self.layout != "garage":
+            raise ToolkitError("--one-lot trains the garage on one lot (§4.1.1): it needs --layout garage")
+        if self.one_lot and not self.curriculum:
+            raise ToolkitError("--one-lot trains in the garage's first stage only; --no-curriculum in its last: "
+                               "choose one")
+        if self.is_scene and (self.eval_layouts not in ((), (self.layout,)) or self.from_model is not None):
+            raise ToolkitError(f"the {self.layout} scene is evaluated on itself only and not fine-tuned from "
+                               "another layout (its observation and actions differ)")
+        if not self.is_scene and any(layout in SCENE_NAMES for layout in self.eval_layouts):
+            raise ToolkitError("the §4.1 scenes take their own agents (other observation and actions): evaluate "
+                               "a garage or obstacles agent with --layout garage/obstacles")
         config = self.env_config()  # refuses an unknown observation mode, config key or value
         if self.sample_when_held and not self.deterministic:
             raise ToolkitError("--stochastic-when-held samples only after a held decision; "
                                "--stochastic samples every decision: choose one")
-        if self.sample_when_held and not config.assist.enabled:
+        if self.sample_when_held and not getattr(getattr(config, "assist", None), "enabled", False):
             raise ToolkitError("--stochastic-when-held reacts to the brake assist: it needs assist.enabled "
                                "in the --config")
         check_run_options(self.timesteps, self.n_envs, self.eval_episodes, self.seeds, self.model, self.from_model,
@@ -117,10 +154,27 @@ class ParkingRun:
         if self.std_scale != 1.0 and self.deterministic and not self.sample_when_held:
             raise ToolkitError("--std-scale scales sampled actions: it needs --stochastic or --stochastic-when-held")
 
-    def env_config(self) -> ParkingEnvConfig:
+    @property
+    def is_scene(self) -> bool:
+        """Whether the layout is one of §4.1's Unity scenes (``parking.scenes``) rather than a CARLA lot."""
+        return self.layout in SCENE_NAMES
+
+    def env_config(self) -> ParkingEnvConfig | SceneEnvConfig:
         """The training layout's env config with this run's overrides (validated)."""
-        return ParkingEnvConfig(layout=self.layout).with_overrides(
-            {**self.env_overrides, "obs.mode": self.observation_mode})
+        overrides = {**self.env_overrides, "obs.mode": self.observation_mode}
+        if self.is_scene:
+            return scene_config(self.layout, self.level).with_overrides(overrides)
+        return ParkingEnvConfig(layout=self.layout).with_overrides(overrides)
+
+    def env_kwargs(self, **more: Any) -> dict[str, Any]:
+        """Keyword arguments of every env this run makes (a scene's level too)."""
+        kwargs = {"observation_mode": self.observation_mode, "overrides": self.env_overrides, **more}
+        return {**kwargs, "level": self.level} if self.level is not None else kwargs
+
+    @property
+    def reward_components(self) -> tuple[str, ...]:
+        """The env's reward terms (Table 4.11's, or Eq. (4.4)'s in the scenes)."""
+        return SCENE_REWARD_COMPONENTS if self.is_scene else REWARD_COMPONENTS
 
     @property
     def appended_inputs(self) -> int:
@@ -132,19 +186,27 @@ class ParkingRun:
         return "loaded" if self.model else "fine-tuned" if self.from_model else "curriculum"
 
     @property
+    def scene_recipe(self) -> str:
+        """How a scene's agent trains: the curriculum, the garage's one lot, or the final stage from the start."""
+        return "one_lot" if self.one_lot else "curriculum" if self.curriculum else "no_curriculum"
+
+    @property
     def total_timesteps(self) -> int:
         return self.timesteps or (FINETUNE_TIMESTEPS if self.from_model else DEFAULT_TIMESTEPS)
 
     @property
     def env_id(self) -> str:
-        return f"parking/{self.layout.capitalize()}-v0"
+        return parking.env_id_of(self.layout)
 
     @property
     def out_dir(self) -> Path:
         if self.out is not None:
             return self.out
         suffix = {"curriculum": "", "fine-tuned": "-finetuned", "loaded": "-loaded"}[self.recipe]
-        return Path("runs") / "parking" / f"{self.layout}{suffix}"
+        if self.is_scene and self.recipe == "curriculum" and self.scene_recipe != "curriculum":
+            suffix = f"-{self.scene_recipe.replace('_', '-')}"
+        level = f"{FINAL_LEVEL if self.level is None else self.level}" if self.layout == "obstacles" else ""
+        return Path("runs") / "parking" / f"{self.layout}{level}{suffix}"
 
     @property
     def eval_name(self) -> str:
@@ -163,6 +225,8 @@ class ParkingRun:
             "observation": self.observation_mode, "env_overrides": self.env_overrides,
             "env": resolved(self.env_config()),
         }
+        if self.is_scene:
+            settings["scene_recipe"] = self.scene_recipe
         if self.model is not None:
             return {**settings, "model_sha256": model_digests(self.model, self.seeds)}
         settings.update(timesteps_per_seed=self.total_timesteps, n_envs=self.n_envs, ppo=self.ppo.to_dict(),
@@ -177,8 +241,7 @@ def run_parking(run: ParkingRun) -> pd.DataFrame:
     commit = git_commit()  # the code that runs, even if the tree changes before the run ends
     if run.ray:
         run = replace(run, out=run.out_dir.absolute())
-    env_kwargs = {"observation_mode": run.observation_mode, "overrides": run.env_overrides}
-    check_models(run.seeds, run.model, run.from_model, run.env_id, env_kwargs, run.appended_inputs)
+    check_models(run.seeds, run.model, run.from_model, run.env_id, run.env_kwargs(), run.appended_inputs)
     out = run.out_dir
     check_writable(out)
     with locked(out):
@@ -208,12 +271,14 @@ def _run(run: ParkingRun, out: Path, commit: str, settings: dict[str, Any]) -> p
     episodes = collect_evaluation([out / f"seed{s}" / run.eval_name / layout for s in run.seeds for layout in layouts],
                                   run.eval_seed, run.eval_episodes)
     metrics = [c for c in ("success", "collision", "timeout", "episode_length_s", "final_alignment_error_deg",
-                           "gear_changes", "path_length_m", "min_lidar_distance_m", "return") if c in episodes]
+                           "gear_changes", "path_length_m", "min_lidar_distance_m", "return") if c in episodes
+               and not (c == "final_alignment_error_deg" and run.layout == "obstacles")]  # a point target: no axis
     table = aggregate(episodes, by=["layout_eval"], metrics=metrics, seed_column="training_seed")
     tables = run.tables_dir
     tables.mkdir(parents=True, exist_ok=True)
     table.to_csv(tables / "aggregated.csv", index=False)
-    write_run_table(tables / "table.md", render_table_4_13(table, run),
+    render = render_scene_table if run.is_scene else render_table_4_13
+    write_run_table(tables / "table.md", render(table, run),
                     actions_note(run.deterministic, run.sample_when_held, run.std_scale))
     if tables != out:
         write_metadata(out / "run.json", **run_info)
@@ -239,19 +304,24 @@ def _train_seed(run: ParkingRun, seed: int, commit: str) -> dict[str, Any]:
         return done
     use_curriculum = run.curriculum and run.from_model is None
     state_file = seed_dir / "curriculum.json"
-    curriculum = Curriculum(phase=1 if use_curriculum else 3)
+    if run.is_scene:  # §4.1.1: stages switch at 99.5% success; the one-lot recipe stays in stage 1
+        phases = run.env_config().phases
+        curriculum = Curriculum(phases=phases[:1] if run.one_lot else phases, success_threshold=SCENE_SUCCESS_THRESHOLD,
+                                window=SCENE_WINDOW, phase=1 if use_curriculum else len(phases))
+    else:
+        curriculum = Curriculum(phase=1 if use_curriculum else 3)
     if use_curriculum and run.resume and state_file.is_file():
         resume_curriculum(curriculum, state_file, seed_dir)
     start_phase = curriculum.phase
     callbacks = [CurriculumLog(curriculum, state_file)] if use_curriculum else []
-    env_kwargs = {"phase": start_phase, "observation_mode": run.observation_mode, "overrides": run.env_overrides}
+    env_kwargs = run.env_kwargs(phase=start_phase)
     result = train(
         run.env_id, env_kwargs, seed_dir, run.total_timesteps, seed=seed, n_envs=run.n_envs, ppo=run.ppo,
         from_model=seed_path(run.from_model, seed), resume=run.resume, progress_bar=run.progress,
         extra_callbacks=callbacks, in_process=True, appended_inputs=run.appended_inputs,
         keep_checkpoints=run.keep_checkpoints,
         episode_log=EpisodeStatsCallback(
-            seed_dir / "training_episodes.csv", REWARD_COMPONENTS, time_key="episode_length_s",
+            seed_dir / "training_episodes.csv", run.reward_components, time_key="episode_length_s",
             flags={"success": "is_success", "collided": "collision"},
         ),
     )
@@ -301,15 +371,38 @@ class CurriculumLog(CurriculumCallback):
 
 def _evaluate_chunk(run: ParkingRun, seed: int, model_path: Path, layout: str, start: int) -> int:
     """Record episodes ``start .. start+99`` of one model on one layout, in the final phase (the thesis's test)."""
-    env_kwargs = {"observation_mode": run.observation_mode, "overrides": run.env_overrides}
     return evaluate_chunk(
-        parking.ENV_IDS[layout], env_kwargs, model_path, ParkingEpisodeMetrics(),
+        parking.env_id_of(layout), run.env_kwargs(), model_path, ParkingEpisodeMetrics(run.reward_components),
         min(EVAL_CHUNK, run.eval_episodes - start), run.eval_seed + start,
         chunk_dir(run.out_dir / f"seed{seed}" / run.eval_name / layout, start),
         {"layout_trained": run.layout, "layout_eval": layout, "recipe": run.recipe, "training_seed": seed},
         deterministic=run.deterministic, sample_after="assist_brake" if run.sample_when_held else None,
         std_scale=run.std_scale, first_episode=start,
     )
+
+
+def render_scene_table(table: pd.DataFrame, run: ParkingRun) -> str:
+    """Our test success rate in a §4.1 scene beside the thesis's (Table 4.3 garage, Tables 4.7-4.10 obstacles)."""
+    level = "seeds" if len(run.seeds) > 1 else "episodes"
+    rows = table[(table["metric"] == "success_pct") & (table["level"] == level)]
+    if run.layout == "garage":
+        thesis, source = THESIS_GARAGE[run.scene_recipe], f"Table 4.3 ({run.scene_recipe.replace('_', ' ')})"
+        where = "final stage: any of the 10 lots, collisions terminal"
+    else:
+        n = FINAL_LEVEL if run.level is None else run.level
+        thesis, source = THESIS_OBSTACLES[n], f"Tables 4.7-4.10 (trained and tested with {n} obstacles)"
+        where = f"{n} obstacles (Table 4.5 level {OBSTACLE_LEVELS[n].table_level}), collisions terminal"
+    lines = [
+        f"§4.1.1 (thesis) beside ours: {run.layout} agent ({run.scene_recipe.replace('_', ' ')}), "
+        f"{run.eval_episodes} test episodes per seed in the {where}; 95% CI over {level}.",
+        "",
+        f"| Environment | ours: success [%] | thesis [%], {source} |",
+        "|---|---|---|",
+    ]
+    for _, r in rows.iterrows():
+        shown = "—" if thesis is None else f"{thesis:.1f}"
+        lines.append(f"| {r['layout_eval']} | {r['mean']:.1f} [{r['ci_low']:.1f}, {r['ci_high']:.1f}] | {shown} |")
+    return "\n".join(lines)
 
 
 def collect_parking_episodes(out: Path) -> pd.DataFrame:
