@@ -169,15 +169,17 @@ def shared_failures(runs: Sequence[Path], layout: str = "perpendicular") -> str:
 
 
 def build_parking_report(results: Path, out: Path) -> list[Path]:
-    """Fig. 4.14 for every trained seed, every run's Table 4.13 rows and its ``BREAKDOWNS``, in ``out``."""
+    """Fig. 4.14 for every trained seed (those not drawn yet: delete one to redraw it), every run's Table 4.13
+    rows and its ``BREAKDOWNS``, in ``out``."""
     out.mkdir(parents=True, exist_ok=True)
     written = []
     tables = []
     sections: dict[str, list[str]] = {name: [] for name, _, _ in BREAKDOWNS}
     for run in sorted(p for p in results.iterdir() if (p / "run.json").is_file()):
         for seed_dir in sorted(run.glob("seed*")):
-            if training_log_file(seed_dir):
-                written.append(plot_training_success(seed_dir, out / f"fig_4_14_{run.name}_{seed_dir.name}.png"))
+            figure = out / f"fig_4_14_{run.name}_{seed_dir.name}.png"
+            if training_log_file(seed_dir) and not figure.is_file():  # a committed log never changes: drawn once
+                written.append(plot_training_success(seed_dir, figure))
         if (run / "table.md").is_file():
             tables.append(f"## {run.name}\n\n" + (run / "table.md").read_text())
             episodes, heading = collect_parking_episodes(run), run_heading(run)
