@@ -207,13 +207,15 @@ def build_parser() -> argparse.ArgumentParser:
     ex.add_argument("--out", type=Path, metavar="PATH", help="output file (default RUN/export/episodes.<format>)")
 
     rp = sub.add_parser("report", help="assemble the thesis tables and figures from finished run folders")
-    rp.add_argument("experiment", choices=["highway", "parking", "adversarial", "raft"],
+    rp.add_argument("experiment", nargs="?", choices=["highway", "parking", "adversarial", "raft"],
                     help="which chapter's runs to assemble (adversarial: one adversarial highway run folder's "
                     "avoidability of collisions and episode figures; raft: Tables 5.2-5.5 from the adversarial "
-                    "parking run folders under --results)")
+                    "parking run folders under --results); none: REPORT.md and report.html of every thesis "
+                    "table from the committed files under --results (default results)")
     rp.add_argument("--results", type=Path, metavar="DIR",
-                    help="folder holding the run folders (default results/<experiment>)")
-    rp.add_argument("--out", type=Path, metavar="DIR", help="where to write (default <results>/report)")
+                    help="folder holding the run folders (default results/<experiment>, or results)")
+    rp.add_argument("--out", type=Path, metavar="DIR",
+                    help="where to write (default <results>/report, or <results> without an experiment)")
 
     fl = sub.add_parser("failures", help="which lots several parking runs, evaluated on the same lots, fail "
                         "together (markdown)")
@@ -301,6 +303,12 @@ def _dispatch(args: argparse.Namespace) -> int:
         from toolkit.sweep import run_sweep
 
         return run_sweep(args)
+    if args.command == "report" and args.experiment is None:
+        from toolkit.report import build_report
+
+        for path in build_report(args.results or Path("results"), args.out):
+            print(path)
+        return 0
     if args.command == "report":
         from toolkit.experiments.adversarial_highway import build_adversarial_report
         from toolkit.experiments.highway_report import build_highway_report

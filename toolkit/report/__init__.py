@@ -1,0 +1,30 @@
+"""One reproduction report of every thesis table: ``results/REPORT.md`` and the static ``results/report.html``.
+
+``toolkit report`` (no experiment) builds both from the committed files that :mod:`toolkit.report.sources`
+names, so that moving a run folder means editing that list only.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from toolkit.errors import ToolkitError
+from toolkit.report.collect import NOT_REPRODUCED, SectionResult, collect
+from toolkit.report.render import render_html, render_markdown
+from toolkit.report.sources import REPORT_HTML, REPORT_MD, SECTIONS, Section
+
+
+def build_report(results: Path, out: Path | None = None, sections: tuple[Section, ...] = SECTIONS) -> list[Path]:
+    """Write ``REPORT.md`` and ``report.html`` into ``out`` (default: ``results``); returns the two paths."""
+    if not results.is_dir():
+        raise ToolkitError(f"no results folder {results}")
+    out = results if out is None else out
+    out.mkdir(parents=True, exist_ok=True)
+    collected = collect(results, sections)
+    md, page = out / REPORT_MD, out / REPORT_HTML
+    md.write_text(render_markdown(collected, results, md), encoding="utf-8")
+    page.write_text(render_html(collected, results, page), encoding="utf-8")
+    return [md, page]
+
+
+__all__ = ["NOT_REPRODUCED", "SECTIONS", "Section", "SectionResult", "build_report", "collect"]

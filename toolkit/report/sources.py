@@ -1,0 +1,208 @@
+"""Which committed files fill each thesis table of ``results/REPORT.md`` (the only place that names them).
+
+Every path is relative to the results folder (``results/``). When run folders move, change them here and nothing
+else: the report reads each run's ``aggregated.csv`` (and ``run.json`` for its metadata), a committed test's
+verdicts and the figures named below, and computes no number of its own. A source whose file is absent is shown
+as "not reproduced yet".
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from toolkit.evaluation.thesis import (
+    TABLE_3_1,
+    TABLE_3_4,
+    TABLE_3_5,
+    TABLE_4_13,
+    TABLE_5_1,
+    TABLE_5_2,
+    TABLE_5_3,
+    TABLE_5_4,
+    TABLE_5_5,
+    ThesisTable,
+)
+
+
+@dataclass(frozen=True)
+class Ours:
+    """One row of ours from a run's ``aggregated.csv``: the rows where ``where`` holds, beside ``thesis_row``.
+
+    ``metrics`` maps the thesis table's metrics this row fills to our metric names (None: every thesis column,
+    same name). ``thesis_row`` None is a row the thesis does not have (ours only). ``level`` is the preferred
+    CI level; a level without an interval (one training seed) falls back to the episodes.
+    """
+
+    thesis_row: str | None
+    run: str
+    where: dict[str, str]
+    label: str = ""
+    metrics: dict[str, str] | None = None
+    level: str = "seeds"
+
+
+@dataclass(frozen=True)
+class OursMarkdown:
+    """One row of ours from a committed markdown table (Table 3.1's totals are in no aggregated.csv)."""
+
+    thesis_row: str
+    file: str
+    row: str  # the row's first cell in ``file``
+    metrics: dict[str, str]  # thesis metric -> the file's column header
+    run: str  # the run folder behind the row (its metadata)
+    label: str = ""
+    ci_note: str = "none in the file"
+
+
+@dataclass(frozen=True)
+class Figure:
+    """A committed figure of the table and what it shows."""
+
+    path: str
+    caption: str
+
+
+@dataclass(frozen=True)
+class Section:
+    """One thesis table as one of our settings reproduces it."""
+
+    table: ThesisTable
+    setting: str
+    ours: tuple[Ours | OursMarkdown, ...]
+    tests: tuple[str, ...] = ()  # committed verdict tables (claim | tested | ... | verdict) testing its claims
+    claims: tuple[str, ...] = ()  # the thesis's claims no committed file tests
+    figures: tuple[Figure, ...] = ()
+    note: str = ""
+
+
+REPORT_MD, REPORT_HTML = "REPORT.md", "report.html"  # written into the results folder
+STYLES = ("Comfort", "Standard", "Aggressive")
+
+
+def _styles(folder: str, suffix: str = "-maneuver") -> tuple[Ours, ...]:
+    return tuple(Ours(s, f"{folder}{s.lower()}{suffix}", {"style": s.lower()}) for s in STYLES)
+
+
+# Table 4.13's agents: the steering-assist recipe on training seeds 1-3 (docs/findings.md, "The recipe behind the
+# headline numbers"); seed 2's skewed and parallel fine-tunes fill the fine-tuned column.
+_PARKING = ("parking/perpendicular-finetuned-egoframe-64x64-10kmh-terminal-lidar10-path-assist-steer-penalty-ent02-"
+            "std1-6M-dense-anneal-seed{seed}")
+_FINETUNED = ("parking/{layout}-finetuned-egoframe-64x64-10kmh-terminal-lidar10-path-assist-steer-std1-6M-dense-"
+              "anneal-seed2")
+PARKING_SEEDS = (1, 2, 3)
+_BASELINE = {"baseline_success_pct": "success_pct"}
+_LAYOUT_ROWS = {"perpendicular": "90° Perpendicular Parking", "skewed": "60° Skewed Parking",
+                "parallel": "Parallel Parking"}
+
+TABLE_4_13_OURS: tuple[Ours, ...] = (
+    *(Ours(_LAYOUT_ROWS["perpendicular"], _PARKING.format(seed=s) + "-stochastic-eval",
+           {"layout_eval": "perpendicular"}, f"seed {s}, sampled actions (headline)", _BASELINE)
+      for s in PARKING_SEEDS),
+    *(Ours(_LAYOUT_ROWS[layout], _PARKING.format(seed=s) + "-eval", {"layout_eval": layout},
+           f"seed {s}, greedy", _BASELINE)
+      for layout in _LAYOUT_ROWS for s in PARKING_SEEDS),
+    *(Ours(_LAYOUT_ROWS[layout], _FINETUNED.format(layout=layout), {"layout_eval": layout},
+           "seed 2 fine-tuned 1M steps, greedy", {"finetuned_success_pct": "success_pct"})
+      for layout in ("skewed", "parallel")),
+)
+
+# RAFT for parking (§5.2): one run folder per adversary reward (and ω) under adversarial/raft/, named as
+# `toolkit adversarial parking` names them (<reward>[-omega<W>]); V as the thesis's, without its brake assist.
+RAFT = "adversarial/raft"
+_OFF = {"assist": "off"}
+_RAFT_REWARDS = {"baseline": ("Baseline (-R_V)", "Baseline", "Baseline Adversarial"),
+                 "region": ("-R_V + R_s", None, None), "collision": ("-R_V + R_r", None, None),
+                 "raft": ("Proposed (-R_V + R_rs)", "Regularized", "Proposed Adversarial")}
+OMEGAS = ("0.5", "1", "1.5", "2", "3")  # Table 5.5's rows
+
+
+def _raft_run(reward: str, omega: str = "1") -> str:
+    return f"{RAFT}/{reward}" + ("" if omega == "1" else f"-omega{omega}")
+
+
+_TABLE_3_1 = {"collided_total": "collisions", "km_travelled_total": "km travelled"}  # highway_report's headers
+
+SECTIONS: tuple[Section, ...] = (
+    Section(
+        TABLE_3_1, "standard style, maneuver-level vs low-level actions, default executor",
+        (OursMarkdown("High-level DM agent", "highway/report/table_3_1.md", "High-level DM agent", _TABLE_3_1,
+                      "highway/standard-maneuver", ci_note="none in the file (mean over seeds of per-seed totals)"),
+         OursMarkdown("Low-level agent [16]", "highway/report/table_3_1.md", "Low-level agent", _TABLE_3_1,
+                      "highway/standard-low-level", ci_note="none (one training seed)")),
+        claims=("The high-level agent collides less than the low-level one (0 vs 2) over similar distance.",
+                "The high-level agent trains collision-free in far fewer steps (70k vs 1.75M; "
+                "ours in highway/report/table_3_1.md)."),
+        note="Ours are totals over 1000 episodes per seed (the thesis does not say over how many episodes), so "
+             "km travelled is not comparable in size.",
+    ),
+    Section(
+        TABLE_3_4, "default executor (overtake checked by the ACC)", _styles("highway/"),
+        tests=("highway/report/style_ordering.md",),
+        figures=(Figure("highway/report/table_3_4_bars.png",
+                        "Table 3.4: our mean and 95% CI over training seeds per style, the thesis's as diamonds"),
+                 Figure("highway/report/fig_3_5_training_curves.png", "Fig. 3.5: training curves per style")),
+    ),
+    Section(
+        TABLE_3_4, "overtake unchecked, as the thesis's behavior executor", _styles("highway/rightmost_assist/"),
+        tests=("highway/report/rightmost_assist/style_ordering.md",),
+        figures=(Figure("highway/report/rightmost_assist/table_3_4_bars.png",
+                        "Table 3.4, overtake unchecked: our mean and 95% CI over training seeds per style"),),
+    ),
+    Section(
+        TABLE_3_5, "default executor; comfort and aggressive fine-tuned from standard",
+        (Ours("Comfort", "highway/comfort-maneuver-curriculum", {"style": "comfort"}),
+         Ours("Standard", "highway/standard-maneuver", {"style": "standard"}, "the from-scratch standard agent"),
+         Ours("Aggressive", "highway/aggressive-maneuver-curriculum", {"style": "aggressive"})),
+        claims=("The curriculum aggressive agent collides much less than the one from scratch (11.9 vs 29.2%).",
+                "The curriculum comfort agent collides more and changes decision more often than the one "
+                "from scratch (1.0 vs 0.5%, 6.22 vs 3.61)."),
+    ),
+    Section(
+        TABLE_4_13, "this toolkit's parking recipe (10 km/h, 10 m lidar, route input, steering brake assist)",
+        TABLE_4_13_OURS,
+        claims=("The baseline parks in 97% of perpendicular episodes.",
+                "The baseline falters on the other layouts (skewed 63%, parallel 2%).",
+                "Fine-tuning on a layout restores it (skewed 99%, parallel 95%)."),
+        figures=tuple(Figure(f"parking/report/fig_4_14_{_PARKING.format(seed=s).split('/')[1]}_seed{s}.png",
+                             f"Fig. 4.14: training curves of the seed-{s} agent") for s in PARKING_SEEDS),
+        note="One training seed per run folder, so the CI is over its 1000 episodes (Wilson), not over seeds. "
+             "See docs/findings.md for the recipe, none of which is in the thesis.",
+    ),
+    Section(
+        TABLE_5_1, "victim: the overtake-unchecked standard agent, 2 training seeds",
+        (*(Ours(r, "adversarial/table_5_1", {"victim": r}) for r in TABLE_5_1.rows),
+         Ours(None, "adversarial/table_5_1", {"victim": "Re-trained vs re-attack"}, "Re-trained vs re-attack")),
+        claims=("The adversary raises the victim's collisions by an order of magnitude (1.4 to 14.7%).",
+                "Re-training against the adversary lowers them (14.7 to 6.5%).",
+                "The re-trained victim without the adversary stays safe (0.2%)."),
+        figures=(Figure("adversarial/table_5_1/report/figures/space_time_seed1000000.png",
+                        "An adversarial episode: the cars' lanes and positions over time"),),
+    ),
+    Section(
+        TABLE_5_2, "RAFT for parking, V without its brake assist",
+        (Ours("Unity Baseline Ch. 4.1", _raft_run("raft"), {"column": "Pre-trained", **_OFF}, "V before re-training"),
+         *(Ours(row, _raft_run(reward), {"column": "Re-trained", **_OFF})
+           for reward, (_, row, _) in _RAFT_REWARDS.items() if row)),
+        claims=("Re-training against the regularized adversary gives a better victim than against the baseline "
+                "adversary (97.15 vs 93.36% success).",),
+    ),
+    Section(
+        TABLE_5_3, "RAFT for parking, V without its brake assist",
+        (Ours("Base ODD", _raft_run("raft"), {"column": "Pre-trained", **_OFF}, "V alone"),
+         *(Ours(row, _raft_run(reward), {"column": "Pre-trained vs A", **_OFF})
+           for reward, (_, _, row) in _RAFT_REWARDS.items() if row)),
+        claims=("Both adversaries break V (96.98% to 9.21% and 31.43% success).",),
+    ),
+    Section(
+        TABLE_5_4, "RAFT for parking, V without its brake assist",
+        tuple(Ours(row, _raft_run(reward), {"column": "Pre-trained vs A", **_OFF})
+              for reward, (row, _, _) in _RAFT_REWARDS.items()),
+        claims=("The proposed adversary blocks far less than the baseline one (T_block 1.43 vs 11.87) and still "
+                "hits V in 59.44% of episodes.",),
+    ),
+    Section(
+        TABLE_5_5, "RAFT for parking, V without its brake assist",
+        tuple(Ours(w, _raft_run("raft", w), {"column": "Pre-trained vs A", **_OFF}) for w in OMEGAS),
+        claims=("From ω = 2 on the adversary hardly hits V (CR_V 1.03%, 0.52%).",),
+    ),
+)
