@@ -164,7 +164,8 @@ SECTIONS: tuple[Section, ...] = (
                 "The baseline falters on the other layouts (skewed 63%, parallel 2%).",
                 "Fine-tuning on a layout restores it (skewed 99%, parallel 95%)."),
         figures=tuple(Figure(f"parking/report/fig_4_14_{_PARKING.format(seed=s).split('/')[1]}_seed{s}.png",
-                             f"Fig. 4.14: training curves of the seed-{s} agent") for s in PARKING_SEEDS),
+                             f"Fig. 4.14: success and collision rate over the seed-{s} agent's dense-lot "
+                             "fine-tune (its last 4M of 10M steps)") for s in PARKING_SEEDS),
         note="One training seed per run folder, so the CI is over its 1000 episodes (Wilson), not over seeds. "
              "See docs/findings.md for the recipe, none of which is in the thesis.",
     ),
