@@ -8,14 +8,17 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import json
 import logging
 import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from toolkit.errors import ToolkitError
+
+if TYPE_CHECKING:
+    from toolkit.presets import Overrides
 
 EXIT_BAD_INPUT = 2
 
@@ -50,8 +53,10 @@ def _add_common(p: argparse.ArgumentParser, *, default_n_envs: int, timesteps: s
     p.add_argument("--stochastic", action="store_true",
                    help="evaluate with actions sampled from the policy, the sampling seeded by each episode's seed "
                    "(default: its most likely action, the thesis's 'exploitation')")
-    p.add_argument("--ppo", metavar="JSON",
-                   help='PPO setting overrides: a JSON file or inline JSON, e.g. \'{"learning_rate": 1e-4}\'')
+    p.add_argument("--ppo", nargs="+", metavar="SOURCE",
+                   help='PPO setting overrides, layered in order (later wins): preset names (e.g. anneal-lr ent02), '
+                   'JSON files or inline JSON, e.g. \'{"learning_rate": 1e-4}\' (docs/training.md#presets)')
+    _add_set(p)
     p.add_argument("--out", type=Path, metavar="DIR", help="run folder (default: runs/<experiment>/<name>)")
     p.add_argument("--resume", action="store_true",
                    help="continue training from the newest checkpoint in --out (without checkpoints: its model.zip); "
@@ -68,11 +73,21 @@ def _add_common(p: argparse.ArgumentParser, *, default_n_envs: int, timesteps: s
                    "the run folder must be on storage all nodes share")
 
 
+def _add_set(p: argparse.ArgumentParser) -> None:
+    """``--set``, named the same in every command taking --config and --ppo (one override format for all)."""
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="one override on top of --config and --ppo (repeatable, in order): a dotted env key, or "
+                   "ppo.<field> for a PPO setting; VALUE is JSON (10, true, [10, 20]), else a string, e.g. "
+                   "--set lidar.range_m=10 --set ppo.ent_coef=0.02")
+
+
 def _add_adversarial_common(p: argparse.ArgumentParser) -> None:
     """Options named the same in every adversarial scene."""
     p.add_argument("--seed", type=int, nargs="+", default=[0], metavar="N", help="training seed(s)")
     p.add_argument("--eval-seed", type=int, default=1_000_000, metavar="N", help="seed of the first episode")
-    p.add_argument("--ppo", metavar="JSON", help="PPO overrides for both agents (a JSON file or inline)")
+    p.add_argument("--ppo", nargs="+", metavar="SOURCE",
+                   help="PPO overrides for both agents: preset names, JSON files or inline JSON, later wins")
+    _add_set(p)
     p.add_argument("--resume", action="store_true", help="continue an interrupted run in --out")
     p.add_argument("--force", action="store_true", help="discard what --out holds when its settings differ")
     p.add_argument("--keep-checkpoints", type=int, default=2, metavar="K",
@@ -96,9 +111,9 @@ def build_parser() -> argparse.ArgumentParser:
     hw.add_argument("--style", default="standard", help="comfort, standard or aggressive (Table 3.3; default standard)")
     hw.add_argument("--actions", default="maneuver", choices=["maneuver", "low-level"],
                     help="maneuver-level (Discrete 3) or low-level (Discrete 5) actions (default maneuver)")
-    hw.add_argument("--config", metavar="JSON",
-                    help='env config overrides: a JSON file or inline JSON, e.g. '
-                    '\'{"traffic": {"npv_count": [10, 15]}}\'')
+    hw.add_argument("--config", nargs="+", metavar="SOURCE",
+                    help='env config overrides, layered in order (later wins): preset names (e.g. rightmost-assist), '
+                    'JSON files or inline JSON, e.g. \'{"traffic": {"npv_count": [10, 15]}}\'')
     _add_common(hw, default_n_envs=4, timesteps="200000 from scratch, 100000 fine-tuning (§3.2)")
 
     pk = sub.add_parser(
@@ -127,8 +142,9 @@ def build_parser() -> argparse.ArgumentParser:
     pk.add_argument("--std-scale", type=float, default=1.0, metavar="S",
                     help="with --stochastic or --stochastic-when-held, sample with the policy's action standard "
                     "deviation times S (default: 1, the trained policy's)")
-    pk.add_argument("--config", metavar="JSON",
-                    help='env config overrides as a JSON object of dotted keys, in a file or inline, e.g. '
+    pk.add_argument("--config", nargs="+", metavar="SOURCE",
+                    help='env config overrides (dotted keys), layered in order (later wins): preset or recipe names '
+                    '(e.g. low-speed lidar10, perpendicular-headline), JSON files or inline JSON, e.g. '
                     '\'{"lidar.n_rays": 36}\'')
     pk.add_argument("--net", default="512,512", metavar="W,W", help="MLP hidden sizes (default 512,512, §4.2.1)")
     _add_common(pk, default_n_envs=8, timesteps="10000000, also fine-tuning")
@@ -143,8 +159,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ah.add_argument("--victim", type=Path, required=True, metavar="PATH",
                     help="the victim's trained model ('{seed}' in PATH: one victim per --seed)")
-    ah.add_argument("--config", metavar="JSON", help="the victim's env overrides (as for `toolkit highway`), a "
-                    "JSON file or inline; the scene adds §5.1's 10-15 NPVs")
+    ah.add_argument("--config", nargs="+", metavar="SOURCE", help="the victim's env overrides (as for `toolkit "
+                    "highway`): presets, JSON files or inline, later wins; the scene adds §5.1's 10-15 NPVs")
     ah.add_argument("--cycles", type=int, default=1, metavar="N", help="attack-then-harden cycles")
     ah.add_argument("--adversary-timesteps", type=int, default=200_000, metavar="N",
                     help="phase 1's step budget per cycle")
@@ -176,8 +192,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the victim's trained model ('{seed}' in PATH: one victim per --seed), e.g. the committed "
                     "results/parking/perpendicular-finetuned-egoframe-64x64-10kmh-terminal-lidar10-path-assist-steer-"
                     "penalty-ent02-std1-6M-dense-anneal-seed2/seed2/model.zip")
-    ap.add_argument("--config", metavar="JSON", help="the victim's env overrides (dotted keys, as for `toolkit "
-                    "parking`, with \"obs.mode\"), a JSON file or inline; default: the committed victim's settings")
+    ap.add_argument("--config", nargs="+", metavar="SOURCE", help="the victim's env overrides (dotted keys, as "
+                    "for `toolkit parking`, with \"obs.mode\"): presets (raft-victim), JSON files or inline, later "
+                    "wins; default: the committed victim's settings (--set applies on top of either)")
     ap.add_argument("--reward", default="raft", choices=["baseline", "raft", "region", "collision"],
                     help="the adversary's reward: -R_V, RAFT's -R_V + ω(R_r + R_s), or the ablations -R_V + ωR_s "
                     "(region) and -R_V + ωR_r (collision)")
@@ -330,8 +347,9 @@ def _highway(args: argparse.Namespace) -> int:
     from toolkit.experiments.highway import EVAL_BASE_SEED, EVAL_EPISODES, HighwayRun, run_highway
     from toolkit.training.config import PPOConfig
 
-    overrides = _read_json(args.config) if args.config else {}
-    ppo = PPOConfig().with_overrides(_read_json(args.ppo)) if args.ppo else PPOConfig()
+    resolved = _overrides(args, "highway")
+    overrides = resolved.env
+    ppo = PPOConfig().with_overrides(resolved.ppo) if resolved.ppo else PPOConfig()
     run = HighwayRun(
         style=args.style, actions=args.actions, timesteps=args.timesteps, seeds=tuple(args.seed),
         n_envs=args.n_envs, eval_episodes=EVAL_EPISODES if args.eval_episodes is None else args.eval_episodes,
@@ -357,8 +375,9 @@ def _parking(args: argparse.Namespace) -> int:
     if not net or min(net) < 1:
         raise ToolkitError(f"--net layer widths must be positive, got {args.net!r}")
     ppo = replace(THESIS_PPO, net_arch=net)
-    if args.ppo:
-        ppo = ppo.with_overrides(_read_json(args.ppo))
+    resolved = _overrides(args, "parking")
+    if resolved.ppo:
+        ppo = ppo.with_overrides(resolved.ppo)
     eval_layouts = tuple(LAYOUTS if args.eval_layouts == ["all"] else args.eval_layouts or ())
     run = ParkingRun(
         layout=args.layout, timesteps=args.timesteps, seeds=tuple(args.seed), n_envs=args.n_envs,
@@ -366,7 +385,7 @@ def _parking(args: argparse.Namespace) -> int:
         eval_layouts=eval_layouts, model=args.model, from_model=args.from_model, out=args.out,
         resume=args.resume, progress=not args.no_progress, ray=args.ray, curriculum=not args.no_curriculum,
         observation_mode=args.observation, ppo=ppo,
-        env_overrides=_read_json(args.config) if args.config else {}, deterministic=not args.stochastic,
+        env_overrides=resolved.env, deterministic=not args.stochastic,
         sample_when_held=args.stochastic_when_held, std_scale=args.std_scale,
         eval_seed=EVAL_BASE_SEED if args.eval_seed is None else args.eval_seed,
         force=args.force, keep_checkpoints=args.keep_checkpoints, level=args.level, one_lot=args.one_lot,
@@ -387,12 +406,13 @@ def _adversarial_highway(args: argparse.Namespace) -> int:
                       if args.adversary_stop > 0 else None)
     victim_stop = (StopRule("collision", args.victim_stop, args.stop_window, above=False)
                    if args.victim_stop >= 0 else None)
+    resolved = _overrides(args, "adversarial highway")
     run = AdversarialHighwayRun(
         victim=args.victim, seeds=tuple(args.seed), cycles=args.cycles,
-        victim_config=_read_json(args.config) if args.config else {},
+        victim_config=resolved.env,
         adversary_timesteps=args.adversary_timesteps, victim_timesteps=args.victim_timesteps,
         adversary_stop=adversary_stop, victim_stop=victim_stop, reattack=args.reattack,
-        ppo=PPOConfig().with_overrides(_read_json(args.ppo)) if args.ppo else PPOConfig(),
+        ppo=PPOConfig().with_overrides(resolved.ppo) if resolved.ppo else PPOConfig(),
         n_envs=args.n_envs, eval_episodes=args.eval_episodes, eval_seed=args.eval_seed, out=args.out,
         resume=args.resume, force=args.force, progress=not args.no_progress, ray=args.ray,
         keep_checkpoints=args.keep_checkpoints,
@@ -415,10 +435,11 @@ def _adversarial_parking(args: argparse.Namespace) -> int:
     if args.stop_window < 1:
         raise ToolkitError(f"--stop-window must be at least 1, got {args.stop_window}")
     victim_stop = StopRule("is_success", args.victim_stop, args.stop_window) if args.victim_stop >= 0 else None
-    ppo = _read_json(args.ppo) if args.ppo else {}
+    resolved = _overrides(args, "adversarial parking", env_base=VICTIM_RECIPE)
+    ppo = resolved.ppo
     run = AdversarialParkingRun(
         victim=args.victim, seeds=tuple(args.seed), cycles=args.cycles, reward=args.reward, omega=args.omega,
-        victim_config=_read_json(args.config) if args.config else dict(VICTIM_RECIPE),
+        victim_config=resolved.env,
         adversary_timesteps=args.adversary_timesteps, victim_timesteps=args.victim_timesteps,
         victim_stop=victim_stop, adversary_ppo=ADVERSARY_PPO.with_overrides(ppo),
         victim_ppo=VICTIM_PPO.with_overrides(ppo), n_envs=args.n_envs, eval_episodes=args.eval_episodes,
@@ -468,21 +489,17 @@ def _export_source(run: Path) -> Path:
 
 def _read_json(source: str | Path) -> dict:
     """A JSON object from inline text (starting with ``{``) or from the file named."""
-    text = str(source)
-    inline = text.lstrip().startswith("{")
-    what = "inline JSON" if inline else f"config file {text}"
-    if not inline:
-        path = Path(text)
-        if not path.is_file():
-            raise ToolkitError(f"config file not found: {path}")
-        text = path.read_text()
-    try:
-        value = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ToolkitError(f"{what} is not valid JSON: {exc}") from None
-    if not isinstance(value, dict):
-        raise ToolkitError(f"{what} must hold a JSON object of config keys")
-    return value
+    from toolkit.presets import read_json
+
+    return read_json(source)
+
+
+def _overrides(args: argparse.Namespace, command: str, env_base: dict | None = None) -> Overrides:
+    """``--config``, ``--ppo`` and ``--set`` layered into one env and one PPO override dict
+    (``toolkit.presets.Overrides``); ``env_base`` stands for an absent --config."""
+    from toolkit.presets import resolve_command
+
+    return resolve_command(command, args.config, args.ppo, args.set, env_base)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,188 @@
+"""Presets: each committed override file is a chain of them, and the CLI's layered --config/--ppo/--set resolve
+to the same run folder settings as the file (so a folder trained with one accepts the other)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from toolkit import presets
+from toolkit.cli import main
+from toolkit.experiments.rundir import claim, locked
+
+REPO = Path(__file__).resolve().parents[1]
+# The files the headline runs use (README's results, docs/findings.md): each must be a preset chain.
+HEADLINE_FILES = (
+    "results/parking/low_speed_terminal_lidar10_path_assist_steer.json",
+    "results/parking/low_speed_terminal_lidar10_path_dense_assist_penalty_steer.json",
+    "results/parking/low_speed_terminal_lidar10_path_assist_penalty_steer.json",
+    "results/parking/ppo_anneal_lr_ent02_std1.json",
+    "results/highway/rightmost_assist.json",
+    "results/highway/traffic_column.json",
+    "results/highway/traffic_column_rightmost_assist.json",
+    "results/highway/ppo_ent_coef_0.01.json",
+)
+VICTIM = "results/highway/rightmost_assist/standard-maneuver/seed0/model.zip"  # a committed highway model
+
+
+def _kind(path: str) -> str:
+    return presets.PPO if Path(path).name.startswith("ppo_") else path.split("/")[1]
+
+
+@pytest.mark.parametrize("path", sorted(presets.COMMITTED_FILES))
+def test_committed_file_is_its_preset_chain(path: str) -> None:
+    assert presets.resolve(_kind(path), presets.COMMITTED_FILES[path]) == json.loads((REPO / path).read_text())
+
+
+def test_headline_files_have_chains() -> None:
+    assert set(HEADLINE_FILES) <= set(presets.COMMITTED_FILES)
+
+
+def test_recipes_match_their_files_and_the_raft_victim() -> None:
+    from parking.adversarial import VICTIM_RECIPE
+
+    files = {name: json.loads((REPO / "results/parking" / name).read_text()) for name in (
+        "low_speed_terminal_lidar10_path.json", "low_speed_terminal_lidar10_path_dense_assist_penalty_steer.json",
+        "low_speed_terminal_lidar10_path_assist_steer.json",
+        "low_speed_terminal_lidar10_path_assist_penalty_steer.json",
+        "ppo_anneal_lr_ent02_std1.json")}
+    parking = presets.PARKING
+    assert presets.source_values(parking, "perpendicular-route") == files["low_speed_terminal_lidar10_path.json"]
+    assert presets.source_values(parking, "perpendicular-headline") == files[
+        "low_speed_terminal_lidar10_path_dense_assist_penalty_steer.json"]
+    assert presets.source_values(parking, "headline-eval") == files["low_speed_terminal_lidar10_path_assist_steer.json"]
+    assert presets.source_values(parking, "odd-finetune") == files[
+        "low_speed_terminal_lidar10_path_assist_penalty_steer.json"]
+    for recipe in ("perpendicular-headline", "odd-finetune"):
+        assert presets.source_values(presets.PPO, recipe) == files["ppo_anneal_lr_ent02_std1.json"]
+    assert presets.source_values(parking, "raft-victim") == VICTIM_RECIPE
+
+
+def test_every_preset_says_why_and_names_known_layers() -> None:
+    for table in presets.PRESETS.values():
+        for preset in table.values():
+            assert preset.why and preset.values, preset.name
+            assert all(layer in table for layer in preset.layers), preset.name
+    for recipe in presets.RECIPES.values():
+        assert all(name in presets.PRESETS[recipe.command] for name in recipe.config), recipe.name
+        assert all(name in presets.PRESETS[presets.PPO] for name in recipe.ppo), recipe.name
+    assert "low-speed" in presets.describe()
+
+
+def test_layering_later_wins_and_formats_convert() -> None:
+    assert presets.resolve(presets.PARKING, ["lidar10", '{"lidar.range_m": 12}'])["lidar.range_m"] == 12
+    assert presets.resolve(presets.PARKING, ['{"lidar": {"range_m": 12}}']) == {"lidar.range_m": 12}
+    highway = presets.resolve(presets.HIGHWAY, ["traffic-column", '{"ego.initial_speed": 20}'])
+    assert highway["ego"] == {"initial_speed": 20} and highway["traffic"]["placement"] == "column"
+
+
+def test_parse_set() -> None:
+    assert presets.parse_set("phases.3.npv_range=[10, 20]") == ("phases.3.npv_range", [10, 20])
+    assert presets.parse_set("reward.guidance=free_space_path") == ("reward.guidance", "free_space_path")
+    assert presets.parse_set("assist.enabled=true") == ("assist.enabled", True)
+    for bad in ("lidar.range_m", "=3", "a..b=1", " =1"):
+        with pytest.raises(presets.ToolkitError, match="--set takes KEY=VALUE"):
+            presets.parse_set(bad)
+
+
+class _Captured:
+    """The run object a CLI command built, its experiment function replaced (nothing trains)."""
+
+    def __init__(self, monkeypatch: pytest.MonkeyPatch) -> None:
+        import toolkit.experiments.adversarial_highway as ah
+        import toolkit.experiments.adversarial_parking as ap
+        import toolkit.experiments.highway as hw
+        import toolkit.experiments.parking as pk
+
+        self.runs: list[Any] = []
+        for module, name in ((hw, "run_highway"), (pk, "run_parking"), (ah, "run_adversarial_highway"),
+                             (ap, "run_adversarial_parking")):
+            monkeypatch.setattr(module, name, self.runs.append)
+
+    def run(self, *argv: str) -> Any:
+        assert main(list(argv)) == 0
+        return self.runs.pop()
+
+
+def _same_folder(tmp_path: Path, first: dict[str, Any], second: dict[str, Any]) -> None:
+    assert first == second
+    with locked(tmp_path):
+        claim(tmp_path, first)
+        claim(tmp_path, second)  # refused if any setting differed
+
+
+@pytest.fixture
+def captured(monkeypatch: pytest.MonkeyPatch) -> _Captured:
+    monkeypatch.chdir(REPO)
+    return _Captured(monkeypatch)
+
+
+def test_parking_file_and_preset_chain_are_one_run_folder(captured: _Captured, tmp_path: Path) -> None:
+    common = ("parking", "--observation", "ego_frame", "--net", "64,64", "--out", str(tmp_path))
+    by_file = captured.run(*common, "--config", "results/parking/low_speed_terminal_lidar10_path_dense_assist_"
+                           "penalty_steer.json", "--ppo", "results/parking/ppo_anneal_lr_ent02_std1.json")
+    by_chain = captured.run(*common, "--config", "low-speed", "terminal-contacts", "lidar10", "route", "dense",
+                            "steer-assist", "brake-penalty", "--ppo", "anneal-lr", "ent02", "std1")
+    by_recipe = captured.run(*common, "--config", "perpendicular-headline", "--ppo", "perpendicular-headline")
+    by_set = captured.run(*common, "--config", "headline-eval", "--set", "phases.3.npv_range=[10, 20]",
+                          "--set", "assist.brake_penalty=0.1", "--ppo", "anneal-lr",
+                          "--set", "ppo.ent_coef=0.02", "--set", "ppo.log_std_max=0")
+    _same_folder(tmp_path, by_file.settings(), by_chain.settings())
+    assert by_recipe.settings() == by_file.settings() == by_set.settings()
+
+
+def test_highway_file_and_preset_chain_are_one_run_folder(captured: _Captured, tmp_path: Path) -> None:
+    common = ("highway", "--style", "comfort", "--out", str(tmp_path))
+    by_file = captured.run(*common, "--config", "results/highway/traffic_column_rightmost_assist.json", "--ppo",
+                           "results/highway/ppo_ent_coef_0.01.json")
+    by_chain = captured.run(*common, "--config", "traffic-column", "rightmost-assist", "--ppo", "ent01")
+    by_set = captured.run(*common, "--config", "traffic-column", "--set", "ego.lane_change_assist=rightmost",
+                          "--set", "ppo.ent_coef=0.01")
+    _same_folder(tmp_path, by_file.settings(), by_chain.settings())
+    assert by_set.settings() == by_file.settings()
+
+
+def test_single_sources_unchanged(captured: _Captured, tmp_path: Path) -> None:
+    run = captured.run("parking", "--config", '{"lidar.n_rays": 36}', "--out", str(tmp_path))
+    assert run.env_overrides == {"lidar.n_rays": 36}
+    run = captured.run("highway", "--config", "results/highway/traffic_column.json", "--out", str(tmp_path / "h"))
+    assert run.env_overrides == json.loads((REPO / "results/highway/traffic_column.json").read_text())
+    assert captured.run("highway", "--out", str(tmp_path / "d")).env_overrides == {}
+
+
+def test_adversarial_commands_take_presets_and_sets(captured: _Captured, tmp_path: Path) -> None:
+    from parking.adversarial import VICTIM_RECIPE
+
+    hw = captured.run("adversarial", "highway", "--victim", VICTIM, "--config", "rightmost-assist",
+                      "--set", "ppo.ent_coef=0.01", "--out", str(tmp_path / "h"))
+    assert hw.victim_config == {"ego": {"lane_change_assist": "rightmost"}} and hw.ppo.ent_coef == 0.01
+    victim = "results/parking/perpendicular-finetuned-egoframe-64x64-10kmh-terminal-lidar10-path-assist-steer-" \
+             "penalty-ent02-std1-6M-dense-anneal-seed2/seed2/model.zip"
+    default = captured.run("adversarial", "parking", "--victim", victim, "--out", str(tmp_path / "p"))
+    preset = captured.run("adversarial", "parking", "--victim", victim, "--config", "raft-victim",
+                          "--out", str(tmp_path / "p"))
+    assert default.settings() == preset.settings()
+    longer = captured.run("adversarial", "parking", "--victim", victim, "--set", "lidar.range_m=12",
+                          "--out", str(tmp_path / "q"))  # --set on top of the default victim settings
+    assert longer.victim_config == {**VICTIM_RECIPE, "lidar.range_m": 12}
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["parking", "--config", "low-sped"], "unknown parking preset 'low-sped' for --config; known: "),
+    (["highway", "--ppo", "ent2"], "unknown ppo preset 'ent2' for --ppo"),
+    (["highway", "--config", "low-speed"], "unknown highway preset 'low-speed'"),
+    (["highway", "--config", "perpendicular-headline"], "recipe 'perpendicular-headline' is for parking"),
+    (["parking", "--set", "lidar.range_m"], "--set takes KEY=VALUE"),
+    (["parking", "--set", "lidar.rangee=3"], "unknown config key lidar.'rangee'"),
+    (["highway", "--set", "ego.initial_speedd=3"], "unknown config key 'initial_speedd'"),
+    (["highway", "--set", "ppo.ent=1"], "unknown PPO setting(s) ent"),
+    (["parking", "--config", "missing.json"], "config file not found: missing.json"),
+])
+def test_bad_overrides_exit_2_with_one_line(captured: _Captured, capsys: pytest.CaptureFixture[str],
+                                            tmp_path: Path, argv: list[str], message: str) -> None:
+    assert main([*argv, "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("toolkit: error: ") and message in err, err
