@@ -427,8 +427,14 @@ def test_the_cli_runs_a_tiny_cycle_and_writes_tables_5_2_to_5_5(tmp_path, capsys
     ppo = json.dumps({"rollout_steps": 256, "batch_size": 128, "n_epochs": 1})
     assert main(["adversarial", "parking", "--victim", str(COMMITTED_VICTIM), "--adversary-timesteps", "256",
                  "--victim-timesteps", "256", "--n-envs", "1", "--ppo", ppo, "--eval-episodes", "2",
-                 "--static-episodes", "2", "--out", str(out), "--no-progress"]) == 0
+                 "--static-episodes", "2", "--guard-episodes", "2", "--reattack", "--out", str(out),
+                 "--no-progress"]) == 0
     capsys.readouterr()
+    victim_phase = json.loads((out / "seed0" / "cycle1" / "victim" / "phase.json").read_text())
+    guard = victim_phase["guard"]  # the reference on 2 held-out lots and the check at the phase's end
+    assert guard["episodes"] == 2 and len(guard["checks"]) >= 2 and guard["reference_success"] is not None
+    reattack = json.loads((out / "seed0" / "reattack" / "phase.json").read_text())
+    assert reattack["frozen"] == {VICTIM: victim_phase["model"]} and reattack["from_model"] == "None"
     table = (out / "table.md").read_text()
     for heading in ("## V with its brake assist on", "## V with its brake assist off", "Table 5.2", "Table 5.3",
                     "Table 5.4", "Table 5.5"):
@@ -436,7 +442,9 @@ def test_the_cli_runs_a_tiny_cycle_and_writes_tables_5_2_to_5_5(tmp_path, capsys
     assert "| Regularized | " in table and "| Proposed (-R_V + R_rs) | " in table and "| 1 | " in table
     aggregated = pd.read_csv(out / "aggregated.csv")
     assert set(aggregated["assist"]) == {"on", "off"}
-    assert set(aggregated["column"]) == {"Pre-trained", "Re-trained", "Pre-trained vs A", "Re-trained vs A"}
+    assert set(aggregated["column"]) == {"Pre-trained", "Re-trained", "Pre-trained vs A", "Re-trained vs A",
+                                         "Re-trained vs re-attack"}
+    assert "| Re-trained vs re-attack (ours only) | " in table
     assert {"success_pct", "adversary_collisions", "adversary_hit_victim_pct"} <= set(aggregated["metric"])
     assert json.loads((out / "run.json").read_text())["settings"]["scene"]["reward"] == "raft"
 
@@ -464,7 +472,7 @@ def test_the_raft_report_puts_each_runs_rows_into_one_set_of_tables(tmp_path, ca
             "--eval-episodes", "2", "--no-progress"]
     results = tmp_path / "results"
     assert main(["adversarial", "parking", *tiny, "--victim-timesteps", "256", "--static-episodes", "2",
-                 "--out", str(results / "raft")]) == 0
+                 "--guard-episodes", "0", "--out", str(results / "raft")]) == 0
     assert main(["adversarial", "parking", *tiny, "--reward", "collision", "--victim-timesteps", "0",
                  "--static-episodes", "0", "--out", str(results / "collision")]) == 0
     capsys.readouterr()
@@ -477,3 +485,25 @@ def test_the_raft_report_puts_each_runs_rows_into_one_set_of_tables(tmp_path, ca
     assert "| -R_V + R_r | 0 | " in per_seed
     assert main(["report", "raft", "--results", str(tmp_path / "nothing")]) == 2
     assert "no run folder of `toolkit adversarial parking`" in capsys.readouterr().err
+
+
+def test_the_forgetting_guard_rolls_a_degraded_victim_back_to_its_last_good_parameters():
+    import torch
+
+    from toolkit.adversarial.guard import ForgettingGuard, GuardSpec
+    from toolkit.experiments.adversarial_parking import STATIC_ID, AdversarialParkingRun
+    from toolkit.training.trainer import load_model
+
+    model = load_model(COMMITTED_VICTIM)
+    run = AdversarialParkingRun(victim=COMMITTED_VICTIM)
+    guard = ForgettingGuard(GuardSpec(STATIC_ID, run.static_kwargs("on"), episodes=4, every=1))
+    guard.init_callback(model)
+    guard.on_training_start({}, {})
+    assert guard.reference == 1.0  # the committed victim parks in these 4 held-out lots
+    good = {k: v.clone() for k, v in model.policy.state_dict().items()}
+    with torch.no_grad():  # "forgetting": the action head no longer knows how to park
+        model.policy.action_net.weight.mul_(-1.0)
+    assert not guard.check()
+    assert all(torch.equal(v, good[k]) for k, v in model.policy.state_dict().items())  # rolled back
+    assert guard.check()  # the restored V passes again and is kept
+    assert [c["kept"] for c in guard.checks] == [True, False, True] and guard.record()["rollbacks"] == 1

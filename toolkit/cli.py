@@ -209,6 +209,13 @@ def build_parser() -> argparse.ArgumentParser:
                     help="phase 2 ends once the victim parks in this share of its last --stop-window episodes "
                     "(negative: off)")
     ap.add_argument("--stop-window", type=int, default=200, metavar="N", help="episodes the stop rule looks at")
+    ap.add_argument("--guard-episodes", type=int, default=300, metavar="N",
+                    help="the forgetting guard's held-out lots (0: no guard): while V is re-trained, a check below "
+                    "the pre-trained V's success on them by more than 1 point rolls V back")
+    ap.add_argument("--guard-every", type=int, default=5, metavar="K", help="rollouts between the guard's checks")
+    ap.add_argument("--reattack", action="store_true",
+                    help="also train a fresh adversary against the hardened V with phase 1's budget, and evaluate "
+                    "V against it")
     ap.add_argument("--n-envs", type=int, default=8, metavar="N", help="envs per training (in one process)")
     ap.add_argument("--eval-episodes", type=int, default=2000, metavar="N",
                     help="episodes per column, assist mode and seed against the adversary")
@@ -445,6 +452,7 @@ def _adversarial_parking(args: argparse.Namespace) -> int:
         victim_ppo=VICTIM_PPO.with_overrides(ppo), n_envs=args.n_envs, eval_episodes=args.eval_episodes,
         static_episodes=args.static_episodes, eval_seed=args.eval_seed, out=args.out, resume=args.resume,
         force=args.force, progress=not args.no_progress, ray=args.ray, keep_checkpoints=args.keep_checkpoints,
+        guard_episodes=args.guard_episodes, guard_every=args.guard_every, reattack=args.reattack,
     )
     run_adversarial_parking(run)
     _print_run(run.out_dir)

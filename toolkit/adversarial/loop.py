@@ -29,6 +29,7 @@ from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback
 
+from toolkit.adversarial.guard import ForgettingGuard, GuardSpec
 from toolkit.errors import ToolkitError
 from toolkit.runinfo import git_commit
 from toolkit.training import PPOConfig, train
@@ -70,6 +71,7 @@ class Side:
     stop: StopRule | None = None
     reward_components: tuple[str, ...] = ()
     flags: Mapping[str, str] = field(default_factory=lambda: {"collided": "collision"})
+    guard: GuardSpec | None = None  # V's forgetting guard (toolkit.adversarial.guard) while it is re-trained
 
 
 @dataclass(frozen=True)
@@ -162,6 +164,15 @@ def run_cycles(cycle: Cycle, victim_model: Path, out: Path, *, seed: int = 0, re
     return results
 
 
+def reattack(cycle: Cycle, victim_model: Path, out: Path, *, seed: int = 0, resume: bool = False,
+             progress: bool = True, keep_checkpoints: int = 2) -> PhaseResult:
+    """A fresh adversary against the hardened V, with phase 1's budget and rule, in ``<out>/reattack``: how far
+    a new attack degrades V once hardened, against the first attack on the original V."""
+    return train_phase(cycle, cycle.adversary, out / "reattack", 0, frozen={cycle.victim.agent: victim_model},
+                       from_model=None, seed=seed + 999, resume=resume, progress=progress,
+                       keep_checkpoints=keep_checkpoints)
+
+
 def train_phase(cycle: Cycle, side: Side, folder: Path, index: int, *, frozen: Mapping[str, Path],
            from_model: Path | None, seed: int, resume: bool, progress: bool, keep_checkpoints: int) -> PhaseResult:
     """Train ``side`` in ``folder`` against the ``frozen`` models (or return the phase already done there)."""
@@ -170,6 +181,8 @@ def train_phase(cycle: Cycle, side: Side, folder: Path, index: int, *, frozen: M
         return PhaseResult.read(done)
     commit = git_commit()  # the code this phase trains with, even if the tree changes before it ends
     stop = StopOnRate(side.stop) if side.stop is not None else None
+    guard = ForgettingGuard(side.guard) if side.guard is not None and from_model is not None else None
+    callbacks: list[BaseCallback] = [c for c in (stop, guard) if c is not None]
     kwargs = {"learner": side.agent, "frozen": {agent: str(path) for agent, path in frozen.items()},
               "config": dict(cycle.scene_config)}
     log = EpisodeStatsCallback(folder / "training_episodes.csv", side.reward_components,
@@ -179,7 +192,7 @@ def train_phase(cycle: Cycle, side: Side, folder: Path, index: int, *, frozen: M
           file=sys.stderr)
     result = train(
         cycle.env_id, kwargs, folder, side.timesteps, seed=seed, n_envs=cycle.n_envs, ppo=side.ppo,
-        from_model=from_model, resume=resume, progress_bar=progress, extra_callbacks=[stop] if stop else [],
+        from_model=from_model, resume=resume, progress_bar=progress, extra_callbacks=callbacks,
         episode_log=log, in_process=cycle.in_process, keep_checkpoints=keep_checkpoints,
     )
     phase = PhaseResult(
@@ -190,7 +203,8 @@ def train_phase(cycle: Cycle, side: Side, folder: Path, index: int, *, frozen: M
     record = {**vars(phase), "git_commit": commit, "frozen": {a: str(p) for a, p in frozen.items()},
               "from_model": str(from_model),
               "rule": vars(side.stop) if side.stop else None,
-              "robust_before_training": bool(stop and stop.met_in_first_window)}
+              "robust_before_training": bool(stop and stop.met_in_first_window),
+              "guard": guard.record() if guard else None}
     done.write_text(json.dumps(record, indent=2) + "\n")
     return phase
 

@@ -25,7 +25,7 @@ from typing import Any
 
 import pandas as pd
 
-from toolkit.adversarial.loop import Cycle, PhaseResult, Side, StopRule, run_cycles, train_phase
+from toolkit.adversarial.loop import Cycle, Side, StopRule, reattack, run_cycles
 from toolkit.errors import ToolkitError
 from toolkit.evaluation import HIGHWAY_REWARD_COMPONENTS, HighwayEpisodeMetrics, aggregate, render_comparison
 from toolkit.evaluation.tables import format_estimate
@@ -214,10 +214,8 @@ def _train_seed(run: AdversarialHighwayRun, seed: int) -> dict[str, Any]:
     models: dict[str, Any] = {"victim0": str(victim), "adversary1": phases[0].model,
                               "victim_final": phases[-1].model, "phases": [vars(p) for p in phases]}
     if run.reattack:  # a fresh A against the hardened V, with phase 1's budget and rule
-        again: PhaseResult = train_phase(cycle, cycle.adversary, seed_dir / "reattack", 0,
-                                         frozen={VICTIM: Path(phases[-1].model)}, from_model=None,
-                                         seed=seed + 999, resume=run.resume, progress=run.progress,
-                                         keep_checkpoints=run.keep_checkpoints)
+        again = reattack(cycle, Path(phases[-1].model), seed_dir, seed=seed, resume=run.resume,
+                         progress=run.progress, keep_checkpoints=run.keep_checkpoints)
         models["reattack"] = again.model
         models["phases"].append(vars(again))
     return models

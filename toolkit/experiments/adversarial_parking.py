@@ -35,7 +35,8 @@ from parking.adversarial.config import AdversarialParkingConfig
 from parking.adversarial.metrics import AdversaryEpisodeMetrics, victim_against_adversary
 from parking.env import REWARD_COMPONENTS
 from parking.metrics import ParkingEpisodeMetrics
-from toolkit.adversarial.loop import Cycle, Side, StopRule, run_cycles
+from toolkit.adversarial.guard import GuardSpec
+from toolkit.adversarial.loop import Cycle, Side, StopRule, reattack, run_cycles
 from toolkit.errors import ToolkitError
 from toolkit.evaluation import aggregate, render_comparison
 from toolkit.evaluation.thesis import TABLE_5_2, TABLE_5_3, TABLE_5_4, TABLE_5_5, ThesisTable
@@ -74,10 +75,13 @@ ADVERSARY_PPO = replace(THESIS_PPO, net_arch=(64, 64))
 # rate, since the stop rule, not the budget, ends the phase.
 VICTIM_PPO = replace(ADVERSARY_PPO, ent_coef=0.02, log_std_max=0.0)
 STATIC_EPISODES = 10_000  # Table 5.2: "assesses the achieved performance over 10K simulation episodes"
+GUARD_EPISODES = 300  # the forgetting guard's lots (not in the thesis): about ±2 points near 97%, paired
+GUARD_EVERY = 5  # rollouts (of 8 envs x 1024 steps) between its checks
 EVAL_EPISODES = 2_000  # Tables 5.3-5.5 (the thesis does not say; the issue asks for at least 2,000)
 ASSIST_MODES = ("on", "off")
 STATIC_COLUMNS = ("Pre-trained", "Re-trained")
 ADVERSARIAL_COLUMNS = ("Pre-trained vs A", "Re-trained vs A")
+REATTACK_COLUMN = "Re-trained vs re-attack"  # V_final against a fresh A trained on it (not in the thesis)
 VICTIM_METRICS = ("success", "collision", "timeout", "final_alignment_error_deg", "gear_changes",
                   "episode_length_s", "assist_brakes", "assist_steers", "return")
 # Table 5.4's row of each variant; Table 5.2's row of V re-trained against it; Table 5.3's row of V0 against it.
@@ -114,12 +118,20 @@ class AdversarialParkingRun:
     progress: bool = True
     ray: bool = False
     keep_checkpoints: int = 2
+    guard_episodes: int = GUARD_EPISODES  # 0: no forgetting guard
+    guard_every: int = GUARD_EVERY
+    reattack: bool = False
 
     def __post_init__(self) -> None:
         check_run_options(self.adversary_timesteps, self.n_envs, self.eval_episodes, self.seeds, None, None,
                           self.eval_seed, self.keep_checkpoints)
         if self.victim_timesteps < 0:
             raise ToolkitError(f"--victim-timesteps must be >= 0 (0: the attack only), got {self.victim_timesteps}")
+        if self.guard_episodes < 0 or self.guard_every < 1:
+            raise ToolkitError(f"--guard-episodes must be >= 0 and --guard-every >= 1, got {self.guard_episodes}, "
+                               f"{self.guard_every}")
+        if self.reattack and self.victim_timesteps == 0:
+            raise ToolkitError("--reattack attacks the hardened victim: it needs --victim-timesteps > 0")
         self.cycle()  # refuses a cycle count the budgets do not allow, before any work
         if self.static_episodes < 0:
             raise ToolkitError(f"--static-episodes must be >= 0, got {self.static_episodes}")
@@ -167,8 +179,10 @@ class AdversarialParkingRun:
         adversary = Side(ADVERSARY, self.adversary_ppo, self.adversary_timesteps, None, ADVERSARY_REWARD_COMPONENTS,
                          {"victim_success": "victim_success", "victim_collided": "victim_collision",
                           "hit_victim": "hit_victim"})
+        guard = (GuardSpec(STATIC_ID, self.static_kwargs(self.assist_modes[0]), "is_success", self.guard_episodes,
+                           self.guard_every) if self.guard_episodes > 0 else None)
         victim = Side(VICTIM, self.victim_ppo, self.victim_timesteps, self.victim_stop, REWARD_COMPONENTS,
-                      {"success": "is_success", "collided": "collision"})
+                      {"success": "is_success", "collided": "collision"}, guard)
         return Cycle(VIEW_ID, self.scene_overrides, victim, adversary, cycles=self.cycles, n_envs=self.n_envs,
                      in_process=True)
 
@@ -179,7 +193,8 @@ class AdversarialParkingRun:
             "adversary_timesteps": self.adversary_timesteps, "victim_timesteps": self.victim_timesteps,
             "victim_stop": vars(self.victim_stop) if self.victim_stop else None,
             "adversary_ppo": self.adversary_ppo.to_dict(), "victim_ppo": self.victim_ppo.to_dict(),
-            "n_envs": self.n_envs,
+            "n_envs": self.n_envs, "guard": [self.guard_episodes, self.guard_every] if self.guard_episodes else None,
+            "reattack": self.reattack,
         }
 
 
@@ -231,6 +246,8 @@ def _columns(models: dict[str, Any]) -> dict[str, tuple[str, str | None]]:
     if models["victim_final"] is not None:
         columns |= {"Re-trained": (models["victim_final"], None),
                     "Re-trained vs A": (models["victim_final"], models["adversary1"])}
+    if models.get("reattack"):
+        columns[REATTACK_COLUMN] = (models["victim_final"], models["reattack"])
     return columns
 
 
@@ -240,8 +257,14 @@ def _train_seed(run: AdversarialParkingRun, seed: int) -> dict[str, Any]:
     phases = run_cycles(run.cycle(), victim, run.out_dir / f"seed{seed}", seed=seed, resume=run.resume,
                         progress=run.progress, keep_checkpoints=run.keep_checkpoints)
     hardened = phases[-1].model if phases[-1].learner == VICTIM else None
-    return {"victim0": str(victim), "adversary1": phases[0].model, "victim_final": hardened,
-            "phases": [vars(p) for p in phases]}
+    models = {"victim0": str(victim), "adversary1": phases[0].model, "victim_final": hardened, "reattack": None,
+              "phases": [vars(p) for p in phases]}
+    if run.reattack and hardened is not None:
+        again = reattack(run.cycle(), Path(hardened), run.out_dir / f"seed{seed}", seed=seed, resume=run.resume,
+                         progress=run.progress, keep_checkpoints=run.keep_checkpoints)
+        models["reattack"] = again.model
+        models["phases"].append(vars(again))
+    return models
 
 
 def _evaluate_chunk(run: AdversarialParkingRun, seed: int, column: str, model: str, adversary: str | None,
@@ -272,7 +295,7 @@ def _aggregate(run: AdversarialParkingRun, out: Path) -> pd.DataFrame:
     """V's metrics in every evaluated column, A's in the columns with A; by column and assist mode."""
     frames = []
     for columns, n, metrics in ((STATIC_COLUMNS, run.static_episodes, VICTIM_METRICS),
-                                (ADVERSARIAL_COLUMNS, run.eval_episodes,
+                                (ADVERSARIAL_COLUMNS + ((REATTACK_COLUMN,) if run.reattack else ()), run.eval_episodes,
                                  VICTIM_METRICS + AdversaryEpisodeMetrics().columns)):
         if n == 0:
             continue
@@ -299,8 +322,11 @@ def render_tables(table: pd.DataFrame, run: AdversarialParkingRun) -> str:
             (TABLE_5_2, {"Pre-trained": "Unity Baseline Ch. 4.1", "Re-trained": RETRAINED_ROWS[run.reward]},
              run.static_episodes),
             (TABLE_5_3, {"Pre-trained": "Base ODD", "Pre-trained vs A": ADVERSARIAL_ROWS[run.reward],
-                         "Re-trained vs A": "Re-trained vs A (ours only)"}, run.eval_episodes),
-            (TABLE_5_4, {"Pre-trained vs A": ADVERSARY_ROWS[run.reward]}, run.eval_episodes),
+                         "Re-trained vs A": "Re-trained vs A (ours only)",
+                         REATTACK_COLUMN: "Re-trained vs re-attack (ours only)"}, run.eval_episodes),
+            (TABLE_5_4, {"Pre-trained vs A": ADVERSARY_ROWS[run.reward],
+                         REATTACK_COLUMN: f"Re-attack on the re-trained V (ours only, {run.reward})"},
+             run.eval_episodes),
         ]
         if raft_omega is not None:
             specs.append((TABLE_5_5, {"Pre-trained vs A": raft_omega}, run.eval_episodes))
