@@ -267,6 +267,9 @@ def build_parser() -> argparse.ArgumentParser:
     from toolkit.experiments.plan import add_plan_parser
 
     add_plan_parser(sub, _Help)
+    from toolkit.reproduce import add_parser as add_reproduce_parser
+
+    add_reproduce_parser(sub, _Help)
     return parser
 
 
@@ -308,6 +311,10 @@ def _dispatch(args: argparse.Namespace) -> int:
         return 0
     if args.command == "table":
         return _table(args)
+    if args.command == "reproduce":
+        from toolkit.reproduce import main_reproduce
+
+        return main_reproduce(args)
     if args.command == "plan":
         from toolkit.experiments.plan import main_plan
 

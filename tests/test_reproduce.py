@@ -1,0 +1,102 @@
+"""``toolkit reproduce``: every experiment's commands parse with the CLI's own parser, their presets resolve, and
+pointed at ``results/`` they describe the committed run folders (the same settings those folders record)."""
+
+from __future__ import annotations
+
+import json
+import shlex
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from toolkit import presets, reproduce
+from toolkit.cli import build_parser, main
+from toolkit.experiments.rundir import differences
+
+REPO = Path(__file__).resolve().parents[1]
+NAMES = list(reproduce.experiments())
+# Not committed yet: their folders appear once the RAFT grid has run (results/adversarial/raft/).
+NOT_COMMITTED = ("tables-5.2-5.5", "raft-1m")
+
+
+def _dry_run(capsys: pytest.CaptureFixture[str], *argv: str) -> list[list[str]]:
+    assert main(["reproduce", *argv, "--dry-run"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines and all(line.startswith("toolkit ") for line in lines)
+    return [shlex.split(line)[1:] for line in lines]
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_dry_run_prints_commands_the_parser_accepts(name: str, capsys: pytest.CaptureFixture[str]) -> None:
+    for seeds in ((), ("--seeds", "7")):
+        for argv in _dry_run(capsys, name, *seeds):
+            args = build_parser().parse_args(argv)  # SystemExit (exit 2) on anything the parser refuses
+            assert args.command in ("highway", "parking", "adversarial") and args.out is not None
+            command = args.command if args.command != "adversarial" else f"adversarial {args.scene}"
+            presets.resolve_command(command, args.config, args.ppo, args.set)  # every preset name is known
+            if seeds:
+                assert "7" in (argv[argv.index("--seed") + 1:] if "--seed" in argv else argv[-1])
+
+
+def test_list_and_unknown_name(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["reproduce", "--list"]) == 0
+    listed = [line.split(":")[0] for line in capsys.readouterr().out.splitlines()]
+    assert listed == NAMES
+    for expected in ("table-3.1", "table-3.4", "table-3.4-rightmost-assist", "table-3.5", "table-4.13",
+                     "table-5.1", "tables-5.2-5.5"):
+        assert expected in NAMES
+    assert main(["reproduce", "table-9.9"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("toolkit: error: unknown experiment 'table-9.9'")
+
+
+def test_runs_in_order_through_the_dispatch_and_stops_at_a_failure(monkeypatch: pytest.MonkeyPatch,
+                                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    ran: list[list[str]] = []
+    monkeypatch.setattr(reproduce, "_run_in_new_process", lambda argv: ran.append(argv) or 0)
+    assert main(["reproduce", "table-3.5"]) == 0
+    assert ran == reproduce.get("table-3.5").commands()
+    ran.clear()
+    monkeypatch.setattr(reproduce, "_run_in_new_process", lambda argv: ran.append(argv) or 2)
+    assert main(["reproduce", "table-3.5"]) == 2 and len(ran) == 1
+    assert "stopped" in capsys.readouterr().err
+
+
+def test_committed_victim_is_the_experiments_module() -> None:
+    from toolkit.experiments.adversarial_parking import COMMITTED_VICTIM
+
+    assert reproduce.COMMITTED_VICTIM == COMMITTED_VICTIM
+
+
+class _Captured:
+    """The run objects the CLI builds, the experiment functions replaced (nothing trains or evaluates)."""
+
+    def __init__(self, monkeypatch: pytest.MonkeyPatch) -> None:
+        import toolkit.experiments.adversarial_highway as ah
+        import toolkit.experiments.adversarial_parking as ap
+        import toolkit.experiments.highway as hw
+        import toolkit.experiments.parking as pk
+
+        self.runs: list[Any] = []
+        for module, name in ((hw, "run_highway"), (pk, "run_parking"), (ah, "run_adversarial_highway"),
+                             (ap, "run_adversarial_parking")):
+            monkeypatch.setattr(module, name, self.runs.append)
+
+
+@pytest.mark.parametrize("name", [n for n in NAMES if n not in NOT_COMMITTED])
+def test_pointed_at_results_the_commands_are_the_committed_runs(name: str, monkeypatch: pytest.MonkeyPatch,
+                                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.chdir(REPO)
+    captured = _Captured(monkeypatch)
+    for argv in reproduce.get(name).commands(Path("results")):
+        assert main(argv) == 0, argv
+        run = captured.runs.pop()
+        out = Path(argv[argv.index("--out") + 1])
+        recorded = json.loads((out / "run.json").read_text())
+        assert differences(recorded, run.settings()) == [], argv
+    capsys.readouterr()
+
+
+def test_a_command_runs_in_a_spawned_process_with_the_clis_exit_code() -> None:
+    assert reproduce._run_in_new_process(["highway", "--config", "no-such-preset"]) == 2

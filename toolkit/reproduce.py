@@ -1,0 +1,290 @@
+"""``toolkit reproduce NAME``: each thesis table the README cites as one declarative experiment.
+
+An experiment is a list of runs (command, presets, seeds, steps, evaluation, output folder), replacing the long
+``results/*/reproduce.sh`` scripts for those tables (the scripts stay: they record every exploratory run too).
+``--dry-run`` prints the exact ``toolkit ...`` commands; without it each runs, in order, through the CLI's own
+parser and dispatch in a spawned process of its own (libsumo holds one simulation per process, as for
+``toolkit sweep``). Output folders mirror ``results/``'s names under ``--out`` (default ``runs/reproduce``), so
+``toolkit report --results runs/reproduce`` tables a reproduction as ``results/REPORT.md`` tables the committed
+one, and a rerun reuses finished trainings and recorded episodes (each run folder refuses other settings).
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing
+import shlex
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+from toolkit.errors import ToolkitError
+
+ROOT = Path("runs") / "reproduce"
+ROOT_TOKEN, SEED_TOKEN = "{root}", "{seed}"  # in a run's paths: the --out root; the seed of a per-seed run
+
+HIGHWAY_SEEDS = (0, 1, 2, 3, 4)  # §3.2's tables as committed: 5 training seeds (results/highway/reproduce.sh)
+STYLES = ("comfort", "standard", "aggressive")  # Table 3.3
+PARKING_SEEDS = (1, 2, 3)  # Table 4.13's headline agents (toolkit.report.sources.PARKING_SEEDS)
+ODD_SEED = 2  # the headline agent the committed skewed and parallel fine-tunes start from (sources._FINETUNED)
+PARKING_BUDGET = 10_000_000  # the issue's 10M-step budget per parking agent
+ROUTE_STEPS = 6_000_000  # the route stage; the headline fine-tune takes the rest of the budget
+ODD_STEPS = 1_000_000  # skewed/parallel fine-tunes (results/parking/reproduce.sh)
+PARKING_OPTIONS = {"observation": "ego_frame", "net": "64,64"}  # every committed recipe's
+VICTIM_SEEDS_5_1 = (0, 1)  # Table 5.1's 2 training seeds (results/adversarial/table_5_1/run.json)
+# RAFT, docs/findings.md "RAFT for parking, Pre-registration": 200k steps per phase, one cycle, 1,000 episodes per
+# cell and seed; Table 5.4's four rewards on seeds 0-2 at omega 1, Table 5.5's other omegas on seed 0.
+RAFT_STEPS = 200_000
+RAFT_EPISODES = 1_000
+RAFT_SEEDS = (0, 1, 2)
+RAFT_OMEGAS = ("0.5", "1.5", "2", "3")  # Table 5.5's rows besides omega 1 (toolkit.report.sources.OMEGAS)
+RAFT_LONG_STEPS = 1_000_000  # the pre-registered variant: 5x the budget, -R_V and RAFT, seed 0, attack only
+RAFT_RETRAINED = ("baseline", "raft")  # the rewards whose re-trained V Table 5.2 reads (sources._RAFT_REWARDS)
+# The pre-registered V0, toolkit.experiments.adversarial_parking.COMMITTED_VICTIM (not imported: that module
+# loads the trainer, and `toolkit reproduce --list` should not wait for it; tests/test_reproduce.py checks both agree).
+COMMITTED_VICTIM = Path("results/parking/perpendicular-finetuned-egoframe-64x64-10kmh-terminal-lidar10-path-assist-"
+                        "steer-penalty-ent02-std1-6M-dense-anneal-seed2/seed2/model.zip")
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """How a run evaluates; None or empty: the command's defaults (1000 greedy episodes on its layout)."""
+
+    episodes: int | None = None
+    layouts: tuple[str, ...] = ()  # parking's --eval-layouts
+    stochastic: bool = False
+    eval_seed: int | None = None
+
+
+@dataclass(frozen=True)
+class Run:
+    """One ``toolkit`` command. Paths hold ``{root}`` (the reproduction's folder); a ``per_seed`` run is one
+    command per seed with ``{seed}`` filled in, any other passes all seeds to ``--seed`` and leaves ``{seed}``
+    to the command (one model per seed)."""
+
+    command: str  # highway, parking, adversarial highway, adversarial parking
+    out: str
+    options: Mapping[str, str | bool] = field(default_factory=dict)  # the command's other options
+    config: tuple[str, ...] = ()  # --config presets
+    ppo: tuple[str, ...] = ()  # --ppo presets
+    seeds: tuple[int, ...] = (0,)
+    timesteps: int | None = None  # None: the command's default
+    evaluation: Evaluation = Evaluation()
+    from_model: str | None = None
+    model: str | None = None
+    per_seed: bool = False
+    seed_flag: bool = True  # False: no --seed (the command's training seed 0), as the committed fine-tunes ran
+
+    def argvs(self, root: Path) -> list[list[str]]:
+        """The argv (without ``toolkit``) of each command this run is."""
+        if self.per_seed:
+            return [self._argv(root, (seed,), str(seed)) for seed in self.seeds]
+        return [self._argv(root, self.seeds, None)]
+
+    def _argv(self, root: Path, seeds: tuple[int, ...], seed: str | None) -> list[str]:
+        def path(text: str) -> str:
+            text = text.replace(ROOT_TOKEN, str(root))
+            return text.replace(SEED_TOKEN, seed) if seed is not None else text
+
+        argv = self.command.split()
+        for key, value in self.options.items():
+            flag = f"--{key.replace('_', '-')}"
+            if value is True:
+                argv.append(flag)
+            elif value is not False:
+                argv += [flag, path(str(value))]
+        if self.config:
+            argv += ["--config", *self.config]
+        if self.ppo:
+            argv += ["--ppo", *self.ppo]
+        if self.timesteps is not None:
+            argv += ["--timesteps", str(self.timesteps)]
+        for flag, value in (("--from-model", self.from_model), ("--model", self.model)):
+            if value is not None:
+                argv += [flag, path(value)]
+        if self.seed_flag:
+            argv += ["--seed", *map(str, seeds)]
+        ev = self.evaluation
+        if ev.layouts:
+            argv += ["--eval-layouts", *ev.layouts]
+        if ev.episodes is not None:
+            argv += ["--eval-episodes", str(ev.episodes)]
+        if ev.eval_seed is not None:
+            argv += ["--eval-seed", str(ev.eval_seed)]
+        if ev.stochastic:
+            argv.append("--stochastic")
+        return [*argv, "--out", path(self.out)]
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """One thesis table (or a variant the README cites) as the runs that fill it, in order."""
+
+    name: str
+    table: str
+    why: str
+    runs: tuple[Run, ...]
+
+    def commands(self, root: Path = ROOT, seeds: Sequence[int] | None = None) -> list[list[str]]:
+        """Every run's argv; ``seeds`` replaces every run's seeds (e.g. one seed for a quick check)."""
+        runs = self.runs if seeds is None else tuple(replace(r, seeds=tuple(seeds)) for r in self.runs)
+        return [argv for run in runs for argv in run.argvs(root)]
+
+
+def _highway_styles(folder: str, config: tuple[str, ...] = (), styles: Sequence[str] = STYLES,
+                    seeds: tuple[int, ...] = HIGHWAY_SEEDS) -> tuple[Run, ...]:
+    return tuple(Run("highway", f"{ROOT_TOKEN}/highway/{folder}{style}-maneuver", {"style": style}, config,
+                     seeds=seeds) for style in styles)
+
+
+def _curriculum(folder: str = "") -> tuple[Run, ...]:
+    """Table 3.5: comfort and aggressive fine-tuned (100k steps, the command's default) from standard."""
+    source = f"{ROOT_TOKEN}/highway/{folder}standard-maneuver/seed{SEED_TOKEN}/model.zip"
+    return tuple(Run("highway", f"{ROOT_TOKEN}/highway/{folder}{style}-maneuver-curriculum", {"style": style},
+                     seeds=HIGHWAY_SEEDS, from_model=source) for style in ("comfort", "aggressive"))
+
+
+# The committed folder names (toolkit/report/sources.py reads them), so the report finds a reproduction's runs.
+_ROUTE = f"{ROOT_TOKEN}/parking/perpendicular-egoframe-64x64-10kmh-terminal-lidar10-path-seed{SEED_TOKEN}-6M"
+_HEADLINE = (f"{ROOT_TOKEN}/parking/perpendicular-finetuned-egoframe-64x64-10kmh-terminal-lidar10-path-assist-steer-"
+             f"penalty-ent02-std1-6M-dense-anneal-seed{SEED_TOKEN}")
+_ODD = (f"{ROOT_TOKEN}/parking/<layout>-finetuned-egoframe-64x64-10kmh-terminal-lidar10-path-assist-steer-std1-6M-"
+        f"dense-anneal-seed{SEED_TOKEN}")
+_HEADLINE_MODEL = f"{_HEADLINE}/seed{SEED_TOKEN}/model.zip"
+
+
+def _table_4_13() -> tuple[Run, ...]:
+    perpendicular = {**PARKING_OPTIONS, "layout": "perpendicular"}
+    only_perpendicular = Evaluation(layouts=("perpendicular",))
+    return (
+        Run("parking", _ROUTE, perpendicular, ("perpendicular-route",), seeds=PARKING_SEEDS, timesteps=ROUTE_STEPS,
+            evaluation=only_perpendicular, per_seed=True),
+        Run("parking", _HEADLINE, perpendicular, ("perpendicular-headline",), ("perpendicular-headline",),
+            seeds=PARKING_SEEDS, timesteps=PARKING_BUDGET - ROUTE_STEPS, evaluation=only_perpendicular,
+            from_model=f"{_ROUTE}/seed{SEED_TOKEN}/model.zip", per_seed=True),
+        # Greedy on every layout: the perpendicular row and the not-retrained skewed/parallel column.
+        Run("parking", f"{_HEADLINE}-eval", perpendicular, ("headline-eval",), seeds=PARKING_SEEDS,
+            evaluation=Evaluation(layouts=("all",)), model=_HEADLINE_MODEL, per_seed=True, seed_flag=False),
+        # Sampled on perpendicular: the headline number.
+        Run("parking", f"{_HEADLINE}-stochastic-eval", perpendicular, ("headline-eval",), seeds=PARKING_SEEDS,
+            evaluation=Evaluation(layouts=("perpendicular",), stochastic=True), model=_HEADLINE_MODEL,
+            per_seed=True, seed_flag=False),
+        *(Run("parking", _ODD.replace("<layout>", layout), {**PARKING_OPTIONS, "layout": layout}, ("odd-finetune",),
+              ("odd-finetune",), seeds=(ODD_SEED,), timesteps=ODD_STEPS, from_model=_HEADLINE_MODEL, per_seed=True,
+              seed_flag=False)
+          for layout in ("skewed", "parallel")),
+    )
+
+
+def _raft(reward: str, omega: str = "1", *, seeds: tuple[int, ...] = RAFT_SEEDS, steps: int = RAFT_STEPS,
+          folder: str = "raft", retrain: bool | None = None) -> Run:
+    """One ``toolkit adversarial parking`` run against the committed victim (the pre-registered V0)."""
+    retrain = reward in RAFT_RETRAINED and omega == "1" if retrain is None else retrain
+    name = reward if omega == "1" else f"{reward}-omega{omega}"
+    options: dict[str, str | bool] = {"victim": str(COMMITTED_VICTIM), "reward": reward, "omega": omega,
+                                      "adversary_timesteps": str(steps),
+                                      "victim_timesteps": str(RAFT_STEPS if retrain else 0),
+                                      "eval_episodes": str(RAFT_EPISODES),
+                                      "static_episodes": str(RAFT_EPISODES if retrain else 0)}
+    return Run("adversarial parking", f"{ROOT_TOKEN}/adversarial/{folder}/{name}", options, ("raft-victim",),
+               seeds=seeds)
+
+
+def experiments() -> dict[str, Experiment]:
+    """Every experiment by name, in the thesis's order."""
+    standard = _highway_styles("", styles=("standard",))
+    rightmost = Run("highway", f"{ROOT_TOKEN}/highway/rightmost_assist/standard-maneuver", {"style": "standard"},
+                    ("rightmost-assist",), seeds=VICTIM_SEEDS_5_1)
+    listed = (
+        Experiment("table-3.1", "Table 3.1", "maneuver-level vs low-level actions, standard style (§3.1.3)",
+                   (*standard, Run("highway", f"{ROOT_TOKEN}/highway/standard-low-level",
+                                   {"style": "standard", "actions": "low-level"}, seeds=(0,)))),
+        Experiment("table-3.4", "Table 3.4", "the three styles from scratch, 200k steps, default executor (§3.2)",
+                   _highway_styles("")),
+        Experiment("table-3.4-rightmost-assist", "Table 3.4",
+                   "the styles with overtake unchecked, as the thesis's behavior executor (preset rightmost-assist)",
+                   _highway_styles("rightmost_assist/", ("rightmost-assist",))),
+        Experiment("table-3.5", "Table 3.5", "comfort and aggressive fine-tuned from standard (curriculum, §3.2)",
+                   (*standard, *_curriculum())),
+        Experiment("table-4.13", "Table 4.13",
+                   "the perpendicular headline agents (seeds 1-3: route stage, dense-lot fine-tune), evaluated on "
+                   "every layout not retrained, and seed 2 fine-tuned on skewed and parallel (§4.3)", _table_4_13()),
+        Experiment("table-5.1", "Table 5.1",
+                   "the overtake-unchecked standard victim (seeds 0, 1) attacked, hardened and re-attacked (§5.1)",
+                   (rightmost, Run("adversarial highway", f"{ROOT_TOKEN}/adversarial/table_5_1",
+                                   {"victim": f"{ROOT_TOKEN}/highway/rightmost_assist/standard-maneuver/"
+                                              f"seed{SEED_TOKEN}/model.zip", "reattack": True},
+                                   ("rightmost-assist",), seeds=VICTIM_SEEDS_5_1))),
+        Experiment("tables-5.2-5.5", "Tables 5.2-5.5",
+                   "RAFT's pre-registered grid against the committed victim: four adversary rewards on seeds 0-2, "
+                   "RAFT's other omegas on seed 0; V re-trained where Table 5.2 reads it (§5.2)",
+                   (*(_raft(r) for r in ("baseline", "region", "collision", "raft")),
+                    *(_raft("raft", w, seeds=(0,)) for w in RAFT_OMEGAS))),
+        Experiment("raft-1m", "Tables 5.3-5.4",
+                   "the pre-registered variant: -R_V and RAFT adversaries at 1M steps, seed 0, attack only",
+                   tuple(_raft(r, seeds=(0,), steps=RAFT_LONG_STEPS, folder="raft-1m", retrain=False)
+                         for r in ("baseline", "raft"))),
+    )
+    return {e.name: e for e in listed}
+
+
+def get(name: str) -> Experiment:
+    """The experiment ``name``, or one line naming the known ones."""
+    known = experiments()
+    if name not in known:
+        raise ToolkitError(f"unknown experiment {name!r}; known: {', '.join(known)} (toolkit reproduce --list)")
+    return known[name]
+
+
+def command_line(argv: Sequence[str]) -> str:
+    """``toolkit ...`` as a shell would take it."""
+    return shlex.join(["toolkit", *argv])
+
+
+def add_parser(sub: argparse._SubParsersAction, formatter: type[argparse.HelpFormatter]) -> None:
+    """The ``reproduce`` subcommand (``toolkit.cli.build_parser``)."""
+    rp = sub.add_parser("reproduce", formatter_class=formatter,
+                        help="run (or print, --dry-run) the commands of a thesis table's experiment",
+                        description="Run the toolkit commands that reproduce one thesis table, in order, into "
+                        "folders named as results/'s under --out (docs/training.md#reproducing-a-table).")
+    rp.add_argument("name", nargs="?", metavar="NAME", help="the experiment, e.g. table-3.4 (--list names them)")
+    rp.add_argument("--list", action="store_true", help="name the experiments and what each reproduces")
+    rp.add_argument("--dry-run", action="store_true", help="print the commands, one per line, run nothing")
+    rp.add_argument("--seeds", type=int, nargs="+", metavar="N", help="replace every run's training seeds")
+    rp.add_argument("--out", type=Path, default=ROOT, metavar="DIR", help="the reproduction's folder")
+
+
+def main_reproduce(args: argparse.Namespace) -> int:
+    """``toolkit reproduce``: list, print or run an experiment's commands; stop at the first that fails."""
+    if args.list:
+        for e in experiments().values():
+            print(f"{e.name}: {e.table}: {e.why}")
+        return 0
+    if args.name is None:
+        raise ToolkitError("name an experiment (toolkit reproduce --list names them)")
+    commands = get(args.name).commands(args.out, args.seeds)
+    if args.dry_run:
+        print("\n".join(command_line(argv) for argv in commands))
+        return 0
+    for argv in commands:
+        print(command_line(argv), flush=True)
+        code = _run_in_new_process(argv)
+        if code:
+            print(f"toolkit: reproduce {args.name} stopped: the command above exited with {code}", file=sys.stderr)
+            return code
+    return 0
+
+
+def _run_in_new_process(argv: list[str]) -> int:
+    """``toolkit.cli.main(argv)`` in a spawned process (a fresh libsumo, nothing shared); its exit code."""
+    process = multiprocessing.get_context("spawn").Process(target=_child, args=(argv,))
+    process.start()
+    process.join()
+    return process.exitcode if process.exitcode is not None else 1
+
+
+def _child(argv: list[str]) -> None:
+    from toolkit.cli import main
+
+    sys.exit(main(argv))
