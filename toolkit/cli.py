@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import logging
 import os
 import sys
@@ -224,6 +225,24 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--out", type=Path, metavar="DIR",
                     help="run folder (default: runs/adversarial/parking/<reward>[-omega<W>])")
     _add_adversarial_common(ap)
+    ad = scenes.add_parser(
+        "dynamic", formatter_class=_Help, help="parking victims against a scripted car leaving a nearby slot "
+        "(§5.2.3's dynamic test)", description="Evaluate each --victim on the same seeded RAFT lots with a "
+        "scripted car pulling out of a slot next to or across from the target (parking.adversarial.scripted), with "
+        "its brake assist on and off; success, collision and timeout with Wilson CIs (thesis: 89% -> 93%).")
+    ad.add_argument("--victim", nargs="+", required=True, metavar="PATH",
+                    help="the models, each PATH or LABEL=PATH (pre-trained=... re-trained=... stand beside the "
+                    "thesis's 89%% and 93%%)")
+    ad.add_argument("--config", nargs="+", metavar="SOURCE", help="the victims' env overrides, as for `toolkit "
+                    "adversarial parking` (default: the committed victim's settings)")
+    _add_set(ad)
+    ad.add_argument("--script", metavar="JSON", help="the leaving car's settings (LeaveSlotConfig: delay_s, "
+                    "speed_mps, reach_slots, random_alignment, yield_gap_m), inline JSON or a file")
+    ad.add_argument("--episodes", type=int, default=2000, metavar="N", help="episodes per victim and assist mode")
+    ad.add_argument("--eval-seed", type=int, default=1_000_000, metavar="N", help="seed of the first episode")
+    ad.add_argument("--out", type=Path, metavar="DIR", help="run folder (default: runs/adversarial/dynamic)")
+    ad.add_argument("--force", action="store_true", help="discard what --out holds when its settings differ")
+    ad.add_argument("--no-progress", action="store_true", help="no progress bar on a terminal")
 
     ex = sub.add_parser("export", help="export a run's per-episode table as CSV or parquet")
     ex.add_argument("run", type=Path, metavar="RUN", help="run folder (or one of its seed/chunk folders)")
@@ -240,6 +259,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="folder holding the run folders (default results/<experiment>, or results)")
     rp.add_argument("--out", type=Path, metavar="DIR",
                     help="where to write (default <results>/report, or <results> without an experiment)")
+    rp.add_argument("--figures", action="store_true", help="raft: also Fig. 5.5, the trajectories and a GIF of "
+                    "an episode of the baseline and raft run folders' adversaries")
 
     fl = sub.add_parser("failures", help="which lots several parking runs, evaluated on the same lots, fail "
                         "together (markdown)")
@@ -299,6 +320,8 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _highway(args)
     if args.command == "parking":
         return _parking(args)
+    if args.command == "adversarial" and args.scene == "dynamic":
+        return _adversarial_dynamic(args)
     if args.command == "adversarial":
         return _adversarial_parking(args) if args.scene == "parking" else _adversarial_highway(args)
     if args.command == "export":
@@ -351,6 +374,10 @@ def _dispatch(args: argparse.Namespace) -> int:
         default = {"adversarial": Path("results") / "adversarial" / "table_5_1",
                    "raft": Path("results") / "adversarial" / "raft"}
         results = args.results or default.get(args.experiment, Path("results") / args.experiment)
+        if args.figures:
+            if args.experiment != "raft":
+                raise ToolkitError("--figures is for `toolkit report raft`")
+            build = functools.partial(build_raft_report, figures=True)
         for path in build(results, args.out or results / "report"):
             print(path)
         return 0
@@ -462,6 +489,20 @@ def _adversarial_parking(args: argparse.Namespace) -> int:
         guard_episodes=args.guard_episodes, guard_every=args.guard_every, reattack=args.reattack,
     )
     run_adversarial_parking(run)
+    _print_run(run.out_dir)
+    return 0
+
+
+def _adversarial_dynamic(args: argparse.Namespace) -> int:
+    from toolkit.experiments.adversarial_dynamic import DynamicTestRun, parse_victims, run_dynamic_test
+    from toolkit.experiments.adversarial_parking import VICTIM_RECIPE
+
+    resolved = _overrides(argparse.Namespace(config=args.config, ppo=None, set=args.set), "adversarial parking",
+                          env_base=VICTIM_RECIPE)
+    run = DynamicTestRun(victims=parse_victims(args.victim), victim_config=resolved.env,
+                         script=_read_json(args.script) if args.script else {}, episodes=args.episodes,
+                         eval_seed=args.eval_seed, out=args.out, force=args.force, progress=not args.no_progress)
+    run_dynamic_test(run)
     _print_run(run.out_dir)
     return 0
 

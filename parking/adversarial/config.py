@@ -41,6 +41,53 @@ VICTIM_RECIPE: dict[str, Any] = {
 
 
 @dataclass(frozen=True)
+class LeaveSlotConfig:
+    """The scripted car of §5.2.3's dynamic test: "a heuristic vehicle leaving a nearby parking slot".
+
+    The thesis gives only that sentence; every number here is a design choice with its reason
+    (``parking.adversarial.scripted`` drives it).
+    """
+
+    # Design choice: pull-out starts uniformly within the first 5 s, a third of the committed victim's mean
+    # 15.4 s episode (results/parking/perpendicular-finetuned-...-seed2/aggregated.csv), so A leaves while V
+    # is still approaching or manoeuvring.
+    delay_s: tuple[float, float] = (0.0, 5.0)
+    # Design choice: 5 km/h, walking pace, half the 10 km/h cap of V's recipe (VICTIM_RECIPE): "fixed low speed".
+    speed_mps: float = 1.39
+    # "nearby" (§5.2.3): the free slots up to this many positions along the target's row, and those facing it
+    # across the aisle within as many positions (the parked cars of §5.2.2 take at most the two next to it).
+    reach_slots: int = 2
+    # Design choice: A is parked nose-in or reversed in with equal chance (it then leaves in reverse or forward),
+    # as §5.2.2 randomises V's own alignment; False: always nose-in.
+    random_alignment: bool = True
+    # Design choice: A brakes while its outline, driven this far [m] further along its present arc, would touch V's
+    # (a careful driver pulling out; the thesis's heuristic is not described). None: A never yields.
+    yield_gap_m: float | None = 1.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "delay_s", tuple(float(v) for v in self.delay_s))
+        lo, hi = self.delay_s
+        if not 0 <= lo <= hi:
+            raise ParkingConfigError(f"scripted_adversary.delay_s must satisfy 0 <= min <= max [s], got {self.delay_s}")
+        if not self.speed_mps > 0:
+            raise ParkingConfigError(f"scripted_adversary.speed_mps must be > 0, got {self.speed_mps!r}")
+        if self.reach_slots < 1:
+            raise ParkingConfigError(f"scripted_adversary.reach_slots must be >= 1, got {self.reach_slots}")
+        if self.yield_gap_m is not None and not self.yield_gap_m >= 0:
+            raise ParkingConfigError(f"scripted_adversary.yield_gap_m must be >= 0 or null, got {self.yield_gap_m!r}")
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> LeaveSlotConfig:
+        """From plain (JSON) values; unknown keys are refused with the valid ones."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ParkingConfigError(f"unknown scripted_adversary key(s) {', '.join(unknown)}; valid options: "
+                                     f"{', '.join(sorted(known))}")
+        return cls(**values)
+
+
+@dataclass(frozen=True)
 class AdversarialParkingConfig:
     """V's single-agent env (``victim``: dotted :class:`ParkingEnvConfig` overrides) in §5.2's scene, plus A.
 
@@ -74,9 +121,16 @@ class AdversarialParkingConfig:
     n_stack: int = 5  # §5.2.1: A's input stacks five frames, as V's
     # Not in the thesis (Eq. 5.1 has no heading): append cos/sin of A's heading to each of A's frames.
     observe_heading: bool = False
+    # None: A is the learned adversary, an agent of the scene (every RAFT run). A dict of LeaveSlotConfig fields
+    # ({} for its defaults): A is §5.2.3's scripted car leaving a nearby slot and V the scene's only agent (the
+    # dynamic test). None rather than a mode name so that run folders recorded before it resume unchanged.
+    scripted_adversary: Mapping[str, Any] | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "victim", dict(self.victim))
+        if self.scripted_adversary is not None:  # every value recorded, the defaults too
+            object.__setattr__(self, "scripted_adversary",
+                               dataclasses.asdict(LeaveSlotConfig.from_dict(self.scripted_adversary)))
         for name in ("parked_cars", "adversary_distance_m"):
             object.__setattr__(self, name, tuple(getattr(self, name)))
         if self.reward not in REWARD_VARIANTS:
@@ -100,6 +154,11 @@ class AdversarialParkingConfig:
             raise ParkingConfigError(f"n_stack must be >= 1, got {self.n_stack}")
         if self.victim_config().layout != "perpendicular":
             raise ParkingConfigError("§5.2's scene is the perpendicular lot")
+
+    @property
+    def leave_slot(self) -> LeaveSlotConfig | None:
+        """The scripted car's settings, or None when A is the learned agent."""
+        return None if self.scripted_adversary is None else LeaveSlotConfig.from_dict(self.scripted_adversary)
 
     @property
     def regularisation(self) -> tuple[bool, bool]:

@@ -18,6 +18,10 @@ Rules (``AdversarialParkingConfig``):
   ω·R_s on each decision A's centre is in Ar_T, as the variant has them; each term in
   ``info["reward_components"]``.
 
+Scripted mode (``scripted_adversary`` set: §5.2.3's dynamic test): A is the car of
+``parking.adversarial.scripted`` leaving a slot near the target, V the scene's only agent (``possible_agents``
+is ``["victim"]``); A's reward and info are computed as above and dropped; V's info adds ``adversary_phase``.
+
 A's info each decision: ``collision`` (any contact during it), ``collision_environment`` (a wall or parked car,
 E), ``collision_victim``, ``new_collision_environment`` / ``new_collision_victim`` (a contact that was not
 there the decision before: one collision, as Table 5.4 counts them), ``collided_with``, ``in_region``,
@@ -39,6 +43,7 @@ from pettingzoo import ParallelEnv
 from parking.adversarial.config import AdversarialParkingConfig
 from parking.adversarial.observation import AdversaryObservation
 from parking.adversarial.rewards import AdversaryReward, TargetRegion
+from parking.adversarial.scripted import SCRIPT_OPTIONS, LeaveSlotDriver
 from parking.adversarial.victim import VictimParkingEnv
 from parking.geometry import polygons_overlap, rect_corners
 from parking.layouts import adjacent_slots
@@ -85,7 +90,10 @@ class AdversarialParkingEnv(ParallelEnv):
         self.region = TargetRegion(config)
         self.adversary_reward = AdversaryReward(config)
         self.observer = AdversaryObservation(config, self.victim_env.config, self.geometry)
-        self.possible_agents = [VICTIM, ADVERSARY]
+        leave = config.leave_slot
+        self.script = None if leave is None else LeaveSlotDriver(
+            leave, self.geometry, self.vehicle, self.victim_env.config.sim.decision_dt, config.adversary_clearance_m)
+        self.possible_agents = [VICTIM] if self.script is not None else [VICTIM, ADVERSARY]
         self.agents: list[str] = []
         self._observation_spaces = {VICTIM: self.victim_env.observation_space, ADVERSARY: self.observer.space}
         self._action_spaces = {VICTIM: self.victim_env.action_space,
@@ -106,10 +114,10 @@ class AdversarialParkingEnv(ParallelEnv):
         if seed is not None or self._rng is None:
             self._rng = np.random.default_rng(None if seed is None else (int(seed), _SCENE_STREAM))
         options = dict(options or {})
-        unknown = sorted(set(options) - set(VICTIM_OPTIONS) - set(SCENE_OPTIONS))
+        known = VICTIM_OPTIONS + SCENE_OPTIONS + (SCRIPT_OPTIONS if self.script is not None else ())
+        unknown = sorted(set(options) - set(known))
         if unknown:  # warned, not refused: PettingZoo's API test resets with options={"options": 1}
-            warnings.warn(f"ignoring unknown reset options {unknown}; known: "
-                          f"{', '.join(VICTIM_OPTIONS + SCENE_OPTIONS)}", stacklevel=2)
+            warnings.warn(f"ignoring unknown reset options {unknown}; known: {', '.join(known)}", stacklevel=2)
         alignment = options.get("target_alignment")
         if alignment is None:
             alignment = ALIGNMENTS[int(self._rng.integers(2))] if self.config.random_alignment else "forward"
@@ -133,11 +141,11 @@ class AdversarialParkingEnv(ParallelEnv):
         adversary_obs = self.observer.reset(self._target(), self.sim.pose[:2], pose, self.sim.other_speed, (0.0, 0.0),
                                             self.sim.other_yaw_rate)
         infos = {
-            VICTIM: {**victim_info, "target_alignment": alignment, "time": 0.0},
+            VICTIM: {**victim_info, "target_alignment": alignment, "time": 0.0, **self._script_info()},
             ADVERSARY: {"adversary_pose": pose, "distance_to_victim_m": self._distance_to_victim(),
                         "in_region": self.region.contains(x, y), "target_alignment": alignment, "time": 0.0},
         }
-        return {VICTIM: victim_obs, ADVERSARY: adversary_obs}, infos
+        return self._mine({VICTIM: victim_obs, ADVERSARY: adversary_obs}), self._mine(infos)
 
     def step(self, actions: dict[str, Any]):
         if not self._started:
@@ -148,7 +156,11 @@ class AdversarialParkingEnv(ParallelEnv):
         if missing:
             raise ValueError(f"no action for live agents {missing}; step() needs one for each of {self.agents}")
         victim_action = check_action(self._action_spaces[VICTIM], actions[VICTIM])
-        a = check_action(self._action_spaces[ADVERSARY], actions[ADVERSARY]).tolist()
+        if self.script is not None:  # A's action from the script, at the state V decides in
+            a = self.script.action(self.sim.other_pose, self.sim.other_speed, self.sim_victim_corners(),
+                                   self.decisions * self._decision_dt).tolist()
+        else:
+            a = check_action(self._action_spaces[ADVERSARY], actions[ADVERSARY]).tolist()
         reverse = a[3] > 0.0  # read as ParkingEnv reads V's action
         self.sim.set_other_command(min(max(a[0], 0.0), 1.0), min(max(a[1], -1.0), 1.0), min(max(a[2], 0.0), 1.0),
                                    reverse)
@@ -186,7 +198,7 @@ class AdversarialParkingEnv(ParallelEnv):
             "reverse": reverse,
             "time": time,
         }
-        victim_info = {**victim_info, "time": time, "adversary_collision": hit_victim}
+        victim_info = {**victim_info, "time": time, "adversary_collision": hit_victim, **self._script_info()}
         if terminated or truncated:
             reason = victim_info["termination_reason"]
             adversary_info.update({
@@ -198,11 +210,11 @@ class AdversarialParkingEnv(ParallelEnv):
         if terminated or truncated:
             self.agents = []
         return (
-            {VICTIM: victim_obs, ADVERSARY: adversary_obs},
-            {VICTIM: float(victim_reward), ADVERSARY: float(self.adversary_reward.total(components))},
+            self._mine({VICTIM: victim_obs, ADVERSARY: adversary_obs}),
+            self._mine({VICTIM: float(victim_reward), ADVERSARY: float(self.adversary_reward.total(components))}),
             dict.fromkeys(agents, bool(terminated)),
             dict.fromkeys(agents, bool(truncated)),
-            {VICTIM: victim_info, ADVERSARY: adversary_info},
+            self._mine({VICTIM: victim_info, ADVERSARY: adversary_info}),
         )
 
     def render(self):
@@ -217,6 +229,18 @@ class AdversarialParkingEnv(ParallelEnv):
         self.victim_env.close()
 
     # --- internals -----------------------------------------------------------------------------------
+    def _mine(self, values: dict[str, Any]) -> dict[str, Any]:
+        """Only the scene's agents' entries (the scripted A is no agent)."""
+        return {agent: values[agent] for agent in self.possible_agents}
+
+    def _script_info(self) -> dict[str, Any]:
+        return {} if self.script is None else {"adversary_phase": self.script.phase}
+
+    def sim_victim_corners(self) -> np.ndarray:
+        """V's footprint (4, 2) now."""
+        x, y, yaw = self.sim.pose
+        return rect_corners(x, y, yaw, self.vehicle.length_m, self.vehicle.width_m)
+
     def _target(self) -> tuple[float, float]:
         t = self.victim_env.target
         return t.cx, t.cy
@@ -239,6 +263,12 @@ class AdversarialParkingEnv(ParallelEnv):
     def _spawn_adversary(self) -> None:
         """A's start (called by the sim right after V's is placed, during V's reset); see the module docstring."""
         options = self._options
+        if self.script is not None:  # parked in a slot near the target (parking.adversarial.scripted)
+            env = self.victim_env
+            x, y, yaw = self.script.plan(self._rng, env.scenario.target_index, tuple(env.scenario.npv_slots),
+                                         self.sim_victim_corners(), options)
+            self.sim.place_other(x, y, yaw, 0.0)
+            return
         speed = float(options.get("adversary_speed", 0.0))
         if "adversary_pose" in options:
             x, y, yaw = (float(v) for v in options["adversary_pose"])

@@ -126,13 +126,64 @@ def _metrics_of(thesis: ThesisTable, columns: Iterable[str]) -> list[str]:
     return [m for m in columns if m in thesis.metrics or f"{m}_pct" in thesis.metrics]
 
 
-def build_raft_report(results: Path, out: Path) -> list[Path]:
+def build_raft_report(results: Path, out: Path, figures: bool = False) -> list[Path]:
     """Tables 5.2–5.5 (``tables_5_2_to_5_5.md``), every seed's numbers (``per_seed.md``) and the pooled
-    aggregate (``aggregated.csv``) from the run folders under ``results``."""
+    aggregate (``aggregated.csv``) from the run folders under ``results``; with ``figures`` also Fig. 5.5
+    (``raft_figures``)."""
     episodes = gather(raft_runs(results))
     tables, per_seed = render_report(episodes)
     out.mkdir(parents=True, exist_ok=True)
     written = [out / "tables_5_2_to_5_5.md", out / "per_seed.md"]
     written[0].write_text(tables)
     written[1].write_text(per_seed)
+    if figures:
+        written += raft_figures(results, out)
     return written
+
+
+# Fig. 5.5's panels: (a) the baseline adversary (-R_V), (b) RAFT's; the run folders `toolkit adversarial parking`
+# writes by default (runs/adversarial/parking/<reward>).
+FIGURE_RUNS = {"baseline": "fig_5_5a_baseline", "raft": "fig_5_5b_raft"}
+FIGURE_COLUMN = "Pre-trained vs A"  # V0 against A1, the adversary Fig. 5.5 shows
+
+
+def raft_figures(results: Path, out: Path) -> list[Path]:
+    """Fig. 5.5 per run folder ``baseline`` and ``raft`` under ``results``: the first evaluated episode of V0
+    against seed 0's first adversary in which V fails (else episode 0), replayed and drawn
+    (``parking.adversarial.figures``), V's brake assist as the run's first assist mode ("on" when it has one)."""
+    from parking.adversarial.figures import episode_figures
+
+    written: list[Path] = []
+    for name, stem in FIGURE_RUNS.items():
+        run = results / name
+        if _experiment(run) != "adversarial-parking":
+            continue
+        adversary = run / "seed0" / "cycle1" / "adversary" / "model.zip"
+        if not adversary.is_file():
+            raise ToolkitError(f"{run} has no seed 0 adversary ({adversary})")
+        rows = collect_episodes(run, "seed*/eval/*/chunk*")
+        rows = rows[(rows["column"] == FIGURE_COLUMN) & (rows["training_seed"] == 0)]
+        if rows.empty:
+            raise ToolkitError(f"{run} has no evaluated episode of seed 0's victim against its adversary")
+        assist = sorted(set(rows["assist"]), reverse=True)[0]
+        rows = rows[rows["assist"] == assist].sort_values("seed")
+        parked = rows["success"].eq(True)  # an episode that raised has no success value: a failure too
+        episode = rows[~parked].iloc[0] if (~parked).any() else rows.iloc[0]
+        scene = dict(json.loads((run / "run.json").read_text())["settings"]["scene"])
+        if assist == "off":  # as toolkit.experiments.adversarial_parking evaluates V without its assist
+            scene["victim"] = {**scene["victim"], "assist.enabled": False, "assist.steer_fallback": False}
+        written += episode_figures(_model_file(str(episode["model_id"])), adversary, scene, int(episode["seed"]),
+                                   out, name=stem, expected_success=bool(episode["success"] == True))  # noqa: E712
+    if not written:
+        raise ToolkitError(f"--figures: no run folder named {' or '.join(FIGURE_RUNS)} under {results}")
+    return written
+
+
+def _model_file(recorded: str) -> Path:
+    """A model path as the evaluation recorded it: relative to where it ran, or to the repository."""
+    from toolkit.experiments.rundir import REPO
+
+    for path in (Path(recorded), REPO / recorded):
+        if path.is_file():
+            return path
+    raise ToolkitError(f"the evaluated victim {recorded} is not there any more")
