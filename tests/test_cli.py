@@ -193,7 +193,7 @@ def test_parking_smoke_run_ppo_settings_finetune_curriculum_state_and_table(tmp_
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["parking", "--layout", "garage"], "unknown layout 'garage'"),
+        (["parking", "--layout", "carpark"], "unknown layout 'carpark'"),
         (["parking", "--eval-layouts", "roof"], "unknown layout 'roof'"),
         (["parking", "--net", "512,x"], "--net takes comma-separated"),
         (["parking", "--timesteps", "0"], "--timesteps must be positive"),
