@@ -186,7 +186,8 @@ def _raft(reward: str, omega: str = "1", *, seeds: tuple[int, ...] = RAFT_SEEDS,
                                       "adversary_timesteps": str(steps),
                                       "victim_timesteps": str(RAFT_STEPS if retrain else 0),
                                       "eval_episodes": str(RAFT_EPISODES),
-                                      "static_episodes": str(RAFT_EPISODES if retrain else 0)}
+                                      "static_episodes": str(RAFT_EPISODES if retrain else 0),
+                                      "guard_episodes": "0"}  # the committed runs predate the forgetting guard
     return Run("adversarial parking", f"{ROOT_TOKEN}/adversarial/{folder}/{name}", options, ("raft-victim",),
                seeds=seeds)
 
