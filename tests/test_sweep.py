@@ -7,6 +7,7 @@ whole file runs in a few minutes on a busy 2-core machine.
 import json
 import os
 import textwrap
+import time
 
 import pandas as pd
 import pytest
@@ -140,6 +141,35 @@ def test_a_tiny_search_stores_its_study_and_resumes_it(tmp_path, capsys):
     assert len(study.trials) == 3 and (run / MARKER).stat().st_mtime == marker
     assert (tmp_path / "search" / "search.csv").is_file()
     assert "best: trial" in capsys.readouterr().out
+
+
+@pytest.mark.filterwarnings("ignore::UserWarning", "ignore::optuna.exceptions.ExperimentalWarning")
+def test_a_trial_left_running_by_a_dead_process_is_requeued_into_its_folder(tmp_path, monkeypatch):
+    pytest.importorskip("optuna")
+    from toolkit.sweep import search
+
+    monkeypatch.setattr(search, "HEARTBEAT_S", 1)
+    monkeypatch.setattr(search, "GRACE_S", 2)
+    spec = load_spec(write(tmp_path, f"""
+        [sweep]
+        name = "dead"
+        out = "{tmp_path / 'dead'}"
+        [search]{TINY}
+        metric = "success"
+        [search.params]
+        "ppo.learning_rate" = {{low = 1e-4, high = 1e-2, log = true}}
+        """))
+    storage, study = search.open_study(spec, search.study_url(spec, None), retries=1)
+    dead = study.ask()  # as a killed `toolkit sweep` leaves it: running, its heartbeat stopped
+    dead.suggest_float("ppo.learning_rate", 1e-4, 1e-2, log=True)
+    dead.set_user_attr(search.FOLDER_ATTR, "trial-0000")
+    storage.record_heartbeat(dead._trial_id)
+    time.sleep(3)
+    study = search.run_search(spec, 1, LocalBackend(1), workers=1, retries=1)
+    states = [(t.state.name, t.user_attrs.get("folder"), t.params) for t in study.trials]
+    assert [s[0] for s in states] == ["FAIL", "COMPLETE"]  # no new trial: the dead one again, in its folder
+    assert states[0][1:] == states[1][1:]
+    assert (tmp_path / "dead" / "trials" / "trial-0000" / MARKER).is_file()
 
 
 @pytest.mark.parametrize(

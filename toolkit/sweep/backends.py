@@ -138,6 +138,9 @@ def _in_new_process(fn: TrialFn, trial: Trial, attempt: int) -> Outcome:
 
 
 def _child(send: Any, fn: TrialFn, trial: Trial, attempt: int) -> None:
+    # As Ray does for a task: math libraries (of this process and its env processes) use the trial's CPUs, not
+    # every core each, so parallel trials do not oversubscribe the machine.
+    os.environ.setdefault("OMP_NUM_THREADS", str(max(int(trial.cpus), 1)))
     try:
         outcome = fn(trial, attempt)
     except KeyboardInterrupt:  # Ctrl-C reaches the trials too: stopped, not crashed, so not retried
