@@ -18,6 +18,8 @@ of braking.
 
 from __future__ import annotations
 
+from typing import Protocol
+
 import numpy as np
 
 # Steering (fractions of full lock) ``assist.steer_fallback`` tries before braking: full lock, half lock and
@@ -88,3 +90,44 @@ class BrakeAssist:
         close = ahead < self.margin
         already = now < self.margin
         return bool(np.any(close & (~already | (ahead < now - _NEARER_TOL_M))))
+
+
+class _Assist(Protocol):
+    def must_brake(self, current: tuple[float, float, float], predicted: np.ndarray) -> bool: ...
+
+
+class _Predictor(Protocol):
+    @property
+    def pose(self) -> tuple[float, float, float]: ...
+
+    def predict(self, throttle: float, steer: float, brake: float, reverse: bool, ticks: int) -> np.ndarray: ...
+
+
+def safe_steer(assist: _Assist, sim: _Predictor, throttle: float, steer: float, brake: float, reverse: bool,
+               ticks: int) -> float | None:
+    """The steering of ``STEER_FALLBACKS`` nearest to ``steer`` that the assist lets through, if any."""
+    for candidate in sorted(STEER_FALLBACKS, key=lambda c: abs(c - steer)):
+        if candidate != steer and not assist.must_brake(
+                sim.pose, sim.predict(throttle, candidate, brake, reverse, ticks)):
+            return candidate
+    return None
+
+
+def assist_decision(assist: _Assist, sim: _Predictor, throttle: float, steer: float, brake: float, reverse: bool,
+                    ticks: int, steer_fallback: bool, last_steer: float | None
+                    ) -> tuple[float, float, float, bool, bool]:
+    """The command the assisted car drives for one decision: (throttle, steer, brake, braked, steered).
+
+    Passed through if its motion keeps clear; else (``steer_fallback``) the nearest safe steering; else a full
+    stop, on the last decision's steering where the fallback is on (that decision's braking to rest was checked
+    on its own arc, a new steering's was not). ``assist`` and ``sim`` are taken per call, not held, since the
+    adversarial scene swaps the env's for two-car ones after construction.
+    """
+    if not assist.must_brake(sim.pose, sim.predict(throttle, steer, brake, reverse, ticks)):
+        return throttle, steer, brake, False, False
+    safe = safe_steer(assist, sim, throttle, steer, brake, reverse, ticks) if steer_fallback else None
+    if safe is not None:
+        return throttle, safe, brake, False, True
+    if steer_fallback and last_steer is not None:
+        steer = last_steer
+    return 0.0, steer, 1.0, True, False

@@ -29,6 +29,10 @@ nearest safe steering (``STEER_FALLBACKS``), charged alike.
 
 Training only, not in the thesis: ``replay.failed_probability`` > 0 replays the seeds of failed episodes in
 unseeded resets (``parking.replay``); the reset info says ``replayed``.
+
+The env composes the pieces, as ``toolkit.highway`` does: ``parking.observation`` (frames), ``parking.rewards``
+(the terms), ``parking.termination`` (the in-slot test and the reasons), ``parking.brake_assist`` (the assist's
+decision), on ``parking.sim`` and ``parking.lidar``.
 """
 
 from __future__ import annotations
@@ -41,25 +45,26 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from parking.brake_assist import STEER_FALLBACKS, BrakeAssist
-from parking.config import ParkingEnvConfig, check_phase, max_yaw_rate
+from parking.brake_assist import STEER_FALLBACKS, BrakeAssist, assist_decision
+from parking.config import ParkingEnvConfig, check_phase
 from parking.errors import ParkingConfigError
-from parking.geometry import axis_error, wrap_angle
+from parking.geometry import wrap_angle
 from parking.guidance import PathGuide
 from parking.layouts import Scenario, adjacent_slots, build_geometry, npv_corners, sample_scenario
 from parking.lidar import Lidar
+from parking.observation import ASSIST_HOLD_INPUTS, ParkingObservation
 from parking.replay import FailedScenarioReplay
+from parking.rewards import REWARD_COMPONENTS, ParkingReward, total
 from parking.sim import ParkingSim
+from parking.termination import TERMINATION_REASONS, Termination
 from toolkit.spaces import EpisodeOverError, check_action
 
-REWARD_COMPONENTS: tuple[str, ...] = ("distance", "heading", "collision", "goal", "alignment", "far_side",
-                                      "forward_pass", "clearance", "assist")
-ASSIST_HOLD_INPUTS = 2  # obs.assist_hold: held (0/1) and decisions held in a row / obs.assist_hold_scale
-TERMINATION_REASONS: tuple[str, ...] = ("success", "collision", "misaligned_arrival", "far_side", "timeout")
 # The spawn, in the reset's and the final step's info: parked cars, start distance and clearance [m].
 SCENARIO_KEYS: tuple[str, ...] = ("n_npvs", "start_distance_m", "start_clearance_m")
 # What the first contact of an episode was with ("" if none): where the collisions come from.
 COLLISION_OBJECTS: tuple[str, ...] = ("wall", "adjacent_car", "parked_car")
+__all__ = ["ASSIST_HOLD_INPUTS", "COLLISION_OBJECTS", "REWARD_COMPONENTS", "SCENARIO_KEYS", "TERMINATION_REASONS",
+           "STEER_FALLBACKS", "ParkingEnv"]
 
 
 class ParkingEnv(gym.Env):
@@ -108,41 +113,24 @@ class ParkingEnv(gym.Env):
         rp = cfg.replay
         self.replay = (FailedScenarioReplay(rp.failed_probability, rp.capacity, rp.max_plays)
                        if rp.failed_probability > 0 else None)
-        self._n_rays = cfg.lidar.n_rays
-        self._ego_frame = cfg.obs.mode == "ego_frame"
-        self._lot_pose = cfg.obs.lot_pose
-        self._near_target = cfg.obs.near_target_m > 0
-        self._path_ahead = cfg.obs.path_ahead
-        self._path_reward = cfg.reward.guidance == "free_space_path"
-        per_frame = (self._n_rays + (9 if self._ego_frame else 7) + (4 if self._lot_pose else 0)
-                     + (2 if self._near_target else 0) + (3 if self._path_ahead else 0))
-        self._frames = np.zeros((cfg.obs.n_stack, per_frame), dtype=np.float32)
-        self._hold_scale = cfg.obs.assist_hold_scale if cfg.obs.assist_hold else 0  # 0: not observed
-        n_obs = cfg.obs.n_stack * per_frame + (ASSIST_HOLD_INPUTS if self._hold_scale else 0)
-        self.observation_space = spaces.Box(-1.0, 1.0, shape=(n_obs,), dtype=np.float32)
+        self.observer = ParkingObservation(cfg, self.geometry)
+        self.reward_fn = ParkingReward(cfg, self.geometry)
+        self.termination = Termination(self.rules, v, cfg.sim.max_episode_steps)
+        self.observation_space = self.observer.space
         self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
-
-        # Normalisation scales (see module docstring).
-        self._pos_scale = max(self.geometry.width_m, self.geometry.height_m)
-        self._v_scale = max(v.max_speed_mps, v.max_reverse_speed_mps)
-        self._a_scale = v.max_brake_mps2
-        self._w_scale = max_yaw_rate(v)
-        self._inv_range = 1.0 / cfg.lidar.range_m
-        self._lot_half = (0.5 * self.geometry.width_m, 0.5 * self.geometry.height_m)  # obs.lot_pose
-        self._near_gain = self._pos_scale / cfg.obs.near_target_m if self._near_target else 0.0
-        self._ahead_scale = cfg.reward.guidance_lookahead_m + cfg.reward.guidance_resolution_m  # obs.path_ahead
+        self._uses_route = cfg.reward.guidance == "free_space_path" or cfg.obs.path_ahead
         # Distance from the lidar (the body's centre) to the ego's outline along each ray.
         ang = self.lidar.angles
         with np.errstate(divide="ignore"):
             self._outline = np.minimum(0.5 * v.length_m / np.abs(np.cos(ang)), 0.5 * v.width_m / np.abs(np.sin(ang)))
-        self._dist_scale = cfg.reward.distance_scale_m or self.geometry.diagonal_m
         self._decision_dt = cfg.sim.decision_dt
-        self._max_pass_step = v.max_speed_mps * self._decision_dt  # most progress one decision can make
+        self._ticks = cfg.sim.decision_period
+        self._steer_fallback = cfg.assist.steer_fallback
 
         self.scenario: Scenario | None = None
         self._steps = 0
         self.trajectory: list[tuple[float, float, float, bool]] = []
-        self.last_lidar = np.full(self._n_rays, cfg.lidar.range_m)
+        self.last_lidar = np.full(cfg.lidar.n_rays, cfg.lidar.range_m)
 
     # ----------------------------------------------------------------------------------------------- phase
     @property
@@ -219,17 +207,15 @@ class ParkingEnv(gym.Env):
         self._tx, self._ty, self._tyaw = t.cx, t.cy, t.yaw
         if options.get("target_reversed"):
             self._tyaw = wrap_angle(t.yaw + math.pi)
-        self._tc, self._ts = math.cos(t.yaw), math.sin(t.yaw)
+        self.termination.set_target(t, self._tyaw)
         rw = cfg.reward
         self._guide = None
-        if self._path_reward or self._path_ahead:
+        if self._uses_route:
             g = self.geometry
             self._guide = PathGuide(npvs, g.width_m, g.height_m, (t.cx, t.cy), 0.5 * cfg.vehicle.width_m,
                                     rw.guidance_resolution_m, rw.guidance_lookahead_m,
                                     rw.guidance_narrow_weight, rw.guidance_narrow_margin_m)
-        m = self.rules.slot_margin_m
-        self._half_len_lim = 0.5 * t.length + m
-        self._half_wid_lim = 0.5 * t.width + m
+        self.reward_fn.reset((self._tx, self._ty), self._guide, self._collision_penalty)
 
         self._steps = 0
         self._episode_over = False
@@ -242,14 +228,12 @@ class ParkingEnv(gym.Env):
         self._path = 0.0
         self._collision_steps = 0
         self._collision_object = ""
-        self._best_pass = 0.0
-        self._vx_prev, self._vy_prev = self.sim.velocity
         self.trajectory = [(x, y, yaw, False)]
         lid = self.lidar.scan(x, y, yaw)
         self.last_lidar = lid
         self._min_lidar = float(lid.min())
-        self._write_frame(self._frames[-1], lid, x, y, yaw, 0.0, 0.0)
-        self._frames[:-1] = self._frames[-1]
+        self.observer.reset((self._tx, self._ty, self._tyaw), self._guide, lid, x, y, yaw, self.sim.velocity,
+                            self.sim.yaw_rate)
         # How hard the scenario is, for breaking evaluation results down (repeated in the final step's info).
         self._scenario_info = {"n_npvs": len(sc.npv_slots),
                                "start_distance_m": math.hypot(x - t.cx, y - t.cy),
@@ -258,7 +242,7 @@ class ParkingEnv(gym.Env):
                 **self._scenario_info}
         if self.replay is not None:
             info["replayed"] = self.replay.replayed
-        return self._observation(), info
+        return self.observer.observe(self._held), info
 
     def _apply_phase_rules(self, ph: Any) -> None:
         self._collision_penalty = float(ph.collision_penalty)
@@ -271,7 +255,57 @@ class ParkingEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         if self._episode_over:
             raise EpisodeOverError()
-        a = check_action(self.action_space, action).tolist()  # (throttle, steering, brake, reverse)
+        throttle, steer, brake, reverse = self._command(action)
+        braked = steered = False
+        if self.assist is not None:
+            throttle, steer, brake, braked, steered = assist_decision(
+                self.assist, self.sim, throttle, steer, brake, reverse, self._ticks, self._steer_fallback,
+                self._last_steer)
+            if braked:
+                self._assist_brakes += 1
+            elif steered:
+                self._assist_steers += 1
+        self._held = self._held + 1 if braked else 0
+        self._last_steer = steer
+
+        sim = self.sim
+        x0, y0, _ = sim.pose
+        contact, arrived, reason, x, y, yaw = self._drive(throttle, steer, brake, reverse, x0, y0)
+        self._steps += 1
+        if contact:
+            self._collision_steps += 1
+        termination = self.termination
+        side = self.scenario.spawn_side
+        if reason is None and side and termination.past_far_side(x, side):
+            reason = "far_side"
+        terminated = reason is not None
+        truncated = not terminated and termination.timed_out(self._steps)
+
+        lid = self.lidar.scan(x, y, yaw)
+        self.last_lidar = lid
+        lid_min = float(lid.min())
+        clearance = float((lid - self._outline).min())
+        dist, dx, dy = self.reward_fn.guidance(x, y)
+        align_deg = termination.alignment_error_deg(yaw)
+        speed = sim.speed
+        components = self.reward_fn.components(x, yaw, dist, dx, dy, contact, reason, align_deg, side, speed,
+                                               clearance, braked or steered, self._steps)
+        reward = total(components)
+        if truncated:
+            reason = "timeout"
+
+        if lid_min < self._min_lidar:
+            self._min_lidar = lid_min
+        self.observer.push(lid, x, y, yaw, sim.velocity, sim.yaw_rate)
+        self.trajectory.append((x, y, yaw, reverse))
+        info = self._info(components, contact, arrived, dist, align_deg, lid_min, clearance, speed, reverse,
+                          braked, steered, math.hypot(x - x0, y - y0), reason)
+        self._episode_over = terminated or truncated
+        return self.observer.observe(self._held), reward, terminated, truncated, info
+
+    def _command(self, action: np.ndarray) -> tuple[float, float, float, bool]:
+        """(throttle, steering, brake, reverse) of an action (module docstring), counting gear changes."""
+        a = check_action(self.action_space, action).tolist()
         throttle = min(max(a[0], 0.0), 1.0)
         steer = min(max(a[1], -1.0), 1.0)
         brake = min(max(a[2], 0.0), 1.0)
@@ -279,36 +313,20 @@ class ParkingEnv(gym.Env):
         if self._gear is not None and reverse != self._gear:
             self._gear_changes += 1
         self._gear = reverse
+        return throttle, steer, brake, reverse
 
-        cfg = self.config
-        rules = self.rules
+    def _drive(self, throttle: float, steer: float, brake: float, reverse: bool, x: float, y: float
+               ) -> tuple[bool, bool, str | None, float, float, float]:
+        """Tick the physics for one decision from (x, y), stopping at a terminal contact or an arrival (checked
+        every tick, so the car cannot pass through the slot between decisions).
+
+        Returns (contact, in the slot at some tick, termination reason or None, x, y, yaw)."""
         sim = self.sim
-        ticks = cfg.sim.decision_period
-        braked = steered = False
-        if self.assist is not None and self.assist.must_brake(
-                sim.pose, sim.predict(throttle, steer, brake, reverse, ticks)):
-            safe = self._safe_steer(throttle, steer, brake, reverse) if cfg.assist.steer_fallback else None
-            if safe is None:
-                braked = True
-                throttle, brake = 0.0, 1.0
-                self._assist_brakes += 1
-                if cfg.assist.steer_fallback and self._last_steer is not None:
-                    # The last decision was checked braking to rest on its own steering: stop on that arc, not
-                    # on a new one the check has not seen.
-                    steer = self._last_steer
-            else:
-                steered = True
-                steer = safe
-                self._assist_steers += 1
-        self._held = self._held + 1 if braked else 0
-        self._last_steer = steer
-        x0, y0, _ = sim.pose
-        contact = False
-        arrived = False
-        reason: str | None = None
-        x, y, yaw = x0, y0, 0.0
-        for _ in range(ticks):
-            hit = sim.tick(throttle, steer, brake, reverse)
+        tick, in_target = sim.tick, self.termination.in_target
+        yaw = 0.0
+        contact = arrived = False
+        for _ in range(self._ticks):
+            hit = tick(throttle, steer, brake, reverse)
             xn, yn, yaw = sim.pose
             self._path += math.hypot(xn - x, yn - y)
             x, y = xn, yn
@@ -317,109 +335,34 @@ class ParkingEnv(gym.Env):
                 if not self._collision_object:
                     self._collision_object = self._contacted_object()
                 if self._collision_terminal:
-                    reason = "collision"
-                    break
-            if self._in_target(x, y, yaw):
+                    return contact, arrived, "collision", x, y, yaw
+            if in_target(x, y, yaw):
                 arrived = True
-                err = axis_error(yaw, self._tyaw, rules.heading_symmetric_slot)
-                ok_angle = (rules.success_max_alignment_deg is None
-                            or math.degrees(err) < rules.success_max_alignment_deg)
-                ok_speed = rules.success_max_speed_mps is None or abs(sim.speed) <= rules.success_max_speed_mps
-                if ok_angle and ok_speed:
-                    reason = "success"
-                    break
-                if not ok_angle and rules.misaligned_arrival_terminates:
-                    reason = "misaligned_arrival"
-                    break
-        self._steps += 1
-        if contact:
-            self._collision_steps += 1
+                reason = self.termination.arrival(yaw, sim.speed)
+                if reason is not None:
+                    return contact, arrived, reason, x, y, yaw
+        return contact, arrived, None, x, y, yaw
 
-        rw = cfg.reward
-        dx, dy = self._tx - x, self._ty - y
-        dist = math.hypot(dx, dy)
-        if self._path_reward:
-            dist, ax, ay = self._guide.query(x, y)
-            dx, dy = ax - x, ay - y
-        r_distance = -rw.distance_weight * min(dist / self._dist_scale, 1.0)
-        if dist > rw.heading_min_distance_m:
-            ang = abs(wrap_angle(math.atan2(dy, dx) - yaw))
-            if rw.heading_symmetric and ang > 0.5 * math.pi:
-                ang = math.pi - ang
-            r_heading = -rw.heading_weight * ang / math.pi
-        else:
-            r_heading = 0.0
-        r_collision = -self._collision_penalty if contact and self._collision_penalty else 0.0
-        align_err = axis_error(yaw, self._tyaw, rules.heading_symmetric_slot)
-        align_deg = math.degrees(align_err)
-        r_goal = 0.0
-        r_align = 0.0
-        if reason in ("success", "misaligned_arrival"):
-            r_goal = rw.goal_reward if reason == "success" else 0.0  # §4.3.1: goal nullified if misaligned
-            r_align = rw.alignment_reward * max(0.0, 1.0 - align_deg / rw.alignment_zero_error_deg)
-        r_far = 0.0
-        r_pass = 0.0
-        side = self.scenario.spawn_side
-        if side != 0 and reason is None:
-            progress = -side * (x - self._tx)  # distance past the target centre, towards the far side
-            if rules.far_side_offset_m is not None and progress > rules.far_side_offset_m:
-                reason = "far_side"
-                r_far = -rw.far_side_penalty
-            elif rules.forward_pass_zone_m is not None and progress > 0.0 and sim.speed > 0.0:
-                best = min(progress, rules.forward_pass_zone_m)
-                if best > self._best_pass:
-                    r_pass = rw.forward_pass_weight * min((best - self._best_pass) / self._max_pass_step, 1.0)
-                    self._best_pass = best
-
-        if rw.charge_dense_after_failure and reason in ("collision", "far_side"):
-            rest = (r_distance + r_heading) * (cfg.sim.max_episode_steps - self._steps)
-            if reason == "collision":
-                r_collision += rest
-            else:
-                r_far += rest
-        terminated = reason is not None
-        truncated = not terminated and self._steps >= cfg.sim.max_episode_steps
-        if truncated:
-            reason = "timeout"
-        lid = self.lidar.scan(x, y, yaw)
-        self.last_lidar = lid
-        lid_min = float(lid.min())
-        clearance = float((lid - self._outline).min())
-        r_clear = 0.0
-        if rw.clearance_weight and clearance < rw.clearance_margin_m:
-            r_clear = -rw.clearance_weight * min(1.0 - clearance / rw.clearance_margin_m, 1.0)
-        r_assist = -cfg.assist.brake_penalty if (braked or steered) and cfg.assist.brake_penalty else 0.0
-        reward = r_distance + r_heading + r_collision + r_goal + r_align + r_far + r_pass + r_clear + r_assist
-
-        if lid_min < self._min_lidar:
-            self._min_lidar = lid_min
-        vx, vy = sim.velocity
-        ax = (vx - self._vx_prev) / self._decision_dt
-        ay = (vy - self._vy_prev) / self._decision_dt
-        self._vx_prev, self._vy_prev = vx, vy
-        fr = self._frames
-        fr[:-1] = fr[1:]
-        self._write_frame(fr[-1], lid, x, y, yaw, ax, ay)
-        self.trajectory.append((x, y, yaw, reverse))
-
+    def _info(self, components: dict[str, float], contact: bool, arrived: bool, dist: float, align_deg: float,
+              lid_min: float, clearance: float, speed: float, reverse: bool, braked: bool, steered: bool,
+              step_path: float, reason: str | None) -> dict[str, Any]:
+        """The step's info; with the episode's ``reason`` (its last step) also the episode summary."""
         info: dict[str, Any] = {
-            "reward_components": {"distance": r_distance, "heading": r_heading, "collision": r_collision,
-                                  "goal": r_goal, "alignment": r_align, "far_side": r_far,
-                                  "forward_pass": r_pass, "clearance": r_clear, "assist": r_assist},
+            "reward_components": components,
             "step_collision": contact,
             "in_slot": arrived,
             "distance_to_target_m": dist,
             "alignment_error_deg": align_deg,
             "min_lidar_m": lid_min,
             "clearance_m": clearance,
-            "speed_mps": sim.speed,
+            "speed_mps": speed,
             "reverse": reverse,
             "assist_brake": braked,
             "assist_steer": steered,
-            "step_path_m": math.hypot(x - x0, y - y0),
+            "step_path_m": step_path,
             "phase": self._phase,
         }
-        if terminated or truncated:
+        if reason is not None:
             if self.replay is not None:
                 self.replay.record(reason == "success")
             info.update({
@@ -441,27 +384,9 @@ class ParkingEnv(gym.Env):
                 "collision_object": self._collision_object,
                 **self._scenario_info,
             })
-        self._episode_over = terminated or truncated
-        return self._observation(), reward, terminated, truncated, info
+        return info
 
     # --------------------------------------------------------------------------------------------- helpers
-    def _observation(self) -> np.ndarray:
-        """The stacked frames, then (obs.assist_hold) whether the assist held the last decision, and how long."""
-        obs = self._frames.flatten()
-        if not self._hold_scale:
-            return obs
-        held = self._held
-        return np.append(obs, np.float32((held > 0, min(held / self._hold_scale, 1.0))))
-
-    def _safe_steer(self, throttle: float, steer: float, brake: float, reverse: bool) -> float | None:
-        """The steering of ``STEER_FALLBACKS`` nearest to ``steer`` that the assist lets through, if any."""
-        sim, ticks = self.sim, self.config.sim.decision_period
-        for candidate in sorted(STEER_FALLBACKS, key=lambda c: abs(c - steer)):
-            if candidate != steer and not self.assist.must_brake(
-                    sim.pose, sim.predict(throttle, candidate, brake, reverse, ticks)):
-                return candidate
-        return None
-
     def _contacted_object(self) -> str:
         """One of ``COLLISION_OBJECTS`` for the sim's last contact."""
         npv = self.sim.contacted_npv()
@@ -473,58 +398,6 @@ class ParkingEnv(gym.Env):
         """The nearest lidar hit beyond the ego's outline; the lidar range if no ray hits anything."""
         hit = lid < self.lidar.range_m
         return float((lid[hit] - self._outline[hit]).min()) if hit.any() else float(self.lidar.range_m)
-
-    def _in_target(self, x: float, y: float, yaw: float) -> bool:
-        """All four ego corners inside the target slot grown by the margin (pure math: runs every tick)."""
-        c, s = self._tc, self._ts
-        dx, dy = x - self._tx, y - self._ty
-        lon = c * dx + s * dy
-        lat = -s * dx + c * dy
-        hl_lim, hw_lim = self._half_len_lim, self._half_wid_lim
-        if abs(lon) > hl_lim or abs(lat) > hw_lim:
-            return False
-        v = self.config.vehicle
-        rel = yaw - self._tyaw
-        cr, sr = math.cos(rel), math.sin(rel)
-        hl, hw = 0.5 * v.length_m, 0.5 * v.width_m
-        # Extent of the rotated car box along the slot axes.
-        ext_lon = abs(cr) * hl + abs(sr) * hw
-        ext_lat = abs(sr) * hl + abs(cr) * hw
-        return abs(lon) + ext_lon <= hl_lim and abs(lat) + ext_lat <= hw_lim
-
-    def _write_frame(self, row: np.ndarray, lidar: np.ndarray, x: float, y: float, yaw: float, ax: float,
-                     ay: float) -> None:
-        """Fill one observation frame (see module docstring) in place; every value clipped to [-1, 1]."""
-        vx, vy = self.sim.velocity
-        w = self.sim.yaw_rate
-        dx, dy = self._tx - x, self._ty - y
-        ps, vs, acs = self._pos_scale, self._v_scale, self._a_scale
-        if self._ego_frame:
-            c, s = math.cos(yaw), math.sin(yaw)
-            rel = self._tyaw - yaw
-            k = 2.0 if self.rules.heading_symmetric_slot else 1.0  # symmetric slot: 180°-periodic features
-            tail = (
-                (c * dx + s * dy) / ps, (-s * dx + c * dy) / ps, math.cos(k * rel), math.sin(k * rel),
-                (c * vx + s * vy) / vs, (-s * vx + c * vy) / vs, (c * ax + s * ay) / acs, (-s * ax + c * ay) / acs,
-                w / self._w_scale,
-            )
-        else:
-            tail = (dx / ps, dy / ps, vx / vs, vy / vs, ax / acs, ay / acs, w / self._w_scale)
-        if self._lot_pose:
-            hw, hh = self._lot_half
-            tail += ((x - hw) / hw, (y - hh) / hh, math.cos(yaw), math.sin(yaw))
-        if self._near_target:
-            tail += (tail[0] * self._near_gain, tail[1] * self._near_gain)
-        if self._path_ahead:
-            length, px, py = self._guide.query(x, y)
-            px, py = (px - x) / self._ahead_scale, (py - y) / self._ahead_scale
-            if self._ego_frame:
-                c, s = math.cos(yaw), math.sin(yaw)
-                px, py = c * px + s * py, -s * px + c * py
-            tail += (px, py, length / ps)
-        n = self._n_rays
-        np.multiply(lidar, self._inv_range, out=row[:n], casting="unsafe")  # lidar is within [0, range]
-        row[n:] = [-1.0 if v < -1.0 else (1.0 if v > 1.0 else v) for v in tail]
 
     # ------------------------------------------------------------------------------------------- rendering
     def render(self) -> np.ndarray | None:
