@@ -17,53 +17,74 @@ def toolkit(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", "toolkit.cli", *args], capture_output=True, text=True, cwd=cwd)
 
 
-def test_smoke_training_gives_a_loadable_model_and_tables(tmp_path):
-    out = tmp_path / "run"
-    code = main(["highway", "--timesteps", "4096", "--n-envs", "2", "--eval-episodes", "4", "--out", str(out),
-                 "--no-progress"])
-    assert code == 0
-    model = load_model(out / "seed0" / "model.zip")
+HIGHWAY_SMOKE = ["--n-envs", "2", "--eval-episodes", "4", "--no-progress"]
+
+
+@pytest.fixture(scope="module")
+def highway_run(tmp_path_factory):
+    """One 4096-step highway training and its 4-episode evaluation, shared by the smoke tests below; each test
+    that changes the folder works on a copy."""
+    out = tmp_path_factory.mktemp("smoke") / "run"
+    assert main(["highway", "--timesteps", "4096", *HIGHWAY_SMOKE, "--out", str(out)]) == 0
+    return out
+
+
+def _copy(run, tmp_path):
+    shutil.copytree(run, tmp_path / "run")
+    return tmp_path / "run"
+
+
+def _episodes(out):
+    return pd.concat([pd.read_csv(p) for p in out.glob("seed0/eval/chunk*/episodes.csv")])
+
+
+def test_smoke_training_gives_a_loadable_model_and_tables(highway_run):
+    model = load_model(highway_run / "seed0" / "model.zip")
     assert model.num_timesteps == 4096  # one rollout of the thesis's 4096 steps
-    episodes = pd.concat([pd.read_csv(p) for p in out.glob("seed0/eval/chunk*/episodes.csv")])
+    episodes = _episodes(highway_run)
     assert sorted(episodes["seed"]) == [1_000_000, 1_000_001, 1_000_002, 1_000_003]
-    aggregated = pd.read_csv(out / "aggregated.csv")
+    assert episodes["deterministic"].all()
+    aggregated = pd.read_csv(highway_run / "aggregated.csv")
     assert {"avg_speed_mps", "collided_pct", "km_travelled"} <= set(aggregated["metric"])
-    assert "Standard" in (out / "table.md").read_text()
-    meta = json.loads((out / "run.json").read_text())
+    assert "Standard" in (highway_run / "table.md").read_text()
+    meta = json.loads((highway_run / "run.json").read_text())
     assert meta["timesteps_per_seed"] == 4096 and meta["training_seeds"] == [0] and meta["git_commit"]
 
-    # resume: a longer target continues from the newest checkpoint instead of starting over
-    code = main(["highway", "--timesteps", "8192", "--n-envs", "2", "--eval-episodes", "4", "--out", str(out),
-                 "--resume", "--no-progress"])
-    assert code == 0
+
+def test_resume_continues_from_the_newest_checkpoint_and_evaluates_afresh(highway_run, tmp_path):
+    out = _copy(highway_run, tmp_path)
+    assert main(["highway", "--timesteps", "8192", *HIGHWAY_SMOKE, "--out", str(out), "--resume"]) == 0
     train = json.loads((out / "seed0" / "train.json").read_text())
     assert train["resumed_from"] == 4096 and train["timesteps"] == 8192
-    assert train["git_commit"] == meta["git_commit"]  # each seed records the commit it was trained at
-    episodes = pd.concat([pd.read_csv(p) for p in out.glob("seed0/eval/chunk*/episodes.csv")])
-    assert len(episodes) == 4  # the longer-trained model is evaluated afresh, its predecessor's rows dropped
+    assert train["git_commit"] == json.loads((out / "run.json").read_text())["git_commit"]  # recorded per seed
+    assert len(_episodes(out)) == 4  # the longer-trained model is evaluated afresh, its predecessor's rows dropped
 
-    # a copy without checkpoints (as results/ keeps a run) resumes from its final model, not from scratch
-    shutil.rmtree(out / "seed0" / "checkpoints")
-    code = main(["highway", "--timesteps", "12288", "--n-envs", "2", "--eval-episodes", "4", "--out", str(out),
-                 "--resume", "--no-progress"])
-    assert code == 0
-    assert json.loads((out / "seed0" / "train.json").read_text())["resumed_from"] == 8192
 
-    # rerunning the finished command trains nothing and keeps the recorded episodes
+def test_a_copy_without_checkpoints_resumes_from_its_final_model(highway_run, tmp_path):
+    out = _copy(highway_run, tmp_path)
+    shutil.rmtree(out / "seed0" / "checkpoints")  # as results/ keeps a run
+    assert main(["highway", "--timesteps", "8192", *HIGHWAY_SMOKE, "--out", str(out), "--resume"]) == 0
+    assert json.loads((out / "seed0" / "train.json").read_text())["resumed_from"] == 4096
+
+
+def test_rerunning_a_finished_command_trains_nothing_and_keeps_the_episodes(highway_run, tmp_path):
+    out = _copy(highway_run, tmp_path)
     mtime = (out / "seed0" / "model.zip").stat().st_mtime
-    assert main(["highway", "--timesteps", "12288", "--n-envs", "2", "--eval-episodes", "4", "--out", str(out),
-                 "--no-progress"]) == 0
+    assert main(["highway", "--timesteps", "4096", *HIGHWAY_SMOKE, "--out", str(out)]) == 0
     assert (out / "seed0" / "model.zip").stat().st_mtime == mtime
+    assert len(_episodes(out)) == 4
 
-    export = toolkit("export", str(out), "--format", "parquet")
+
+def test_export_writes_the_episodes_as_parquet(highway_run, tmp_path):
+    export = toolkit("export", str(highway_run), "--format", "parquet", "--out", str(tmp_path / "e.parquet"))
     assert export.returncode == 0, export.stderr
     assert len(pd.read_parquet(export.stdout.strip())) == 4
-    assert episodes["deterministic"].all()
 
-    # --stochastic evaluates the same model with sampled actions, and says so in the metadata and table
+
+def test_stochastic_evaluation_gets_its_own_folder_and_says_so(highway_run, tmp_path):
     sampled = tmp_path / "sampled"
-    assert main(["highway", "--model", str(out / "seed0" / "model.zip"), "--stochastic", "--eval-episodes", "2",
-                 "--n-envs", "2", "--out", str(sampled), "--no-progress"]) == 0
+    assert main(["highway", "--model", str(highway_run / "seed0" / "model.zip"), "--stochastic", "--eval-episodes",
+                 "2", "--n-envs", "2", "--out", str(sampled), "--no-progress"]) == 0
     rows = pd.concat([pd.read_csv(p) for p in sampled.glob("seed0/eval-stochastic/chunk*/episodes.csv")])
     assert len(rows) == 2 and not rows["deterministic"].any()
     assert json.loads((sampled / "eval-stochastic" / "run.json").read_text())["deterministic_evaluation"] is False
