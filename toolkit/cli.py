@@ -385,7 +385,8 @@ def _dispatch(args: argparse.Namespace) -> int:
 
 
 def _highway(args: argparse.Namespace) -> int:
-    from toolkit.experiments.highway import EVAL_BASE_SEED, EVAL_EPISODES, HighwayRun, run_highway
+    from toolkit.experiments.highway import HighwayRun, run_highway
+    from toolkit.experiments.options import EVAL_BASE_SEED, EVAL_EPISODES
     from toolkit.training.config import PPOConfig
 
     resolved = _overrides(args, "highway")
@@ -407,7 +408,8 @@ def _highway(args: argparse.Namespace) -> int:
 def _parking(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
-    from toolkit.experiments.parking import EVAL_BASE_SEED, EVAL_EPISODES, LAYOUTS, THESIS_PPO, ParkingRun, run_parking
+    from toolkit.experiments.options import EVAL_BASE_SEED, EVAL_EPISODES
+    from toolkit.experiments.parking import LAYOUTS, THESIS_PPO, ParkingRun, run_parking
 
     try:
         net = tuple(int(w) for w in args.net.split(","))

@@ -31,10 +31,7 @@ from toolkit.evaluation import HIGHWAY_REWARD_COMPONENTS, HighwayEpisodeMetrics,
 from toolkit.evaluation.tables import format_estimate
 from toolkit.evaluation.thesis import TABLE_5_1
 from toolkit.experiments.common import (
-    EVAL_BASE_SEED,
-    EVAL_CHUNK,
     check_models,
-    check_run_options,
     check_writable,
     chunk_dir,
     chunk_starts,
@@ -44,6 +41,7 @@ from toolkit.experiments.common import (
     seed_path,
     write_run_table,
 )
+from toolkit.experiments.options import EVAL_CHUNK, RunOptions
 from toolkit.experiments.rundir import claim, locked, resolved
 from toolkit.highway import ENV_ID
 from toolkit.highway.adversarial import ADVERSARY_REWARD_COMPONENTS, AdversarialHighwayConfig
@@ -62,16 +60,14 @@ VICTIM_TIMESTEPS = 100_000  # phase 2: a continued training, like the §3.2.2 fi
 ADVERSARY_STOP = StopRule("victim_collided", 0.30, window=200)
 # Phase 2 ends when V is robust again: at most 5% collisions in its last 200 episodes against A.
 VICTIM_STOP = StopRule("collision", 0.05, window=200, above=False)
-EVAL_EPISODES = 1000  # Table 5.1: 1000 test episodes
 COLUMNS = ("Baseline", "Baseline vs A", "Re-trained vs A", "Re-trained", "Re-trained vs re-attack")
 
 
-@dataclass(frozen=True)
-class AdversarialHighwayRun:
-    """What ``toolkit adversarial highway`` does; fields are its CLI options."""
+@dataclass(frozen=True, kw_only=True)
+class AdversarialHighwayRun(RunOptions):
+    """What ``toolkit adversarial highway`` does; fields (these and ``RunOptions``') are its CLI options."""
 
     victim: Path  # '{seed}' in the path: one victim per training seed
-    seeds: tuple[int, ...] = (0,)
     cycles: int = 1
     victim_config: dict[str, Any] = field(default_factory=dict)  # V's env overrides (as `toolkit highway --config`)
     adversary_timesteps: int = ADVERSARY_TIMESTEPS
@@ -81,21 +77,16 @@ class AdversarialHighwayRun:
     reattack: bool = False
     ppo: PPOConfig = field(default_factory=PPOConfig)  # §5.1: PPO, 2x64 MLP, for both agents (the §3.2 settings)
     n_envs: int = 2
-    eval_episodes: int = EVAL_EPISODES
-    eval_seed: int = EVAL_BASE_SEED
-    out: Path | None = None
-    resume: bool = False
-    force: bool = False
-    progress: bool = True
-    ray: bool = False
-    keep_checkpoints: int = 2
 
     def __post_init__(self) -> None:
-        check_run_options(self.adversary_timesteps, self.n_envs, self.eval_episodes, self.seeds, None, None,
-                          self.eval_seed, self.keep_checkpoints)
+        super().__post_init__()
         if self.victim_timesteps <= 0:
             raise ToolkitError(f"--victim-timesteps must be positive, got {self.victim_timesteps}")
         self.scene_config()  # refuses bad overrides before any work
+
+    @property
+    def _checked_timesteps(self) -> int | None:
+        return self.adversary_timesteps  # phase 1's budget, checked (and named) as --timesteps
 
     def scene_config(self) -> AdversarialHighwayConfig:
         return AdversarialHighwayConfig.from_dict(self.scene_overrides)

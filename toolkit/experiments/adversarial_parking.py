@@ -41,10 +41,7 @@ from toolkit.errors import ToolkitError
 from toolkit.evaluation import aggregate, render_comparison
 from toolkit.evaluation.thesis import TABLE_5_2, TABLE_5_3, TABLE_5_4, TABLE_5_5, ThesisTable
 from toolkit.experiments.common import (
-    EVAL_BASE_SEED,
-    EVAL_CHUNK,
     check_models,
-    check_run_options,
     check_writable,
     chunk_dir,
     chunk_starts,
@@ -54,6 +51,7 @@ from toolkit.experiments.common import (
     seed_path,
     write_run_table,
 )
+from toolkit.experiments.options import EVAL_CHUNK, RunOptions
 from toolkit.experiments.parking import THESIS_PPO
 from toolkit.experiments.rundir import claim, locked, resolved
 from toolkit.parallel import run_jobs
@@ -93,12 +91,11 @@ ADVERSARIAL_ROWS = {"baseline": "Baseline Adversarial", "raft": "Proposed Advers
                     "region": "-R_V + R_s Adversarial", "collision": "-R_V + R_r Adversarial"}
 
 
-@dataclass(frozen=True)
-class AdversarialParkingRun:
-    """What ``toolkit adversarial parking`` does; fields are its CLI options."""
+@dataclass(frozen=True, kw_only=True)
+class AdversarialParkingRun(RunOptions):
+    """What ``toolkit adversarial parking`` does; fields (these and ``RunOptions``') are its CLI options."""
 
     victim: Path  # '{seed}' in the path: one victim per training seed
-    seeds: tuple[int, ...] = (0,)
     cycles: int = 1
     reward: str = "raft"
     omega: float = 1.0
@@ -111,20 +108,12 @@ class AdversarialParkingRun:
     n_envs: int = 8
     eval_episodes: int = EVAL_EPISODES
     static_episodes: int = STATIC_EPISODES
-    eval_seed: int = EVAL_BASE_SEED
-    out: Path | None = None
-    resume: bool = False
-    force: bool = False
-    progress: bool = True
-    ray: bool = False
-    keep_checkpoints: int = 2
     guard_episodes: int = GUARD_EPISODES  # 0: no forgetting guard
     guard_every: int = GUARD_EVERY
     reattack: bool = False
 
     def __post_init__(self) -> None:
-        check_run_options(self.adversary_timesteps, self.n_envs, self.eval_episodes, self.seeds, None, None,
-                          self.eval_seed, self.keep_checkpoints)
+        super().__post_init__()
         if self.victim_timesteps < 0:
             raise ToolkitError(f"--victim-timesteps must be >= 0 (0: the attack only), got {self.victim_timesteps}")
         if self.guard_episodes < 0 or self.guard_every < 1:
@@ -139,6 +128,10 @@ class AdversarialParkingRun:
             raise ToolkitError(f"unknown --reward {self.reward!r}; choose one of {', '.join(REWARD_VARIANTS)}")
         for mode in self.assist_modes:
             self.scene_config(mode)  # refuses bad overrides before any work
+
+    @property
+    def _checked_timesteps(self) -> int | None:
+        return self.adversary_timesteps  # phase 1's budget, checked (and named) as --timesteps
 
     # --- the scene in each evaluation setting -----------------------------------------------------------
     @property

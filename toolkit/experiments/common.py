@@ -1,4 +1,4 @@
-"""Pieces every experiment shares: option checks, the run folder, evaluation chunks."""
+"""Pieces every experiment shares: the run folder, evaluation chunks (the options: ``toolkit.experiments.options``)."""
 
 from __future__ import annotations
 
@@ -14,10 +14,9 @@ import pandas as pd
 from toolkit.errors import ToolkitError
 from toolkit.evaluation import EpisodeMetrics, read_episodes, record_episodes, sb3_policy
 from toolkit.evaluation.episode_log import EPISODES_FILE
+from toolkit.experiments.options import EVAL_BASE_SEED, EVAL_CHUNK
 from toolkit.runinfo import utc_now
 
-EVAL_CHUNK = 100  # episodes per evaluation chunk: fixed seed ranges, so a resume never repeats one
-EVAL_BASE_SEED = 1_000_000  # the standard evaluation episodes' first seed; training seeds never reach it
 MODEL_STAMP = "model.sha256"  # in each chunk folder: the content hash of the model its episodes are of
 SAMPLED_ACTIONS = "Evaluated with actions sampled from the policy (--stochastic)."  # a run's tables say so
 SAMPLED_WHEN_HELD = ("Evaluated with the policy's most likely action, sampled instead on each decision after one "
@@ -84,27 +83,6 @@ def collect_evaluation(eval_dirs: Sequence[Path], eval_seed: int, n_episodes: in
 
 def file_sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
-def check_run_options(
-    timesteps: int | None, n_envs: int, eval_episodes: int, seeds: Sequence[int], model: Any, from_model: Any,
-    eval_seed: int = 0, keep_checkpoints: int = 1,
-) -> None:
-    """Refuse impossible numbers with the CLI option's name in the message."""
-    if keep_checkpoints < 1:
-        raise ToolkitError(f"--keep-checkpoints must be at least 1, got {keep_checkpoints}")
-    if eval_seed < 0:
-        raise ToolkitError(f"--eval-seed must be >= 0, got {eval_seed}")
-    if timesteps is not None and timesteps <= 0:
-        raise ToolkitError(f"--timesteps must be positive, got {timesteps}")
-    if n_envs < 1:
-        raise ToolkitError(f"--n-envs must be at least 1, got {n_envs}")
-    if eval_episodes < 0:
-        raise ToolkitError(f"--eval-episodes must be >= 0, got {eval_episodes}")
-    if not seeds or any(s < 0 for s in seeds) or len(set(seeds)) != len(seeds):
-        raise ToolkitError(f"--seed needs distinct non-negative integers, got {list(seeds)}")
-    if model is not None and from_model is not None:
-        raise ToolkitError("--model (evaluate a trained model) and --from-model (fine-tune) exclude each other")
 
 
 def seed_path(path: Path | None, seed: int) -> Path | None:

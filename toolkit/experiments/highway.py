@@ -36,11 +36,8 @@ from toolkit.evaluation import (
 )
 from toolkit.evaluation.curves import read_training_log, training_log_file
 from toolkit.experiments.common import (
-    EVAL_BASE_SEED,
-    EVAL_CHUNK,
     actions_note,
     check_models,
-    check_run_options,
     check_writable,
     chunk_dir,
     chunk_starts,
@@ -53,6 +50,7 @@ from toolkit.experiments.common import (
     seed_path,
     write_run_table,
 )
+from toolkit.experiments.options import EVAL_CHUNK, AgentOptions
 from toolkit.experiments.rundir import claim, locked, resolved
 from toolkit.highway import ENV_ID, HighwayConfig
 from toolkit.parallel import run_jobs
@@ -63,39 +61,27 @@ logger = logging.getLogger(__name__)
 
 SCRATCH_TIMESTEPS = 200_000  # §3.2: "about 200k training updates"
 FINETUNE_TIMESTEPS = 100_000  # §3.2.2: curriculum for half the steps
-EVAL_EPISODES = 1000  # Tables 3.4/3.5: 1000 episodes
 TABLE_COLUMNS = (
     "episode_length_s", "collided_pct", "km_travelled", "avg_speed_mps", "avg_decel_mps2", "avg_accel_mps2",
     "decision_changes", "left_lane_changes", "right_lane_changes",
 )
 
 
-@dataclass(frozen=True)
-class HighwayRun:
-    """What ``toolkit highway`` does; every field is a CLI option of the same name."""
+@dataclass(frozen=True, kw_only=True)
+class HighwayRun(AgentOptions):
+    """What ``toolkit highway`` does; every field (these and ``AgentOptions``') is a CLI option of the same name.
+
+    ``timesteps`` None: 200k from scratch, 100k when fine-tuning (``from_model``); ``deterministic``: the
+    policy's most likely action ("exploitation", §3.2.1).
+    """
 
     style: str = "standard"
     actions: str = "maneuver"
-    timesteps: int | None = None  # None: 200k from scratch, 100k when fine-tuning (--from-model)
-    seeds: tuple[int, ...] = (0,)
     n_envs: int = 4
-    eval_episodes: int = EVAL_EPISODES
-    eval_seed: int = EVAL_BASE_SEED
-    model: Path | None = None
-    from_model: Path | None = None
-    out: Path | None = None
-    resume: bool = False
-    progress: bool = True
-    ray: bool = False  # seeds and evaluation chunks as Ray tasks (toolkit.parallel)
-    deterministic: bool = True  # evaluate the policy's most likely action ("exploitation", §3.2.1)
-    env_overrides: dict[str, Any] = field(default_factory=dict)
     ppo: PPOConfig = field(default_factory=PPOConfig)
-    force: bool = False  # discard what the run folder holds when its settings differ (--force)
-    keep_checkpoints: int = 2  # the last K checkpoints kept (and the best)
 
     def __post_init__(self) -> None:
-        check_run_options(self.timesteps, self.n_envs, self.eval_episodes, self.seeds, self.model, self.from_model,
-                          self.eval_seed, self.keep_checkpoints)
+        super().__post_init__()
         HighwayConfig.from_dict(self.env_kwargs)  # refuses a bad style, action space or config before any work
 
     @property

@@ -45,11 +45,8 @@ from parking.scenes import (
 from toolkit.errors import ToolkitError
 from toolkit.evaluation import aggregate
 from toolkit.experiments.common import (
-    EVAL_BASE_SEED,
-    EVAL_CHUNK,
     actions_note,
     check_models,
-    check_run_options,
     check_writable,
     chunk_dir,
     chunk_starts,
@@ -63,6 +60,7 @@ from toolkit.experiments.common import (
     seed_path,
     write_run_table,
 )
+from toolkit.experiments.options import EVAL_CHUNK, AgentOptions
 from toolkit.experiments.rundir import claim, locked, resolved
 from toolkit.parallel import run_jobs
 from toolkit.runinfo import git_commit, write_metadata
@@ -73,7 +71,6 @@ from toolkit.training.trainer import checkpoint_timesteps, latest_checkpoint
 LAYOUTS = ("perpendicular", "skewed", "parallel")
 DEFAULT_TIMESTEPS = 10_000_000  # issue target: >= 97% on perpendicular within 10M steps (thesis: ~60M)
 FINETUNE_TIMESTEPS = 10_000_000  # §4.3.2: ~10M steps for skewed (parallel needed ~40M)
-EVAL_EPISODES = 1000  # Table 4.13: 1,000 evaluation episodes
 # §4.2.1: MLP 2×512. The rest are SB3's PPO defaults (the thesis gives none for parking), with a rollout of
 # 8192 steps = 1024 per env for the default 8 in-process envs.
 THESIS_PPO = PPOConfig(rollout_steps=8192, batch_size=256, gamma=0.99, ent_coef=0.0, net_arch=(512, 512))
@@ -90,32 +87,21 @@ THESIS_GARAGE = {"curriculum": 94.0, "one_lot": 50.0, "no_curriculum": None}  # 
 THESIS_OBSTACLES = {0: None, 1: None, 3: 99.3, 4: 98.2, 5: 98.3, 6: 97.8}
 
 
-@dataclass(frozen=True)
-class ParkingRun:
-    """What ``toolkit parking`` does; fields are the CLI options of the same name."""
+@dataclass(frozen=True, kw_only=True)
+class ParkingRun(AgentOptions):
+    """What ``toolkit parking`` does; fields (these and ``AgentOptions``') are the CLI options of the same name.
+
+    ``env_overrides`` are dotted ``ParkingEnvConfig`` keys.
+    """
 
     layout: str = "perpendicular"
-    timesteps: int | None = None
-    seeds: tuple[int, ...] = (0,)
     n_envs: int = 8
-    eval_episodes: int = EVAL_EPISODES
-    eval_seed: int = EVAL_BASE_SEED
     eval_layouts: tuple[str, ...] = ()  # () = the training layout only
-    model: Path | None = None
-    from_model: Path | None = None
-    out: Path | None = None
-    resume: bool = False
-    progress: bool = True
-    ray: bool = False
-    deterministic: bool = True  # evaluate the policy's most likely action
-    sample_when_held: bool = False  # ... but sample the decision after one the brake assist held
+    sample_when_held: bool = False  # most likely actions, but sampled after a decision the brake assist held
     std_scale: float = 1.0  # sampled actions: the policy's standard deviation times this
     curriculum: bool = True
     observation_mode: str = "thesis"
-    env_overrides: dict[str, Any] = field(default_factory=dict)  # dotted ParkingEnvConfig keys
     ppo: PPOConfig = field(default_factory=lambda: THESIS_PPO)
-    force: bool = False  # discard what the run folder holds when its settings differ (--force)
-    keep_checkpoints: int = 2  # the last K checkpoints kept (and the best)
     level: int | None = None  # obstacles: Table 4.5's level by its number of obstacles (None: the final, 6)
     one_lot: bool = False  # garage: train on the one training lot only (§4.1.1 subexperiment 1)
 
@@ -147,8 +133,7 @@ class ParkingRun:
         if self.sample_when_held and not getattr(getattr(config, "assist", None), "enabled", False):
             raise ToolkitError("--stochastic-when-held reacts to the brake assist: it needs assist.enabled "
                                "in the --config")
-        check_run_options(self.timesteps, self.n_envs, self.eval_episodes, self.seeds, self.model, self.from_model,
-                          self.eval_seed, self.keep_checkpoints)
+        super().__post_init__()  # the shared options (RunOptions), after the layout's and env's, as ever
         if not self.std_scale > 0:
             raise ToolkitError(f"--std-scale must be positive, got {self.std_scale}")
         if self.std_scale != 1.0 and self.deterministic and not self.sample_when_held:

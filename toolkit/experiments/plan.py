@@ -19,14 +19,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from toolkit.errors import ToolkitError
+from toolkit.experiments.options import EVAL_BASE_SEED, EVAL_EPISODES  # as the learned agent's evaluation
 
 if TYPE_CHECKING:  # the CLI imports this module to build its parser: numpy, pandas and the env load on use
     import pandas as pd
 
     from parking.planning import HybridAStarConfig, PlannerPolicy
 
-EVAL_EPISODES = 1000  # as the learned agent's evaluation (Table 4.13: 1,000 episodes)
-EVAL_BASE_SEED = 1_000_000  # = toolkit.experiments.common.EVAL_BASE_SEED (tests/test_planning_cli.py checks)
 # Table 4.4 (thesis): its Unity Hybrid A* found a plan in 100% of the episodes and parked in 85% when followed.
 THESIS_TABLE_4_4 = {"plan_found_pct": 100.0, "success_pct": 85.0}
 PLAN_COLUMNS = ("plan_found", "plans", "planning_time_s", "first_plan_time_s", "planned_length_m",

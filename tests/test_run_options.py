@@ -1,0 +1,139 @@
+"""RunOptions, the options the experiments share: one set of checks, each experiment's defaults, and the committed
+run folders still claimed by the runs the CLI builds from their recorded commands (so they resume unchanged)."""
+
+from __future__ import annotations
+
+import json
+import shlex
+import shutil
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+import pytest
+
+from toolkit import cli
+from toolkit.errors import ToolkitError
+from toolkit.experiments import adversarial_highway, adversarial_parking, highway, parking
+from toolkit.experiments.options import EVAL_BASE_SEED, AgentOptions, RunOptions
+from toolkit.experiments.rundir import claim, differences
+from toolkit.training import PPOConfig
+
+REPO = Path(__file__).resolve().parents[1]
+RUNNERS = ((highway, "run_highway"), (parking, "run_parking"),
+           (adversarial_highway, "run_adversarial_highway"), (adversarial_parking, "run_adversarial_parking"))
+# Committed folders of each experiment and recipe (run.json with recorded settings: the adversarial ones; older,
+# legacy run.json without them: compared on the fields they have, as claim does), all of whose models are committed.
+FOLDERS = (
+    "results/highway/standard-maneuver",  # from scratch
+    "results/highway/aggressive-maneuver-curriculum",  # --from-model, five seeds
+    "results/highway/stochastic/standard-maneuver",  # --model --stochastic
+    "results/highway/rightmost_assist/standard-maneuver",  # --config
+    "results/highway/standard-low-level",  # --actions low-level
+    "results/parking/perpendicular-thesisobs-64x64",  # from scratch, --eval-layouts all
+    # the RAFT victim's fine-tune: --config, --ppo, --from-model, --seed 2, --resume
+    "results/parking/perpendicular-finetuned-egoframe-64x64-10kmh-terminal-lidar10-path-assist-steer-penalty-ent02-"
+    "std1-6M-dense-anneal-seed2",
+    "results/parking/perpendicular-finetuned-egoframe-64x64-10kmh-terminal-lidar10-path-assist-penalty-ent02-std1-6M-"
+    "dense-anneal-seed2-stochastic-validation-eval",  # --model --stochastic --eval-seed 2000000
+    "results/adversarial/table_5_1",  # --config --reattack, two seeds
+    "results/adversarial/table_5_1_default_executor",
+)
+
+
+def cli_run(argv: list[str], monkeypatch: pytest.MonkeyPatch) -> Any:
+    """The run dataclass ``toolkit <argv>`` builds, without running it."""
+    built: list[Any] = []
+    for module, name in RUNNERS:
+        monkeypatch.setattr(module, name, lambda run: built.append(run) or pd.DataFrame())
+    monkeypatch.setattr(cli, "_print_run", lambda tables: None)
+    assert cli.main(argv) == 0
+    (run,) = built
+    return run
+
+
+@pytest.mark.parametrize("folder", FOLDERS, ids=lambda f: f.removeprefix("results/")[:60])
+def test_committed_run_folders_are_claimed_by_their_recorded_command(folder, monkeypatch, tmp_path):
+    monkeypatch.chdir(REPO)  # the commands name the committed configs and models repository-relative
+    recorded = json.loads((REPO / folder / "run.json").read_text())
+    argv = shlex.split(recorded["command"])[1:]  # after `toolkit` (or the path of toolkit/cli.py)
+    run = cli_run(argv, monkeypatch)
+    assert isinstance(run, RunOptions)
+    settings = run.settings()
+    assert differences(recorded, settings) == []
+    legacy = "settings" not in recorded
+    compared = set(recorded).intersection(settings) if legacy else set(recorded["settings"])
+    assert {"experiment", "recipe" if legacy else "n_envs"} <= compared  # the comparison is not vacuous
+    out = tmp_path / "run"  # claim itself on a copy: the folder is reused, not refused
+    out.mkdir()
+    shutil.copy(REPO / folder / "run.json", out / "run.json")
+    claim(out, settings)
+    changed = {**settings, "experiment": "other"}
+    with pytest.raises(ToolkitError, match="holds another experiment"):
+        claim(out, changed)
+
+
+def victim() -> dict[str, Any]:
+    return {"victim": adversarial_parking.COMMITTED_VICTIM}
+
+
+EXPERIMENTS = (
+    (highway.HighwayRun, dict),
+    (parking.ParkingRun, dict),
+    (adversarial_highway.AdversarialHighwayRun, victim),
+    (adversarial_parking.AdversarialParkingRun, victim),
+)
+
+
+@pytest.mark.parametrize(("bad", "message"), [
+    ({"keep_checkpoints": 0}, "--keep-checkpoints must be at least 1, got 0"),
+    ({"eval_seed": -1}, "--eval-seed must be >= 0, got -1"),
+    ({"n_envs": 0}, "--n-envs must be at least 1, got 0"),
+    ({"eval_episodes": -1}, "--eval-episodes must be >= 0, got -1"),
+    ({"seeds": (1, 1)}, r"--seed needs distinct non-negative integers, got \[1, 1\]"),
+    ({"seeds": ()}, r"--seed needs distinct non-negative integers, got \[\]"),
+    ({"seeds": (-1,)}, r"--seed needs distinct non-negative integers, got \[-1\]"),
+])
+@pytest.mark.parametrize(("experiment", "required"), EXPERIMENTS, ids=lambda x: getattr(x, "__name__", ""))
+def test_every_experiment_refuses_bad_shared_options_alike(experiment, required, bad, message):
+    with pytest.raises(ToolkitError, match=message):
+        experiment(**required(), **bad)
+
+
+@pytest.mark.parametrize(("experiment", "required", "field"), [
+    (highway.HighwayRun, dict, "timesteps"), (parking.ParkingRun, dict, "timesteps"),
+    (adversarial_highway.AdversarialHighwayRun, victim, "adversary_timesteps"),  # phase 1's budget: --timesteps
+    (adversarial_parking.AdversarialParkingRun, victim, "adversary_timesteps"),
+])
+def test_the_training_budget_is_checked_as_timesteps(experiment, required, field):
+    with pytest.raises(ToolkitError, match="--timesteps must be positive, got 0"):
+        experiment(**required(), **{field: 0})
+
+
+@pytest.mark.parametrize("experiment", [highway.HighwayRun, parking.ParkingRun])
+def test_model_and_from_model_exclude_each_other(experiment):
+    assert issubclass(experiment, AgentOptions)
+    with pytest.raises(ToolkitError, match="--model .* and --from-model .* exclude each other"):
+        experiment(model=Path("a.zip"), from_model=Path("b.zip"))
+
+
+def test_checks_keep_their_order_when_several_options_are_bad():
+    """The checks keep the order they had before RunOptions: the first bad option names the error."""
+    with pytest.raises(ToolkitError, match="--keep-checkpoints"):
+        highway.HighwayRun(keep_checkpoints=0, timesteps=0, n_envs=0)
+    with pytest.raises(ToolkitError, match="--timesteps"):
+        highway.HighwayRun(timesteps=0, n_envs=0, seeds=(1, 1))
+    with pytest.raises(ToolkitError, match="unknown layout"):  # parking: its layout and env before the options
+        parking.ParkingRun(layout="carpark", n_envs=0)
+
+
+def test_each_experiment_keeps_its_defaults():
+    runs = [experiment(**required()) for experiment, required in EXPERIMENTS]
+    assert [(r.n_envs, r.eval_episodes) for r in runs] == [(4, 1000), (8, 1000), (2, 1000), (8, 2000)]
+    for run in runs:
+        assert (run.seeds, run.eval_seed, run.out, run.keep_checkpoints) == ((0,), EVAL_BASE_SEED, None, 2)
+        assert (run.resume, run.force, run.progress, run.ray) == (False, False, True, False)
+    assert runs[0].ppo == PPOConfig() and runs[1].ppo == parking.THESIS_PPO and runs[2].ppo == PPOConfig()
+    assert (runs[0].timesteps, runs[0].deterministic, runs[0].env_overrides) == (None, True, {})
+    with pytest.raises(TypeError):
+        highway.HighwayRun("standard")  # keyword-only: every field is a CLI option named by keyword
