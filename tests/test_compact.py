@@ -45,11 +45,11 @@ class HighwayLike:
 
 
 class ParkingLike(HighwayLike):
-    columns = ("success", "collision", "n_npvs", "termination_reason")
+    columns = ("success", "collision", "n_npvs", "termination_reason", "collision_object")
 
-    def finish(self):
+    def finish(self):  # collision_object stays "" as in the real env without contact: an all-empty text column
         return {"success": self.n > 20, "collision": self.fell, "n_npvs": self.n % 21,
-                "termination_reason": "success" if self.n > 20 else "collision"}
+                "termination_reason": "success" if self.n > 20 else "collision", "collision_object": ""}
 
 
 class Info(gym.Wrapper):

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
+from pandas.api.types import is_string_dtype
 
 from toolkit.errors import ToolkitError
 from toolkit.evaluation.curves import TRAINING_LOG_CSV, TRAINING_LOG_PARQUET
@@ -184,7 +185,11 @@ def _write_checked(table: pd.DataFrame, path: Path, metadata: dict[bytes, bytes]
     tmp = path.with_name(path.name + ".tmp")
     pq.write_table(arrow, tmp, compression=COMPRESSION)
     try:
-        pd.testing.assert_frame_equal(pd.read_parquet(tmp), table, check_exact=True)
+        back = pd.read_parquet(tmp)
+        # pandas reads text back as its string dtype where the CSV gave object (e.g. an all-empty text column):
+        # the same values; every other dtype must match exactly.
+        text = {c: object for c in table.columns if table[c].dtype == object and is_string_dtype(back[c].dtype)}
+        pd.testing.assert_frame_equal(back.astype(text), table, check_exact=True)
     except AssertionError as error:
         tmp.unlink()
         raise ToolkitError(f"{path} would not read back as the table it holds; nothing deleted: {error}") from None
