@@ -47,9 +47,16 @@ class HighwayLike:
 class ParkingLike(HighwayLike):
     columns = ("success", "collision", "n_npvs", "termination_reason", "collision_object")
 
-    def finish(self):  # collision_object stays "" as in the real env without contact: an all-empty text column
+    def __init__(self) -> None:
+        self.finished = 0
+
+    def finish(self):
+        # collision_object is "" without contact, as in the real env: the first chunk has no text at all (a float
+        # NaN column on its own), the later ones have some, so the merged column is text with gaps
+        self.finished += 1
         return {"success": self.n > 20, "collision": self.fell, "n_npvs": self.n % 21,
-                "termination_reason": "success" if self.n > 20 else "collision", "collision_object": ""}
+                "termination_reason": "success" if self.n > 20 else "collision",
+                "collision_object": "wall" if self.finished > CHUNK and self.fell else ""}
 
 
 class Info(gym.Wrapper):

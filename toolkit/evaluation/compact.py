@@ -27,11 +27,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
-from pandas.api.types import is_string_dtype
 
 from toolkit.errors import ToolkitError
 from toolkit.evaluation.curves import TRAINING_LOG_CSV, TRAINING_LOG_PARQUET
-from toolkit.evaluation.episode_log import read_episodes
+from toolkit.evaluation.episode_log import concat_episodes, read_episodes
 
 EPISODES_PARQUET = "episodes.parquet"
 CHUNK_PATTERNS = ("seed*/eval/chunk*", "seed*/eval/*/chunk*")  # highway; parking (one folder per layout)
@@ -137,7 +136,7 @@ def compact_run(run: str | os.PathLike[str]) -> Compaction:
     try:
         if chunks:
             frames = [read_episodes(c) for c in chunks]
-            table = pd.concat(frames, ignore_index=True)  # as collect_episodes reads the chunks
+            table = concat_episodes(frames)  # as collect_episodes reads the chunks
             provenance = [{"chunk": c.relative_to(run).as_posix(), "rows": len(f), "model_sha256": _stamp(c)}
                           for c, f in zip(chunks, frames, strict=True)]
             pending.append((_write_checked(table, episodes_file, {CHUNKS_METADATA: json.dumps(provenance).encode()}),
@@ -186,10 +185,7 @@ def _write_checked(table: pd.DataFrame, path: Path, metadata: dict[bytes, bytes]
     pq.write_table(arrow, tmp, compression=COMPRESSION)
     try:
         back = pd.read_parquet(tmp)
-        # pandas reads text back as its string dtype where the CSV gave object (e.g. an all-empty text column):
-        # the same values; every other dtype must match exactly.
-        text = {c: object for c in table.columns if table[c].dtype == object and is_string_dtype(back[c].dtype)}
-        pd.testing.assert_frame_equal(back.astype(text), table, check_exact=True)
+        pd.testing.assert_frame_equal(back, table, check_exact=True)
     except AssertionError as error:
         tmp.unlink()
         raise ToolkitError(f"{path} would not read back as the table it holds; nothing deleted: {error}") from None

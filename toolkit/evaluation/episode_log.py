@@ -134,6 +134,17 @@ def read_episodes(run_dir: str | os.PathLike[str]) -> pd.DataFrame:
     return normalize_dtypes(pd.read_csv(io.StringIO(text)))
 
 
+def concat_episodes(frames: Sequence[pd.DataFrame]) -> pd.DataFrame:
+    """Chunks' rows as one table, typed as one CSV of them would read: a text column empty in some chunks (float
+    NaN there) and text in others stays text (pandas' ``str``), as parquet reads it back, not ``object``."""
+    table = pd.concat(frames, ignore_index=True)
+    for column in table.columns:
+        values = table[column]
+        if values.dtype == object and len(values.dropna()) and all(isinstance(v, str) for v in values.dropna()):
+            table[column] = values.astype("str")
+    return table
+
+
 def normalize_dtypes(df: pd.DataFrame) -> pd.DataFrame:
     """Make CSV-read and parquet-read tables alike: True/False columns become nullable ``boolean``."""
     df = df.copy()

@@ -13,7 +13,7 @@ import pandas as pd
 
 from toolkit.errors import ToolkitError
 from toolkit.evaluation import EpisodeMetrics, read_episodes, record_episodes, sb3_policy
-from toolkit.evaluation.episode_log import EPISODES_FILE
+from toolkit.evaluation.episode_log import EPISODES_FILE, concat_episodes
 from toolkit.experiments.options import EVAL_BASE_SEED, EVAL_CHUNK
 from toolkit.runinfo import utc_now
 
@@ -77,7 +77,7 @@ def collect_evaluation(eval_dirs: Sequence[Path], eval_seed: int, n_episodes: in
     frames = [read_episodes(chunk_dir(d, start)) for d in eval_dirs for start in chunk_starts(n_episodes)]
     if not frames:
         raise ToolkitError(f"no evaluated episodes under {', '.join(map(str, eval_dirs))}")
-    rows = pd.concat(frames, ignore_index=True)
+    rows = concat_episodes(frames)
     return rows[(rows["seed"] >= eval_seed) & (rows["seed"] < eval_seed + n_episodes)].reset_index(drop=True)
 
 
@@ -234,4 +234,4 @@ def collect_episodes(out: Path, pattern: str = "seed*/eval/chunk*") -> pd.DataFr
         return read_compacted_episodes(out)
     if not chunks:
         raise ToolkitError(f"no evaluated episodes under {out}")
-    return pd.concat([read_episodes(c) for c in chunks], ignore_index=True)
+    return concat_episodes([read_episodes(c) for c in chunks])
