@@ -103,8 +103,9 @@ def render_report(episodes: pd.DataFrame) -> tuple[str, str]:
             blocks.append(render_comparison(table, thesis, row_column="row", level="episodes",
                                             episodes=(int(n.min()), int(rows["training_seed"].nunique()))))
             seeds.append(_per_seed(rows, thesis))
-    note = ("Pooled over training seeds: every cell's CI is over all its episodes (Wilson for rates). "
-            "Table 5.2's and 5.3's first row is V before any fine-tune, evaluated once.")
+    note = ("Pooled over training seeds: every cell's CI is over all its episodes (Wilson for rates); a caption's "
+            "seed count is the table's most, per_seed.md says which seeds each row holds. Table 5.2's and 5.3's "
+            "first row is V before any fine-tune, evaluated once.")
     return "\n\n".join([note, *blocks]) + "\n", "\n\n".join(seeds) + "\n"
 
 
@@ -127,8 +128,8 @@ def _metrics_of(thesis: ThesisTable, columns: Iterable[str]) -> list[str]:
 
 
 def build_raft_report(results: Path, out: Path, figures: bool = False) -> list[Path]:
-    """Tables 5.2–5.5 (``tables_5_2_to_5_5.md``), every seed's numbers (``per_seed.md``) and the pooled
-    aggregate (``aggregated.csv``) from the run folders under ``results``; with ``figures`` also Fig. 5.5
+    """Tables 5.2–5.5 (``tables_5_2_to_5_5.md``) and every seed's numbers (``per_seed.md``) from the run
+    folders under ``results``; with ``figures`` also Fig. 5.5
     (``raft_figures``)."""
     episodes = gather(raft_runs(results))
     tables, per_seed = render_report(episodes)
