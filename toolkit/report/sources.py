@@ -181,7 +181,8 @@ SECTIONS: tuple[Section, ...] = (
     ),
     Section(
         TABLE_5_2, "RAFT for parking, V without its brake assist",
-        (Ours("Unity Baseline Ch. 4.1", _raft_run("raft"), {"column": "Pre-trained", **_OFF}, "V before re-training"),
+        (Ours("Unity Baseline Ch. 4.1", _raft_run("raft"), {"column": "Pre-trained", **_OFF},
+              "V before re-training (one V0: the same episodes in every seed, so no spread)"),
          *(Ours(row, _raft_run(reward), {"column": "Re-trained", **_OFF})
            for reward, (_, row, _) in _RAFT_REWARDS.items() if row)),
         claims=("Re-training against the regularized adversary gives a better victim than against the baseline "
@@ -189,7 +190,8 @@ SECTIONS: tuple[Section, ...] = (
     ),
     Section(
         TABLE_5_3, "RAFT for parking, V without its brake assist",
-        (Ours("Base ODD", _raft_run("raft"), {"column": "Pre-trained", **_OFF}, "V alone"),
+        (Ours("Base ODD", _raft_run("raft"), {"column": "Pre-trained", **_OFF},
+              "V alone (one V0: the same episodes in every seed, so no spread)"),
          *(Ours(row, _raft_run(reward), {"column": "Pre-trained vs A", **_OFF})
            for reward, (_, _, row) in _RAFT_REWARDS.items() if row)),
         claims=("Both adversaries break V (96.98% to 9.21% and 31.43% success).",),
