@@ -143,7 +143,7 @@ def test_a_tiny_search_stores_its_study_and_resumes_it(tmp_path, capsys):
     assert "best: trial" in capsys.readouterr().out
 
 
-@pytest.mark.filterwarnings("ignore::UserWarning", "ignore::optuna.exceptions.ExperimentalWarning")
+@pytest.mark.filterwarnings("ignore::UserWarning")  # optuna's ExperimentalWarning is one
 def test_a_trial_left_running_by_a_dead_process_is_requeued_into_its_folder(tmp_path, monkeypatch):
     pytest.importorskip("optuna")
     from toolkit.sweep import search
