@@ -239,7 +239,7 @@ def _columns(models: dict[str, Any]) -> dict[str, tuple[str, str | None]]:
     if models["victim_final"] is not None:
         columns |= {"Re-trained": (models["victim_final"], None),
                     "Re-trained vs A": (models["victim_final"], models["adversary1"])}
-    if models.get("reattack"):
+    if models["reattack"]:
         columns[REATTACK_COLUMN] = (models["victim_final"], models["reattack"])
     return columns
 
@@ -247,13 +247,14 @@ def _columns(models: dict[str, Any]) -> dict[str, tuple[str, str | None]]:
 def _train_seed(run: AdversarialParkingRun, seed: int) -> dict[str, Any]:
     victim = seed_path(run.victim, seed)
     assert victim is not None
-    phases = run_cycles(run.cycle(), victim, run.out_dir / f"seed{seed}", seed=seed, resume=run.resume,
+    cycle = run.cycle()
+    phases = run_cycles(cycle, victim, run.out_dir / f"seed{seed}", seed=seed, resume=run.resume,
                         progress=run.progress, keep_checkpoints=run.keep_checkpoints)
     hardened = phases[-1].model if phases[-1].learner == VICTIM else None
     models = {"victim0": str(victim), "adversary1": phases[0].model, "victim_final": hardened, "reattack": None,
               "phases": [vars(p) for p in phases]}
     if run.reattack and hardened is not None:
-        again = reattack(run.cycle(), Path(hardened), run.out_dir / f"seed{seed}", seed=seed, resume=run.resume,
+        again = reattack(cycle, Path(hardened), run.out_dir / f"seed{seed}", seed=seed, resume=run.resume,
                          progress=run.progress, keep_checkpoints=run.keep_checkpoints)
         models["reattack"] = again.model
         models["phases"].append(vars(again))

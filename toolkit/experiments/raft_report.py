@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from parking.adversarial.metrics import AdversaryEpisodeMetrics
 from toolkit.errors import ToolkitError
 from toolkit.evaluation import aggregate, render_comparison
 from toolkit.evaluation.thesis import TABLE_5_2, TABLE_5_3, TABLE_5_4, TABLE_5_5, ThesisTable
@@ -61,17 +62,16 @@ def label_rows(episodes: pd.DataFrame) -> dict[str, pd.DataFrame]:
     if len(static_pre):  # one run's first seed: every run and seed evaluated the same V0 on the same lots
         static_pre = static_pre[(static_pre["run"] == static_pre["run"].iloc[0])
                                 & (static_pre["training_seed"] == static_pre["training_seed"].min())]
-    first = static_pre
     tables: dict[str, pd.DataFrame] = {}
     retrained = episodes[(episodes["column"] == "Re-trained") & variant]
     tables[TABLE_5_2.number] = pd.concat([
-        first.assign(row=PRE_TRAINED_ROW[TABLE_5_2.number]),
+        static_pre.assign(row=PRE_TRAINED_ROW[TABLE_5_2.number]),
         retrained.assign(row=retrained["reward"].map(RETRAINED_ROWS)),
     ])
     against = episodes[(episodes["column"] == "Pre-trained vs A") & variant]
     again = episodes[(episodes["column"] == "Re-trained vs A") & variant]
     tables[TABLE_5_3.number] = pd.concat([
-        first.assign(row=PRE_TRAINED_ROW[TABLE_5_3.number]),
+        static_pre.assign(row=PRE_TRAINED_ROW[TABLE_5_3.number]),
         against.assign(row=against["reward"].map(ADVERSARIAL_ROWS)),
         again.assign(row=again["reward"].map(lambda r: f"Re-trained vs its {ADVERSARY_ROWS[r]} A (ours only)")),
     ])
@@ -83,8 +83,6 @@ def label_rows(episodes: pd.DataFrame) -> dict[str, pd.DataFrame]:
 
 def render_report(episodes: pd.DataFrame) -> tuple[str, str]:
     """(the four tables per assist mode, every seed's numbers) as markdown."""
-    from toolkit.experiments.adversarial_parking import AdversaryEpisodeMetrics
-
     metrics = [m for m in (*VICTIM_METRICS, *AdversaryEpisodeMetrics().columns) if m in episodes.columns]
     tables = label_rows(episodes)
     blocks, seeds = [], []
