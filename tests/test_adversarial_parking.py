@@ -496,13 +496,17 @@ def test_the_forgetting_guard_rolls_a_degraded_victim_back_to_its_last_good_para
 
     model = load_model(COMMITTED_VICTIM)
     run = AdversarialParkingRun(victim=COMMITTED_VICTIM)
-    guard = ForgettingGuard(GuardSpec(STATIC_ID, run.static_kwargs("on"), episodes=4, every=1))
+    guard = ForgettingGuard(GuardSpec(STATIC_ID, run.static_kwargs("on"), episodes=4, every=1), COMMITTED_VICTIM)
     guard.init_callback(model)
     guard.on_training_start({}, {})
     assert guard.reference == 1.0  # the committed victim parks in these 4 held-out lots
     good = {k: v.clone() for k, v in model.policy.state_dict().items()}
     with torch.no_grad():  # "forgetting": the action head no longer knows how to park
         model.policy.action_net.weight.mul_(-1.0)
+    resumed = ForgettingGuard(guard.spec, COMMITTED_VICTIM)  # a --resume starts from a fine-tuned checkpoint:
+    resumed.init_callback(model)
+    resumed.on_training_start({}, {})
+    assert resumed.reference == 1.0  # its reference is still the pre-trained V's, not the checkpoint's
     assert not guard.check()
     assert all(torch.equal(v, good[k]) for k, v in model.policy.state_dict().items())  # rolled back
     assert guard.check()  # the restored V passes again and is kept

@@ -16,6 +16,7 @@ from __future__ import annotations
 import copy
 from collections.abc import Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from stable_baselines3.common.callbacks import BaseCallback
@@ -74,18 +75,22 @@ class ForgettingGuard(BaseCallback):
     """Rolls V back to its last good parameters when a check falls below the reference by more than the
     tolerance; training ends on the last good ones."""
 
-    def __init__(self, spec: GuardSpec) -> None:
+    def __init__(self, spec: GuardSpec, reference_model: Path) -> None:
         super().__init__()
         self.spec = spec
+        self.reference_model = reference_model  # the pre-trained V: the reference, also after a --resume
         self.reference: float | None = None
         self.checks: list[dict[str, Any]] = []
         self._good: dict[str, Any] | None = None
         self._rollouts = 0
 
     def _on_training_start(self) -> None:
-        if self.reference is None:  # a resumed phase keeps the reference of its first start
-            self.reference = success_rate(self.model, self.spec)
-            self.checks.append({"timesteps": int(self.num_timesteps), "success": self.reference, "kept": True})
+        """The reference from the pre-trained model's file (a resumed phase starts from a fine-tuned checkpoint,
+        which must not become its own reference); the parameters training starts from are the first good ones."""
+        from toolkit.training.trainer import load_model
+
+        self.reference = success_rate(load_model(self.reference_model), self.spec)
+        self.checks.append({"timesteps": int(self.num_timesteps), "success": self.reference, "kept": True})
         self._good = copy.deepcopy(self.model.policy.state_dict())
 
     def _on_step(self) -> bool:
