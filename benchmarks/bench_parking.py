@@ -4,7 +4,7 @@ Random actions (drawn up front, the same way for every env, so the policy costs 
 episode resets included in the timing. Prints a table and the ratio of each layout to highway-env.
 
     python benchmarks/bench_parking.py                 # ~5 s per parking layout, ~10 s for highway-env
-    python benchmarks/bench_parking.py --json results/parking/bench.json
+    python benchmarks/bench_parking.py --json results/benchmarks/parking.json
 """
 
 from __future__ import annotations

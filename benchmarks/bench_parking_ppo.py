@@ -134,7 +134,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--nets", nargs="+", default=["512,512", "64,64"])
     ap.add_argument("--net", default="512,512")
     ap.add_argument("--minutes", type=float, default=10.0)
-    ap.add_argument("--out", type=Path, default=Path("results/parking"))
+    ap.add_argument("--out", type=Path, default=Path("runs/bench"))
     args = ap.parse_args(argv)
     torch.set_num_threads(max(1, torch.get_num_threads()))
     args.out.mkdir(parents=True, exist_ok=True)

@@ -25,8 +25,7 @@ import numpy as np
 from parking.adversarial import VICTIM, VICTIM_RECIPE, AdversarialParkingEnv
 from parking.env import ParkingEnv
 
-COMMITTED_VICTIM = Path("results/parking/perpendicular-finetuned-egoframe-64x64-10kmh-terminal-lidar10-path-assist-"
-                        "steer-penalty-ent02-std1-6M-dense-anneal-seed2/seed2/model.zip")
+COMMITTED_VICTIM = Path("results/parking/table_4_13/headline-seed2/seed2/model.zip")
 LAYOUTS = ("perpendicular", "skewed", "parallel")
 # Random-action settings: the thesis defaults; the assist with its fallback, penalty and hold inputs; every
 # optional observation and reward term (phase 1: non-terminal collisions, so episodes run long).

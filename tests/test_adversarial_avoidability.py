@@ -28,7 +28,7 @@ from toolkit.highway.adversarial.figures import episode_figures, play_recorded, 
 A = "adversary_0"
 STRAIGHT_S = 100.0  # loop coordinate on the lower straight (tests/test_highway_env.py)
 VICTIM_MODEL = "results/highway/rightmost_assist/standard-maneuver/seed0/model.zip"  # a committed victim
-RIGHTMOST_ASSIST = {"ego": {"lane_change_assist": "rightmost"}}  # results/highway/rightmost_assist.json
+RIGHTMOST_ASSIST = {"ego": {"lane_change_assist": "rightmost"}}  # the rightmost-assist preset
 # Overtake under "cruise" control holds max speed whatever is ahead: V in the leftmost lane, with no lane to pass
 # on, rear-ends a slow leader. The NPVs' keep-right urge is off so that the slow leader stays in V's lane.
 CRUISING = {"end_on_overtake": False,

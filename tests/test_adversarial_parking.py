@@ -74,7 +74,7 @@ def play(scene, victim_action, adversary_action, decisions):
 
 def test_config_defaults_are_the_thesis_settings_and_bad_values_are_refused():
     cfg = AdversarialParkingConfig()
-    recipe = json.loads(Path("results/parking/low_speed_terminal_lidar10_path_assist_steer.json").read_text())
+    recipe = json.loads(Path("results/parking/table_4_13/headline-seed2-eval/run.json").read_text())["env_overrides"]
     assert {**recipe, "obs.mode": "ego_frame"} == VICTIM_RECIPE  # the committed victim's evaluation settings
     v = cfg.victim_config()
     assert v.phase == 3 and v.current_phase.collision_terminal  # any V collision ends the episode

@@ -22,7 +22,7 @@ REFERENCE = {
 CONFIGS = {
     "maneuver": {},
     "low-level": {"actions": "low-level"},
-    "rightmost_assist": {"ego": {"lane_change_assist": "rightmost"}},  # results/highway/rightmost_assist.json
+    "rightmost_assist": {"ego": {"lane_change_assist": "rightmost"}},  # the rightmost-assist preset
 }
 
 

@@ -15,11 +15,10 @@ import pytest
 from parking.env import ParkingEnv
 from toolkit.training.trainer import load_model
 
-# The committed perpendicular agent of Table 4.13 and its evaluation settings (results/parking/reproduce.sh)
-RESULTS = Path("results/parking")
-COMMITTED_VICTIM = RESULTS / ("perpendicular-finetuned-egoframe-64x64-10kmh-terminal-lidar10-path-assist-steer-penalty-"
-                              "ent02-std1-6M-dense-anneal-seed2/seed2/model.zip")
-VICTIM_SETTINGS = {**json.loads((RESULTS / "low_speed_terminal_lidar10_path_assist_steer.json").read_text()),
+# The committed perpendicular agent of Table 4.13 and its evaluation settings (its -eval run's recorded ones)
+RESULTS = Path("results/parking/table_4_13")
+COMMITTED_VICTIM = RESULTS / "headline-seed2/seed2/model.zip"
+VICTIM_SETTINGS = {**json.loads((RESULTS / "headline-seed2-eval/run.json").read_text())["env_overrides"],
                    "obs.mode": "ego_frame"}
 
 # (config, seed) -> sha256 of an episode of uniform random actions: observations (float32), rewards and reward

@@ -1,9 +1,11 @@
-"""Presets: each committed override file is a chain of them, and the CLI's layered --config/--ppo/--set resolve
-to the same run folder settings as the file (so a folder trained with one accepts the other)."""
+"""Presets: each committed run's recorded settings are a chain of them, and the CLI's layered --config/--ppo/--set
+resolve to the same run folder settings as a JSON file of those settings (so a folder trained with one accepts the
+other)."""
 
 from __future__ import annotations
 
 import json
+import shlex
 from pathlib import Path
 from typing import Any
 
@@ -14,51 +16,62 @@ from toolkit.cli import main
 from toolkit.experiments.rundir import claim, locked
 
 REPO = Path(__file__).resolve().parents[1]
-# The files the headline runs use (README's results, docs/findings.md): each must be a preset chain.
-HEADLINE_FILES = (
-    "results/parking/low_speed_terminal_lidar10_path_assist_steer.json",
-    "results/parking/low_speed_terminal_lidar10_path_dense_assist_penalty_steer.json",
-    "results/parking/low_speed_terminal_lidar10_path_assist_penalty_steer.json",
-    "results/parking/ppo_anneal_lr_ent02_std1.json",
-    "results/highway/rightmost_assist.json",
-    "results/highway/traffic_column.json",
-    "results/highway/traffic_column_rightmost_assist.json",
-    "results/highway/ppo_ent_coef_0.01.json",
+TABLE_4_13 = "results/parking/table_4_13"
+# Each committed run trained or evaluated with a recipe, and the chains (--config, --ppo) its recorded settings
+# must equal: the presets reproduce what the committed tables were measured with.
+RECIPE_RUNS = (
+    *((f"{TABLE_4_13}/route-seed{s}", ("perpendicular-route",), ()) for s in (1, 2, 3)),
+    *((f"{TABLE_4_13}/headline-seed{s}", ("perpendicular-headline",), ("perpendicular-headline",)) for s in (1, 2, 3)),
+    *((f"{TABLE_4_13}/headline-seed{s}-eval", ("headline-eval",), ()) for s in (1, 2, 3)),
+    *((f"{TABLE_4_13}/{layout}-seed2", ("odd-finetune",), ("odd-finetune",)) for layout in ("skewed", "parallel")),
+    ("results/highway/rightmost_assist/standard-maneuver", ("rightmost-assist",), ()),
 )
+# results/highway/traffic_column_rightmost_assist.json as it was committed (the findings' column-traffic runs).
+RETIRED_COLUMN_RIGHTMOST = {"traffic": {"placement": "column", "lane_speeds": [22.5, 22.5, 22.5],
+                                        "speed_factor_std": 0.04, "npv_keep_right": 0},
+                            "ego": {"initial_speed": 25.0, "lane_change_assist": "rightmost"}}
 VICTIM = "results/highway/rightmost_assist/standard-maneuver/seed0/model.zip"  # a committed highway model
+PARKING_VICTIM = f"{TABLE_4_13}/headline-seed2/seed2/model.zip"  # the committed RAFT victim
 
 
-def _kind(path: str) -> str:
-    return presets.PPO if Path(path).name.startswith("ppo_") else path.split("/")[1]
+def _recorded(folder: str) -> dict[str, Any]:
+    return json.loads((REPO / folder / "run.json").read_text())
 
 
-@pytest.mark.parametrize("path", sorted(presets.COMMITTED_FILES))
-def test_committed_file_is_its_preset_chain(path: str) -> None:
-    assert presets.resolve(_kind(path), presets.COMMITTED_FILES[path]) == json.loads((REPO / path).read_text())
+@pytest.mark.parametrize(("folder", "config", "ppo"), RECIPE_RUNS, ids=lambda v: v if isinstance(v, str) else "")
+def test_recipes_resolve_to_the_committed_runs_settings(folder: str, config: tuple[str, ...],
+                                                        ppo: tuple[str, ...]) -> None:
+    recorded = _recorded(folder)
+    kind = recorded["experiment"]
+    assert presets.resolve(kind, config) == recorded["env_overrides"]
+    assert presets.resolve(presets.PPO, ppo).items() <= recorded["ppo"].items()  # the rest: the command's defaults
 
 
-def test_headline_files_have_chains() -> None:
-    assert set(HEADLINE_FILES) <= set(presets.COMMITTED_FILES)
+@pytest.mark.parametrize("folder", [f for f, _, _ in RECIPE_RUNS])
+def test_the_retired_file_a_committed_run_names_is_its_recipe(folder: str) -> None:
+    """The recorded command's --config/--ppo file, retired, is the chain the run's settings resolve from."""
+    argv = shlex.split(_recorded(folder)["command"])
+    kind = _recorded(folder)["experiment"]
+    for flag, table in (("--config", kind), ("--ppo", presets.PPO)):
+        if flag in argv:
+            chain = presets.RETIRED_FILES[argv[argv.index(flag) + 1]]
+            expected = _recorded(folder)["env_overrides" if flag == "--config" else "ppo"]
+            assert presets.resolve(table, chain).items() <= expected.items()
 
 
-def test_recipes_match_their_files_and_the_raft_victim() -> None:
+def test_a_retired_file_is_refused_naming_its_chain(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    file = "results/parking/low_speed_terminal_lidar10_path.json"
+    assert main(["parking", "--config", file, "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert f"config file {file} was retired; it was the presets low-speed terminal-contacts lidar10 route" in err
+
+
+def test_the_raft_victim_recipe_is_the_headline_evaluation_in_the_ego_frame() -> None:
     from parking.adversarial import VICTIM_RECIPE
 
-    files = {name: json.loads((REPO / "results/parking" / name).read_text()) for name in (
-        "low_speed_terminal_lidar10_path.json", "low_speed_terminal_lidar10_path_dense_assist_penalty_steer.json",
-        "low_speed_terminal_lidar10_path_assist_steer.json",
-        "low_speed_terminal_lidar10_path_assist_penalty_steer.json",
-        "ppo_anneal_lr_ent02_std1.json")}
-    parking = presets.PARKING
-    assert presets.source_values(parking, "perpendicular-route") == files["low_speed_terminal_lidar10_path.json"]
-    assert presets.source_values(parking, "perpendicular-headline") == files[
-        "low_speed_terminal_lidar10_path_dense_assist_penalty_steer.json"]
-    assert presets.source_values(parking, "headline-eval") == files["low_speed_terminal_lidar10_path_assist_steer.json"]
-    assert presets.source_values(parking, "odd-finetune") == files[
-        "low_speed_terminal_lidar10_path_assist_penalty_steer.json"]
-    for recipe in ("perpendicular-headline", "odd-finetune"):
-        assert presets.source_values(presets.PPO, recipe) == files["ppo_anneal_lr_ent02_std1.json"]
-    assert presets.source_values(parking, "raft-victim") == VICTIM_RECIPE
+    assert presets.source_values(presets.PARKING, "raft-victim") == VICTIM_RECIPE
+    recorded = _recorded(f"{TABLE_4_13}/headline-seed2-eval")["env_overrides"]
+    assert {**recorded, "obs.mode": "ego_frame"} == VICTIM_RECIPE
 
 
 def test_every_preset_says_why_and_names_known_layers() -> None:
@@ -122,8 +135,11 @@ def captured(monkeypatch: pytest.MonkeyPatch) -> _Captured:
 
 def test_parking_file_and_preset_chain_are_one_run_folder(captured: _Captured, tmp_path: Path) -> None:
     common = ("parking", "--observation", "ego_frame", "--net", "64,64", "--out", str(tmp_path))
-    by_file = captured.run(*common, "--config", "results/parking/low_speed_terminal_lidar10_path_dense_assist_"
-                           "penalty_steer.json", "--ppo", "results/parking/ppo_anneal_lr_ent02_std1.json")
+    recorded = _recorded(f"{TABLE_4_13}/headline-seed1")
+    env, ppo = tmp_path / "env.json", tmp_path / "ppo.json"
+    env.write_text(json.dumps(recorded["env_overrides"]))
+    ppo.write_text(json.dumps({k: recorded["ppo"][k] for k in ("ent_coef", "learning_rate_end", "log_std_max")}))
+    by_file = captured.run(*common, "--config", str(env), "--ppo", str(ppo))
     by_chain = captured.run(*common, "--config", "low-speed", "terminal-contacts", "lidar10", "route", "dense",
                             "steer-assist", "brake-penalty", "--ppo", "anneal-lr", "ent02", "std1")
     by_recipe = captured.run(*common, "--config", "perpendicular-headline", "--ppo", "perpendicular-headline")
@@ -136,8 +152,10 @@ def test_parking_file_and_preset_chain_are_one_run_folder(captured: _Captured, t
 
 def test_highway_file_and_preset_chain_are_one_run_folder(captured: _Captured, tmp_path: Path) -> None:
     common = ("highway", "--style", "comfort", "--out", str(tmp_path))
-    by_file = captured.run(*common, "--config", "results/highway/traffic_column_rightmost_assist.json", "--ppo",
-                           "results/highway/ppo_ent_coef_0.01.json")
+    env, ppo = tmp_path / "env.json", tmp_path / "ppo.json"
+    env.write_text(json.dumps(RETIRED_COLUMN_RIGHTMOST))
+    ppo.write_text('{"ent_coef": 0.01}')
+    by_file = captured.run(*common, "--config", str(env), "--ppo", str(ppo))
     by_chain = captured.run(*common, "--config", "traffic-column", "rightmost-assist", "--ppo", "ent01")
     by_set = captured.run(*common, "--config", "traffic-column", "--set", "ego.lane_change_assist=rightmost",
                           "--set", "ppo.ent_coef=0.01")
@@ -148,8 +166,10 @@ def test_highway_file_and_preset_chain_are_one_run_folder(captured: _Captured, t
 def test_single_sources_unchanged(captured: _Captured, tmp_path: Path) -> None:
     run = captured.run("parking", "--config", '{"lidar.n_rays": 36}', "--out", str(tmp_path))
     assert run.env_overrides == {"lidar.n_rays": 36}
-    run = captured.run("highway", "--config", "results/highway/traffic_column.json", "--out", str(tmp_path / "h"))
-    assert run.env_overrides == json.loads((REPO / "results/highway/traffic_column.json").read_text())
+    file = tmp_path / "column.json"
+    file.write_text('{"traffic": {"placement": "column"}}')
+    run = captured.run("highway", "--config", str(file), "--out", str(tmp_path / "h"))
+    assert run.env_overrides == {"traffic": {"placement": "column"}}
     assert captured.run("highway", "--out", str(tmp_path / "d")).env_overrides == {}
 
 
@@ -159,8 +179,7 @@ def test_adversarial_commands_take_presets_and_sets(captured: _Captured, tmp_pat
     hw = captured.run("adversarial", "highway", "--victim", VICTIM, "--config", "rightmost-assist",
                       "--set", "ppo.ent_coef=0.01", "--out", str(tmp_path / "h"))
     assert hw.victim_config == {"ego": {"lane_change_assist": "rightmost"}} and hw.ppo.ent_coef == 0.01
-    victim = "results/parking/perpendicular-finetuned-egoframe-64x64-10kmh-terminal-lidar10-path-assist-steer-" \
-             "penalty-ent02-std1-6M-dense-anneal-seed2/seed2/model.zip"
+    victim = PARKING_VICTIM
     default = captured.run("adversarial", "parking", "--victim", victim, "--out", str(tmp_path / "p"))
     preset = captured.run("adversarial", "parking", "--victim", victim, "--config", "raft-victim",
                           "--out", str(tmp_path / "p"))

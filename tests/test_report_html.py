@@ -63,7 +63,7 @@ def chromium() -> str:
 @pytest.fixture(scope="module")
 def built(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
     """The report of the committed results, written into a temporary folder (the committed one untouched)."""
-    md, page = build_report(RESULTS, tmp_path_factory.mktemp("report"))
+    md, page, _ = build_report(RESULTS, tmp_path_factory.mktemp("report"))
     return md, page
 
 
@@ -131,8 +131,13 @@ def test_a_missing_source_shows_not_reproduced_yet(tmp_path: Path):
     section = Section(TABLE_3_4, "a test setting",
                       (Ours("Comfort", "highway/comfort", {"style": "comfort"}),
                        Ours("Aggressive", "highway/not-committed", {"style": "aggressive"})))
-    md_path, _ = build_report(results, sections=(section, *SECTIONS))
+    md_path, _, index_path = build_report(results, sections=(section, *SECTIONS))
     md = md_path.read_text(encoding="utf-8")
+    index = index_path.read_text(encoding="utf-8")  # each row of ours traced to its run folder, command, commit
+    assert "| 3.4 | a test setting | Comfort | [highway/comfort](highway/comfort) | — | " \
+           "`toolkit highway --style comfort` | abc |" in index
+    assert "| 3.4 | a test setting | Aggressive | [highway/not-committed](highway/not-committed) | — | " \
+           "`not committed` | — |" in index
     rows = {(r[0], r[2]): r for r in _data_rows(md, "### a test setting")}
     assert rows["Comfort", "Collision rate [%]"][3:7] == ["0.5", "0.2", "[0.1, 0.4]", "5 seeds (t)"]
     assert rows["Comfort", "Avg. speed [m/s]"][4:7] == ["23.9", "[23.9, 24.0]", "1000 episodes (t)"]  # 1 seed
@@ -149,11 +154,12 @@ def test_a_missing_source_shows_not_reproduced_yet(tmp_path: Path):
     assert ours and set(ours) == {NOT_REPRODUCED}
 
 
-def test_toolkit_report_without_an_experiment_writes_both_files(tmp_path: Path, capsys: pytest.CaptureFixture[str]):
+def test_toolkit_report_without_an_experiment_writes_the_report_and_index(tmp_path: Path,
+                                                                         capsys: pytest.CaptureFixture[str]):
     from toolkit.cli import main
 
     (tmp_path / "results").mkdir()
     assert main(["report", "--results", str(tmp_path / "results"), "--out", str(tmp_path / "out")]) == 0
-    assert capsys.readouterr().out.split() == [str(tmp_path / "out" / "REPORT.md"),
-                                               str(tmp_path / "out" / "report.html")]
+    assert capsys.readouterr().out.split() == [str(tmp_path / "out" / name)
+                                               for name in ("REPORT.md", "report.html", "INDEX.md")]
     assert NOT_REPRODUCED in (tmp_path / "out" / "report.html").read_text(encoding="utf-8")

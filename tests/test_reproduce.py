@@ -100,3 +100,12 @@ def test_pointed_at_results_the_commands_are_the_committed_runs(name: str, monke
 
 def test_a_command_runs_in_a_spawned_process_with_the_clis_exit_code() -> None:
     assert reproduce._run_in_new_process(["highway", "--config", "no-such-preset"]) == 2
+
+
+def test_every_row_the_report_cites_is_rerun_by_a_reproduce_experiment() -> None:
+    from toolkit.report.index import reproduce_names
+    from toolkit.report.sources import SECTIONS
+
+    names = reproduce_names()
+    cited = {ours.run for section in SECTIONS for ours in section.ours}
+    assert cited and sorted(cited - set(names)) == []

@@ -12,7 +12,7 @@ from typing import Any
 import pandas as pd
 import pytest
 
-from toolkit import cli
+from toolkit import cli, presets
 from toolkit.errors import ToolkitError
 from toolkit.experiments import adversarial_highway, adversarial_parking, highway, parking
 from toolkit.experiments.options import EVAL_BASE_SEED, AgentOptions, RunOptions
@@ -30,15 +30,26 @@ FOLDERS = (
     "results/highway/stochastic/standard-maneuver",  # --model --stochastic
     "results/highway/rightmost_assist/standard-maneuver",  # --config
     "results/highway/standard-low-level",  # --actions low-level
-    "results/parking/perpendicular-thesisobs-64x64",  # from scratch, --eval-layouts all
-    # the RAFT victim's fine-tune: --config, --ppo, --from-model, --seed 2, --resume
-    "results/parking/perpendicular-finetuned-egoframe-64x64-10kmh-terminal-lidar10-path-assist-steer-penalty-ent02-"
-    "std1-6M-dense-anneal-seed2",
-    "results/parking/perpendicular-finetuned-egoframe-64x64-10kmh-terminal-lidar10-path-assist-penalty-ent02-std1-6M-"
-    "dense-anneal-seed2-stochastic-validation-eval",  # --model --stochastic --eval-seed 2000000
+    "results/parking/table_4_13/route-seed1",  # from scratch, --config, --seed 1
+    "results/parking/table_4_13/headline-seed2",  # the RAFT victim's fine-tune: --config, --ppo, --from-model, --resume
     "results/adversarial/table_5_1",  # --config --reattack, two seeds
     "results/adversarial/table_5_1_default_executor",
 )
+
+
+# The committed parking runs' folders before they were renamed (their recorded commands name the old paths).
+RENAMED = {"results/parking/perpendicular-egoframe-64x64-10kmh-terminal-lidar10-path-seed2-6M":
+           "results/parking/table_4_13/route-seed2"}
+
+
+def replayable(argv: list[str]) -> list[str]:
+    """A recorded command as it runs today: retired override files as their preset chains, renamed folders."""
+    out: list[str] = []
+    for arg in argv:
+        out.extend(presets.RETIRED_FILES.get(arg, (arg,)))
+        for old, new in RENAMED.items():
+            out[-1] = out[-1].replace(old, new)
+    return out
 
 
 def cli_run(argv: list[str], monkeypatch: pytest.MonkeyPatch) -> Any:
@@ -56,7 +67,7 @@ def cli_run(argv: list[str], monkeypatch: pytest.MonkeyPatch) -> Any:
 def test_committed_run_folders_are_claimed_by_their_recorded_command(folder, monkeypatch, tmp_path):
     monkeypatch.chdir(REPO)  # the commands name the committed configs and models repository-relative
     recorded = json.loads((REPO / folder / "run.json").read_text())
-    argv = shlex.split(recorded["command"])[1:]  # after `toolkit` (or the path of toolkit/cli.py)
+    argv = replayable(shlex.split(recorded["command"])[1:])  # after `toolkit` (or the path of toolkit/cli.py)
     run = cli_run(argv, monkeypatch)
     assert isinstance(run, RunOptions)
     settings = run.settings()

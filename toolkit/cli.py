@@ -191,8 +191,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ap.add_argument("--victim", type=Path, required=True, metavar="PATH",
                     help="the victim's trained model ('{seed}' in PATH: one victim per --seed), e.g. the committed "
-                    "results/parking/perpendicular-finetuned-egoframe-64x64-10kmh-terminal-lidar10-path-assist-steer-"
-                    "penalty-ent02-std1-6M-dense-anneal-seed2/seed2/model.zip")
+                    "results/parking/table_4_13/headline-seed2/seed2/model.zip")
     ap.add_argument("--config", nargs="+", metavar="SOURCE", help="the victim's env overrides (dotted keys, as "
                     "for `toolkit parking`, with \"obs.mode\"): presets (raft-victim), JSON files or inline, later "
                     "wins; default: the committed victim's settings (--set applies on top of either)")
@@ -256,7 +255,8 @@ def build_parser() -> argparse.ArgumentParser:
                     "parking run folders under --results); none: REPORT.md and report.html of every thesis "
                     "table from the committed files under --results (default results)")
     rp.add_argument("--results", type=Path, metavar="DIR",
-                    help="folder holding the run folders (default results/<experiment>, or results)")
+                    help="folder holding the run folders (default results/<experiment>, results/parking/table_4_13, "
+                    "results/adversarial/table_5_1 or results/adversarial/raft; or results)")
     rp.add_argument("--out", type=Path, metavar="DIR",
                     help="where to write (default <results>/report, or <results> without an experiment)")
     rp.add_argument("--figures", action="store_true", help="raft: also Fig. 5.5, the trajectories and a GIF of "
@@ -372,7 +372,8 @@ def _dispatch(args: argparse.Namespace) -> int:
         build = {"highway": build_highway_report, "parking": build_parking_report,
                  "adversarial": build_adversarial_report, "raft": build_raft_report}[args.experiment]
         default = {"adversarial": Path("results") / "adversarial" / "table_5_1",
-                   "raft": Path("results") / "adversarial" / "raft"}
+                   "raft": Path("results") / "adversarial" / "raft",
+                   "parking": Path("results") / "parking" / "table_4_13"}
         results = args.results or default.get(args.experiment, Path("results") / args.experiment)
         if args.figures:
             if args.experiment != "raft":

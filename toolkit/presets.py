@@ -1,11 +1,12 @@
 """Named, layered override sets for ``--config`` and ``--ppo``, instead of a copied JSON file per combination.
 
-The committed override files (``results/highway/*.json``, ``results/parking/*.json``) each copied the previous
-one's keys and added one; a preset is that one addition, named, with why it exists and the thesis section it
-comes from ("" where it is this toolkit's design choice, not the thesis's). ``--config A B C`` layers sources in
-order, later wins; each source is a preset name, a recipe name, a JSON file or inline JSON. ``COMMITTED_FILES``
-says which chain of presets each committed file is (``tests/test_presets.py`` proves it), so a run folder
-trained with the file accepts the chain and the other way round: both resolve to the same dict.
+The override files the committed runs were trained with (``results/highway/*.json``, ``results/parking/*.json``,
+since deleted) each copied the previous one's keys and added one; a preset is that one addition, named, with why
+it exists and the thesis section it comes from ("" where it is this toolkit's design choice, not the thesis's).
+``--config A B C`` layers sources in order, later wins; each source is a preset name, a recipe name, a JSON file
+or inline JSON. ``RETIRED_FILES`` says which chain of presets each of those files was, so a committed run's
+recorded command can be rerun with the chain (``tests/test_presets.py`` checks the chains against the settings the
+committed runs recorded), and naming a retired file says which chain replaces it.
 
 Formats: parking env overrides are dotted ``ParkingEnvConfig`` keys (``"lidar.range_m"``), highway's nested
 ``HighwayConfig`` objects (``{"ego": {"initial_speed": 25.0}}``). A source in the other form is converted (a
@@ -54,7 +55,7 @@ class Recipe:
     section: str = ""
 
 
-# 10 km/h in m/s (10 / 3.6, rounded as the committed results/parking/low_speed.json has it).
+# 10 km/h in m/s (10 / 3.6, rounded as the committed runs recorded it).
 TEN_KMH_MPS = 2.78
 
 _PARKING_PRESETS = (
@@ -108,7 +109,7 @@ _HIGHWAY_PRESETS = (
            "highway-env's traffic (a column ahead of the ego), the thesis's simulator before SUMO", "3.2"),
 )
 
-# ln 0.5, rounded to 6 decimals as the committed results/parking/ppo_anneal_lr_ent02_std05.json has it.
+# ln 0.5, rounded to 6 decimals as the committed runs recorded it.
 LN_HALF = -0.693147
 
 _PPO_PRESETS = (
@@ -152,8 +153,8 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
            "Tables 3.4/3.5 in highway-env's traffic with entropy bonus 0.01", ("ent01",), "3.2"),
 )}
 
-# Each committed override file as the preset chain it equals (tests/test_presets.py checks every one).
-COMMITTED_FILES: dict[str, tuple[str, ...]] = {
+# Each retired override file (named by committed runs' recorded commands) as the preset chain it was.
+RETIRED_FILES: dict[str, tuple[str, ...]] = {
     "results/highway/rightmost_assist.json": ("rightmost-assist",),
     "results/highway/traffic_column.json": ("traffic-column",),
     "results/highway/traffic_column_rightmost_assist.json": ("traffic-column", "rightmost-assist"),
@@ -188,7 +189,7 @@ for _suffix, _extra in {
     "_path_dense_assist_penalty_steer": ("route", "dense", "steer-assist", "brake-penalty"),
     "_path_narrow": ("route", "narrow-route"), "_path_narrow_dense": ("route", "dense", "narrow-route"),
 }.items():
-    COMMITTED_FILES[f"results/parking/low_speed_terminal_lidar10{_suffix}.json"] = (*_LIDAR10, *_extra)
+    RETIRED_FILES[f"results/parking/low_speed_terminal_lidar10{_suffix}.json"] = (*_LIDAR10, *_extra)
 
 
 def preset_values(kind: str, name: str) -> dict[str, Any]:
@@ -246,6 +247,8 @@ def read_json(source: str | Path) -> dict[str, Any]:
     if not inline:
         path = Path(text)
         if not path.is_file():
+            if (chain := RETIRED_FILES.get(path.as_posix())) is not None:
+                raise ToolkitError(f"config file {path} was retired; it was the presets {' '.join(chain)}")
             raise ToolkitError(f"config file not found: {path}")
         text = path.read_text()
     try:

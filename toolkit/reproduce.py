@@ -1,7 +1,7 @@
 """``toolkit reproduce NAME``: each thesis table the README cites as one declarative experiment.
 
-An experiment is a list of runs (command, presets, seeds, steps, evaluation, output folder), replacing the long
-``results/*/reproduce.sh`` scripts for those tables (the scripts stay: they record every exploratory run too).
+An experiment is a list of runs (command, presets, seeds, steps, evaluation, output folder): the recipe of each
+committed table in one place (every committed run's own command is in its ``run.json``).
 ``--dry-run`` prints the exact ``toolkit ...`` commands; without it each runs, in order, through the CLI's own
 parser and dispatch in a spawned process of its own (libsumo holds one simulation per process, as for
 ``toolkit sweep``). Output folders mirror ``results/``'s names under ``--out`` (default ``runs/reproduce``), so
@@ -24,13 +24,13 @@ from toolkit.errors import ToolkitError
 ROOT = Path("runs") / "reproduce"
 ROOT_TOKEN, SEED_TOKEN = "{root}", "{seed}"  # in a run's paths: the --out root; the seed of a per-seed run
 
-HIGHWAY_SEEDS = (0, 1, 2, 3, 4)  # §3.2's tables as committed: 5 training seeds (results/highway/reproduce.sh)
+HIGHWAY_SEEDS = (0, 1, 2, 3, 4)  # §3.2's tables as committed: 5 training seeds (results/highway/*-maneuver/run.json)
 STYLES = ("comfort", "standard", "aggressive")  # Table 3.3
 PARKING_SEEDS = (1, 2, 3)  # Table 4.13's headline agents (toolkit.report.sources.PARKING_SEEDS)
 ODD_SEED = 2  # the headline agent the committed skewed and parallel fine-tunes start from (sources._FINETUNED)
 PARKING_BUDGET = 10_000_000  # the issue's 10M-step budget per parking agent
 ROUTE_STEPS = 6_000_000  # the route stage; the headline fine-tune takes the rest of the budget
-ODD_STEPS = 1_000_000  # skewed/parallel fine-tunes (results/parking/reproduce.sh)
+ODD_STEPS = 1_000_000  # skewed/parallel fine-tunes (results/parking/table_4_13/skewed-seed2/run.json)
 PARKING_OPTIONS = {"observation": "ego_frame", "net": "64,64"}  # every committed recipe's
 VICTIM_SEEDS_5_1 = (0, 1)  # Table 5.1's 2 training seeds (results/adversarial/table_5_1/run.json)
 # RAFT, docs/findings.md "RAFT for parking, Pre-registration": 200k steps per phase, one cycle, 1,000 episodes per
@@ -43,8 +43,7 @@ RAFT_LONG_STEPS = 1_000_000  # the pre-registered variant: 5x the budget, -R_V a
 RAFT_RETRAINED = ("baseline", "raft")  # the rewards whose re-trained V Table 5.2 reads (sources._RAFT_REWARDS)
 # The pre-registered V0, toolkit.experiments.adversarial_parking.COMMITTED_VICTIM (not imported: that module
 # loads the trainer, and `toolkit reproduce --list` should not wait for it; tests/test_reproduce.py checks both agree).
-COMMITTED_VICTIM = Path("results/parking/perpendicular-finetuned-egoframe-64x64-10kmh-terminal-lidar10-path-assist-"
-                        "steer-penalty-ent02-std1-6M-dense-anneal-seed2/seed2/model.zip")
+COMMITTED_VICTIM = Path("results/parking/table_4_13/headline-seed2/seed2/model.zip")
 
 
 @dataclass(frozen=True)
@@ -146,11 +145,10 @@ def _curriculum(folder: str = "") -> tuple[Run, ...]:
 
 
 # The committed folder names (toolkit/report/sources.py reads them), so the report finds a reproduction's runs.
-_ROUTE = f"{ROOT_TOKEN}/parking/perpendicular-egoframe-64x64-10kmh-terminal-lidar10-path-seed{SEED_TOKEN}-6M"
-_HEADLINE = (f"{ROOT_TOKEN}/parking/perpendicular-finetuned-egoframe-64x64-10kmh-terminal-lidar10-path-assist-steer-"
-             f"penalty-ent02-std1-6M-dense-anneal-seed{SEED_TOKEN}")
-_ODD = (f"{ROOT_TOKEN}/parking/<layout>-finetuned-egoframe-64x64-10kmh-terminal-lidar10-path-assist-steer-std1-6M-"
-        f"dense-anneal-seed{SEED_TOKEN}")
+_TABLE_4_13 = f"{ROOT_TOKEN}/parking/table_4_13"
+_ROUTE = f"{_TABLE_4_13}/route-seed{SEED_TOKEN}"
+_HEADLINE = f"{_TABLE_4_13}/headline-seed{SEED_TOKEN}"
+_ODD = f"{_TABLE_4_13}/<layout>-seed{SEED_TOKEN}"
 _HEADLINE_MODEL = f"{_HEADLINE}/seed{SEED_TOKEN}/model.zip"
 
 

@@ -22,10 +22,10 @@ REWARD_VARIANTS: dict[str, tuple[bool, bool]] = {
     "collision": (True, False),  # ablation (Table 5.4): -R_V + R_r
 }
 
-# The committed perpendicular victim's env settings (Table 4.13's recipe; its evaluation config
-# results/parking/low_speed_terminal_lidar10_path_assist_steer.json with the ego-frame observation, see
-# results/parking/reproduce.sh): 10 km/h, terminal contacts from phase 2, 10 m lidar, the free-space route,
-# the steering brake assist. The thesis's victim has no assist; evaluations report both.
+# The committed perpendicular victim's env settings (Table 4.13's recipe: the headline-eval preset, as its
+# evaluation results/parking/table_4_13/headline-seed2-eval recorded it, with the ego-frame observation): 10 km/h,
+# terminal contacts from phase 2, 10 m lidar, the free-space route, the steering brake assist. The thesis's
+# victim has no assist; evaluations report both.
 VICTIM_RECIPE: dict[str, Any] = {
     "obs.mode": "ego_frame",
     "vehicle.max_speed_mps": 2.78,
@@ -49,7 +49,7 @@ class LeaveSlotConfig:
     """
 
     # Design choice: pull-out starts uniformly within the first 5 s, a third of the committed victim's mean
-    # 15.4 s episode (results/parking/perpendicular-finetuned-...-seed2/aggregated.csv), so A leaves while V
+    # 15.4 s episode (results/parking/table_4_13/headline-seed2/aggregated.csv), so A leaves while V
     # is still approaching or manoeuvring.
     delay_s: tuple[float, float] = (0.0, 5.0)
     # Design choice: 5 km/h, walking pace, half the 10 km/h cap of V's recipe (VICTIM_RECIPE): "fixed low speed".

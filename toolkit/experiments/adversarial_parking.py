@@ -62,14 +62,13 @@ VIEW_ID = parking.ADVERSARIAL_ENV_ID
 STATIC_ID = parking.ENV_IDS["perpendicular"]
 # The committed perpendicular victim (Table 4.13's agent: seed 2 of the steering-assist recipe, whose skewed and
 # parallel fine-tunes are the table's fine-tuned column); its env settings are VICTIM_RECIPE.
-COMMITTED_VICTIM = Path("results/parking/perpendicular-finetuned-egoframe-64x64-10kmh-terminal-lidar10-path-assist-"
-                        "steer-penalty-ent02-std1-6M-dense-anneal-seed2/seed2/model.zip")
+COMMITTED_VICTIM = Path("results/parking/table_4_13/headline-seed2/seed2/model.zip")
 ADVERSARY_TIMESTEPS = 2_000_000  # phase 1 (the thesis gives no budget): twice the 1M of §4.3's layout fine-tunes
 VICTIM_TIMESTEPS = 2_000_000  # phase 2's most, if V does not reach its rule earlier
 VICTIM_STOP = StopRule("is_success", 0.70, window=200)  # §5.2.1: "at least a 70% success rate"
 # §5.2.1: "we employ PPO"; the parking settings (toolkit parking) with the victims' 64x64 MLP.
 ADVERSARY_PPO = replace(THESIS_PPO, net_arch=(64, 64))
-# V's fine-tune: its recipe's entropy bonus and σ cap (results/parking/ppo_anneal_lr_ent02_std1.json) at a constant
+# V's fine-tune: its recipe's entropy bonus and σ cap (the odd-finetune recipe's PPO presets) at a constant
 # rate, since the stop rule, not the budget, ends the phase.
 VICTIM_PPO = replace(ADVERSARY_PPO, ent_coef=0.02, log_std_max=0.0)
 STATIC_EPISODES = 10_000  # Table 5.2: "assesses the achieved performance over 10K simulation episodes"

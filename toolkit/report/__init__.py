@@ -1,6 +1,7 @@
-"""One reproduction report of every thesis table: ``results/REPORT.md`` and the static ``results/report.html``.
+"""One reproduction report of every thesis table: ``results/REPORT.md``, the static ``results/report.html``, and
+``results/INDEX.md`` tracing each of its rows to a run folder, command and commit.
 
-``toolkit report`` (no experiment) builds both from the committed files that :mod:`toolkit.report.sources`
+``toolkit report`` (no experiment) builds them from the committed files that :mod:`toolkit.report.sources`
 names, so that moving a run folder means editing that list only.
 """
 
@@ -10,12 +11,13 @@ from pathlib import Path
 
 from toolkit.errors import ToolkitError
 from toolkit.report.collect import NOT_REPRODUCED, SectionResult, collect
+from toolkit.report.index import INDEX_MD, render_index
 from toolkit.report.render import render_html, render_markdown
 from toolkit.report.sources import REPORT_HTML, REPORT_MD, SECTIONS, Section
 
 
 def build_report(results: Path, out: Path | None = None, sections: tuple[Section, ...] = SECTIONS) -> list[Path]:
-    """Write ``REPORT.md`` and ``report.html`` into ``out`` (default: ``results``); returns the two paths."""
+    """Write ``REPORT.md``, ``report.html`` and ``INDEX.md`` into ``out`` (default: ``results``); returns the paths."""
     if not results.is_dir():
         raise ToolkitError(f"no results folder {results}")
     out = results if out is None else out
@@ -24,7 +26,9 @@ def build_report(results: Path, out: Path | None = None, sections: tuple[Section
     md, page = out / REPORT_MD, out / REPORT_HTML
     md.write_text(render_markdown(collected, results, md), encoding="utf-8")
     page.write_text(render_html(collected, results, page), encoding="utf-8")
-    return [md, page]
+    index = out / INDEX_MD
+    index.write_text(render_index(collected), encoding="utf-8")
+    return [md, page, index]
 
 
 __all__ = ["NOT_REPRODUCED", "SECTIONS", "Section", "SectionResult", "build_report", "collect"]

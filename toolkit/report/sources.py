@@ -85,10 +85,9 @@ def _styles(folder: str, suffix: str = "-maneuver") -> tuple[Ours, ...]:
 
 # Table 4.13's agents: the steering-assist recipe on training seeds 1-3 (docs/findings.md, "The recipe behind the
 # headline numbers"); seed 2's skewed and parallel fine-tunes fill the fine-tuned column.
-_PARKING = ("parking/perpendicular-finetuned-egoframe-64x64-10kmh-terminal-lidar10-path-assist-steer-penalty-ent02-"
-            "std1-6M-dense-anneal-seed{seed}")
-_FINETUNED = ("parking/{layout}-finetuned-egoframe-64x64-10kmh-terminal-lidar10-path-assist-steer-std1-6M-dense-"
-              "anneal-seed2")
+TABLE_4_13_RUNS = "parking/table_4_13"
+_PARKING = TABLE_4_13_RUNS + "/headline-seed{seed}"
+_FINETUNED = TABLE_4_13_RUNS + "/{layout}-seed2"
 PARKING_SEEDS = (1, 2, 3)
 _BASELINE = {"baseline_success_pct": "success_pct"}
 _LAYOUT_ROWS = {"perpendicular": "90° Perpendicular Parking", "skewed": "60° Skewed Parking",
@@ -163,7 +162,7 @@ SECTIONS: tuple[Section, ...] = (
         claims=("The baseline parks in 97% of perpendicular episodes.",
                 "The baseline falters on the other layouts (skewed 63%, parallel 2%).",
                 "Fine-tuning on a layout restores it (skewed 99%, parallel 95%)."),
-        figures=tuple(Figure(f"parking/report/fig_4_14_{_PARKING.format(seed=s).split('/')[1]}_seed{s}.png",
+        figures=tuple(Figure(f"{TABLE_4_13_RUNS}/report/fig_4_14_headline-seed{s}_seed{s}.png",
                              f"Fig. 4.14: success and collision rate over the seed-{s} agent's dense-lot "
                              "fine-tune (its last 4M of 10M steps)") for s in PARKING_SEEDS),
         note="One training seed per run folder, so the CI is over its 1000 episodes (Wilson), not over seeds. "
