@@ -13,6 +13,7 @@ from toolkit.evaluation.thesis import TABLE_5_1
 
 # the thesis beside the repository (../shared/thesis/), where the project keeps it
 THESIS_TEXT = Path(__file__).resolve().parents[2] / "shared" / "thesis" / "000_bc7cb98a9fa4dddc.txt"
+NO_THESIS = f"thesis text not found at {THESIS_TEXT}: the thesis numbers are not checked against it"
 
 
 def _thesis_rows(text, caption_start, n_rows):
@@ -21,7 +22,7 @@ def _thesis_rows(text, caption_start, n_rows):
     return {cells[0].strip(): [float(c.strip().rstrip("%")) for c in cells[1:]] for cells in rows}
 
 
-@pytest.mark.skipif(not THESIS_TEXT.exists(), reason="thesis text not available")
+@pytest.mark.skipif(not THESIS_TEXT.exists(), reason=NO_THESIS)
 @pytest.mark.parametrize("table", [TABLE_3_4, TABLE_3_5, TABLE_3_1], ids=lambda t: t.number)
 def test_thesis_numbers_match_the_thesis_text(table):
     text = THESIS_TEXT.read_text(encoding="utf-8")
@@ -31,7 +32,7 @@ def test_thesis_numbers_match_the_thesis_text(table):
         assert [table.rows[row][m] for m in table.metrics] == values, row
 
 
-@pytest.mark.skipif(not THESIS_TEXT.exists(), reason="thesis text not available")
+@pytest.mark.skipif(not THESIS_TEXT.exists(), reason=NO_THESIS)
 def test_table_5_1_matches_the_thesis_text_in_our_units():
     lines = THESIS_TEXT.read_text(encoding="utf-8").splitlines()
     start = lines.index("Considered metrics\tBaseline\tBaseline vs. A\tRe-trained vs. A\tRe-trained")
