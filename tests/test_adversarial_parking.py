@@ -511,3 +511,26 @@ def test_the_forgetting_guard_rolls_a_degraded_victim_back_to_its_last_good_para
     assert all(torch.equal(v, good[k]) for k, v in model.policy.state_dict().items())  # rolled back
     assert guard.check()  # the restored V passes again and is kept
     assert [c["kept"] for c in guard.checks] == [True, False, True] and guard.record()["rollbacks"] == 1
+
+
+def test_a_resumed_guard_keeps_the_checks_made_before_the_kill(tmp_path):
+    from toolkit.adversarial.guard import ForgettingGuard, GuardSpec
+    from toolkit.experiments.adversarial_parking import STATIC_ID, AdversarialParkingRun
+    from toolkit.training.trainer import load_model
+
+    model = load_model(COMMITTED_VICTIM)
+    spec = GuardSpec(STATIC_ID, AdversarialParkingRun(victim=COMMITTED_VICTIM).static_kwargs("on"), episodes=2,
+                     every=1)
+    log = tmp_path / "guard.json"
+    first = ForgettingGuard(spec, COMMITTED_VICTIM, log)
+    first.init_callback(model)
+    first.on_training_start({}, {})
+    assert first.check()
+    assert len(json.loads(log.read_text())["checks"]) == 2  # on disk as made: a kill now loses none
+    resumed = ForgettingGuard(spec, COMMITTED_VICTIM, log, resume=True)
+    resumed.init_callback(model)
+    resumed.on_training_start({}, {})
+    record = json.loads(log.read_text())
+    assert len(record["checks"]) == 3 and record["starts"] == 2 and record["checks"][:2] == first.checks
+    fresh = ForgettingGuard(spec, COMMITTED_VICTIM, log)  # a new phase (no --resume) starts its own record
+    assert fresh.checks == []

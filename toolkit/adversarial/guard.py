@@ -5,7 +5,8 @@ While V is re-trained, :class:`ForgettingGuard` re-evaluates it every ``every`` 
 original ODD (no adversary; lots disjoint from the test lots) and compares it with the pre-trained V on the same
 lots. A check within ``tolerance`` of the reference keeps the parameters as the last good ones; a check below
 rolls V back to them. Training ends on the last good parameters, so the saved V never scored below the reference
-by more than ``tolerance`` on the guard's lots. Every check is kept in ``checks`` (written to ``phase.json``).
+by more than ``tolerance`` on the guard's lots. Every check is kept in ``checks``, written as it is made to the
+phase's ``guard.json`` (a resumed phase appends to it) and at the end to ``phase.json``.
 
 The guard's own noise: with ``episodes`` lots a check's success rate has a binomial error (about ±2 points at
 300 lots near 97%); the same lots for every check and for the reference make the comparison paired.
@@ -14,6 +15,7 @@ The guard's own noise: with ``episodes`` lots a check's success rate has a binom
 from __future__ import annotations
 
 import copy
+import json
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -75,12 +77,14 @@ class ForgettingGuard(BaseCallback):
     """Rolls V back to its last good parameters when a check falls below the reference by more than the
     tolerance; training ends on the last good ones."""
 
-    def __init__(self, spec: GuardSpec, reference_model: Path) -> None:
+    def __init__(self, spec: GuardSpec, reference_model: Path, log: Path | None = None, resume: bool = False) -> None:
         super().__init__()
         self.spec = spec
         self.reference_model = reference_model  # the pre-trained V: the reference, also after a --resume
         self.reference: float | None = None
-        self.checks: list[dict[str, Any]] = []
+        self.log = log  # every check as it is made, so a killed phase's checks survive its --resume
+        self.checks: list[dict[str, Any]] = (json.loads(log.read_text())["checks"]
+                                             if resume and log is not None and log.is_file() else [])
         self._good: dict[str, Any] | None = None
         self._rollouts = 0
 
@@ -90,8 +94,15 @@ class ForgettingGuard(BaseCallback):
         from toolkit.training.trainer import load_model
 
         self.reference = success_rate(load_model(self.reference_model), self.spec)
-        self.checks.append({"timesteps": int(self.num_timesteps), "success": self.reference, "kept": True})
+        self._append({"timesteps": int(self.num_timesteps), "success": self.reference, "kept": True,
+                      "start": True})
         self._good = copy.deepcopy(self.model.policy.state_dict())
+
+    def _append(self, check: dict[str, Any]) -> None:
+        self.checks.append(check)
+        if self.log is not None:
+            self.log.parent.mkdir(parents=True, exist_ok=True)
+            self.log.write_text(json.dumps(self.record(), indent=2) + "\n")
 
     def _on_step(self) -> bool:
         return True
@@ -111,7 +122,7 @@ class ForgettingGuard(BaseCallback):
         else:
             assert self._good is not None
             self.model.policy.load_state_dict(self._good)
-        self.checks.append({"timesteps": int(self.num_timesteps), "success": rate, "kept": kept})
+        self._append({"timesteps": int(self.num_timesteps), "success": rate, "kept": kept})
         return kept
 
     def _on_training_end(self) -> None:
@@ -122,4 +133,5 @@ class ForgettingGuard(BaseCallback):
     def record(self) -> dict[str, Any]:
         return {"reference_success": self.reference, "episodes": self.spec.episodes, "every": self.spec.every,
                 "tolerance": self.spec.tolerance, "checks": self.checks,
-                "rollbacks": sum(not c["kept"] for c in self.checks)}
+                "rollbacks": sum(not c["kept"] for c in self.checks),
+                "starts": sum(bool(c.get("start")) for c in self.checks)}  # 1 + the phase's resumes

@@ -36,6 +36,7 @@ from toolkit.training import PPOConfig, train
 from toolkit.training.callbacks import EpisodeStatsCallback
 
 PHASE_FILE = "phase.json"
+GUARD_FILE = "guard.json"  # the forgetting guard's checks as they are made (toolkit.adversarial.guard)
 
 
 @dataclass(frozen=True)
@@ -181,7 +182,8 @@ def train_phase(cycle: Cycle, side: Side, folder: Path, index: int, *, frozen: M
         return PhaseResult.read(done)
     commit = git_commit()  # the code this phase trains with, even if the tree changes before it ends
     stop = StopOnRate(side.stop) if side.stop is not None else None
-    guard = ForgettingGuard(side.guard, from_model) if side.guard is not None and from_model is not None else None
+    guard = (ForgettingGuard(side.guard, from_model, folder / GUARD_FILE, resume=resume)
+             if side.guard is not None and from_model is not None else None)
     callbacks: list[BaseCallback] = [c for c in (stop, guard) if c is not None]
     kwargs = {"learner": side.agent, "frozen": {agent: str(path) for agent, path in frozen.items()},
               "config": dict(cycle.scene_config)}
