@@ -25,7 +25,7 @@ from toolkit.experiments.adversarial_parking import (
     RETRAINED_ROWS,
     VICTIM_METRICS,
 )
-from toolkit.experiments.common import collect_episodes
+from toolkit.experiments.common import collect_episodes, file_sha256
 
 PRE_TRAINED_ROW = {TABLE_5_2.number: "Unity Baseline Ch. 4.1", TABLE_5_3.number: "Base ODD"}
 
@@ -168,21 +168,25 @@ def raft_figures(results: Path, out: Path) -> list[Path]:
         rows = rows[rows["assist"] == assist].sort_values("seed")
         parked = rows["success"].eq(True)  # an episode that raised has no success value: a failure too
         episode = rows[~parked].iloc[0] if (~parked).any() else rows.iloc[0]
-        scene = dict(json.loads((run / "run.json").read_text())["settings"]["scene"])
+        settings = json.loads((run / "run.json").read_text())["settings"]
+        scene = dict(settings["scene"])
         if assist == "off":  # as toolkit.experiments.adversarial_parking evaluates V without its assist
             scene["victim"] = {**scene["victim"], "assist.enabled": False, "assist.steer_fallback": False}
-        written += episode_figures(_model_file(str(episode["model_id"])), adversary, scene, int(episode["seed"]),
+        victim = _model_file(str(episode["model_id"]), settings["victim_sha256"]["0"])
+        written += episode_figures(victim, adversary, scene, int(episode["seed"]),
                                    out, name=stem, expected_success=bool(episode["success"] == True))  # noqa: E712
     if not written:
         raise ToolkitError(f"--figures: no run folder named {' or '.join(FIGURE_RUNS)} under {results}")
     return written
 
 
-def _model_file(recorded: str) -> Path:
-    """A model path as the evaluation recorded it: relative to where it ran, or to the repository."""
+def _model_file(recorded: str, sha256: str) -> Path:
+    """The evaluated victim's file: where the evaluation recorded it (relative to where it ran, or to the
+    repository), else the committed victim if it is the same model (a committed folder moved since)."""
+    from toolkit.experiments.adversarial_parking import COMMITTED_VICTIM
     from toolkit.experiments.rundir import REPO
 
-    for path in (Path(recorded), REPO / recorded):
-        if path.is_file():
+    for path in (Path(recorded), REPO / recorded, REPO / COMMITTED_VICTIM):
+        if path.is_file() and file_sha256(path) == sha256:
             return path
-    raise ToolkitError(f"the evaluated victim {recorded} is not there any more")
+    raise ToolkitError(f"the evaluated victim {recorded} is not there any more (nor a model of its sha256)")

@@ -119,6 +119,11 @@ def _raft_run(reward: str, omega: str = "1") -> str:
     return f"{RAFT}/{reward}" + ("" if omega == "1" else f"-omega{omega}")
 
 
+RAFT_1M = "adversarial/raft-1m"  # the pre-registered 5x budget: -R_V and RAFT, 1M adversary steps, seed 0
+_RAFT_1M_SETTING = "RAFT for parking, adversaries trained 1M steps (the pre-registered variant, seed 0), V without " \
+                   "its brake assist"
+
+
 _TABLE_3_1 = {"collided_total": "collisions", "km_travelled_total": "km travelled"}  # highway_report's headers
 
 SECTIONS: tuple[Section, ...] = (
@@ -201,6 +206,17 @@ SECTIONS: tuple[Section, ...] = (
               for reward, (row, _, _) in _RAFT_REWARDS.items()),
         claims=("The proposed adversary blocks far less than the baseline one (T_block 1.43 vs 11.87) and still "
                 "hits V in 59.44% of episodes.",),
+    ),
+    Section(
+        TABLE_5_3, _RAFT_1M_SETTING,
+        tuple(Ours(row, f"{RAFT_1M}/{reward}", {"column": "Pre-trained vs A", **_OFF})
+              for reward, (_, _, row) in _RAFT_REWARDS.items() if row),
+        note="V before any fine-tune alone is the 200k-step setting's Base ODD row (the same V0 and lots).",
+    ),
+    Section(
+        TABLE_5_4, _RAFT_1M_SETTING,
+        tuple(Ours(row, f"{RAFT_1M}/{reward}", {"column": "Pre-trained vs A", **_OFF})
+              for reward, (row, _, _) in _RAFT_REWARDS.items() if reward in ("baseline", "raft")),
     ),
     Section(
         TABLE_5_5, "RAFT for parking, V without its brake assist",
