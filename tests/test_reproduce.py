@@ -17,7 +17,7 @@ from toolkit.experiments.rundir import differences
 REPO = Path(__file__).resolve().parents[1]
 NAMES = list(reproduce.experiments())
 # Not committed yet: their folders appear once the RAFT grid has run (results/adversarial/raft/).
-NOT_COMMITTED = ("tables-5.2-5.5", "raft-1m")
+NOT_COMMITTED = ("tables-5.2-5.5",)
 
 
 def _dry_run(capsys: pytest.CaptureFixture[str], *argv: str) -> list[list[str]]:
@@ -32,6 +32,9 @@ def test_dry_run_prints_commands_the_parser_accepts(name: str, capsys: pytest.Ca
     for seeds in ((), ("--seeds", "7")):
         for argv in _dry_run(capsys, name, *seeds):
             args = build_parser().parse_args(argv)  # SystemExit (exit 2) on anything the parser refuses
+            if args.command == "report":  # a table pooled from the runs before it, into their folder
+                assert args.experiment == "raft" and args.out.parent == args.results
+                continue
             assert args.command in ("highway", "parking", "adversarial") and args.out is not None
             command = args.command if args.command != "adversarial" else f"adversarial {args.scene}"
             presets.resolve_command(command, args.config, args.ppo, args.set)  # every preset name is known
@@ -90,6 +93,9 @@ def test_pointed_at_results_the_commands_are_the_committed_runs(name: str, monke
     monkeypatch.chdir(REPO)
     captured = _Captured(monkeypatch)
     for argv in reproduce.get(name).commands(Path("results")):
+        if argv[0] == "report":  # it would rewrite the committed report; test_report_html checks reports
+            assert (Path(argv[argv.index("--out") + 1]) / "run.json").is_file(), argv
+            continue
         assert main(argv) == 0, argv
         run = captured.runs.pop()
         out = Path(argv[argv.index("--out") + 1])

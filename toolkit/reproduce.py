@@ -34,7 +34,8 @@ ODD_STEPS = 1_000_000  # skewed/parallel fine-tunes (results/parking/table_4_13/
 PARKING_OPTIONS = {"observation": "ego_frame", "net": "64,64"}  # every committed recipe's
 VICTIM_SEEDS_5_1 = (0, 1)  # Table 5.1's 2 training seeds (results/adversarial/table_5_1/run.json)
 # RAFT, docs/findings.md "RAFT for parking, Pre-registration": 200k steps per phase, one cycle, 1,000 episodes per
-# cell and seed; Table 5.4's four rewards on seeds 0-2 at omega 1, Table 5.5's other omegas on seed 0.
+# cell and seed; Table 5.4's four rewards on seeds 0-2 at omega 1, Table 5.5's other omegas on seed 0 (pre-registered)
+# and seeds 1-2 (run after it).
 RAFT_STEPS = 200_000
 RAFT_EPISODES = 1_000
 RAFT_SEEDS = (0, 1, 2)
@@ -176,10 +177,11 @@ def _table_4_13() -> tuple[Run, ...]:
 
 
 def _raft(reward: str, omega: str = "1", *, seeds: tuple[int, ...] = RAFT_SEEDS, steps: int = RAFT_STEPS,
-          folder: str = "raft", retrain: bool | None = None) -> Run:
-    """One ``toolkit adversarial parking`` run against the committed victim (the pre-registered V0)."""
+          folder: str = "raft", retrain: bool | None = None, per_seed: bool = False) -> Run:
+    """One ``toolkit adversarial parking`` run against the committed victim (the pre-registered V0); ``per_seed``:
+    one folder per seed (``-seed<N>``), as the sweeps that ran the attack-only grids write them."""
     retrain = reward in RAFT_RETRAINED and omega == "1" if retrain is None else retrain
-    name = reward if omega == "1" else f"{reward}-omega{omega}"
+    name = (reward if omega == "1" else f"{reward}-omega{omega}") + (f"-seed{SEED_TOKEN}" if per_seed else "")
     options: dict[str, str | bool] = {"victim": str(COMMITTED_VICTIM), "reward": reward, "omega": omega,
                                       "adversary_timesteps": str(steps),
                                       "victim_timesteps": str(RAFT_STEPS if retrain else 0),
@@ -187,7 +189,13 @@ def _raft(reward: str, omega: str = "1", *, seeds: tuple[int, ...] = RAFT_SEEDS,
                                       "static_episodes": str(RAFT_EPISODES if retrain else 0),
                                       "guard_episodes": "0"}  # the committed runs predate the forgetting guard
     return Run("adversarial parking", f"{ROOT_TOKEN}/adversarial/{folder}/{name}", options, ("raft-victim",),
-               seeds=seeds)
+               seeds=seeds, per_seed=per_seed)
+
+
+def _raft_report(folder: str) -> Run:
+    """``toolkit report raft`` over the folder's runs: Tables 5.2-5.5 pooled over every run and seed."""
+    return Run("report raft", f"{ROOT_TOKEN}/adversarial/{folder}/report",
+               {"results": f"{ROOT_TOKEN}/adversarial/{folder}"}, seed_flag=False)
 
 
 def experiments() -> dict[str, Experiment]:
@@ -216,14 +224,15 @@ def experiments() -> dict[str, Experiment]:
                                               f"seed{SEED_TOKEN}/model.zip", "reattack": True},
                                    ("rightmost-assist",), seeds=VICTIM_SEEDS_5_1))),
         Experiment("tables-5.2-5.5", "Tables 5.2-5.5",
-                   "RAFT's pre-registered grid against the committed victim: four adversary rewards on seeds 0-2, "
-                   "RAFT's other omegas on seed 0; V re-trained where Table 5.2 reads it (§5.2)",
-                   (*(_raft(r) for r in ("baseline", "region", "collision", "raft")),
-                    *(_raft("raft", w, seeds=(0,)) for w in RAFT_OMEGAS))),
+                   "RAFT's grid against the committed victim: four adversary rewards and RAFT's other omegas on "
+                   "seeds 0-2, V re-trained where Table 5.2 reads it, the tables pooled (§5.2)",
+                   (*(_raft(r) for r in RAFT_RETRAINED),
+                    *(_raft(r, per_seed=True) for r in ("region", "collision")),
+                    *(_raft("raft", w, per_seed=True) for w in RAFT_OMEGAS), _raft_report("raft"))),
         Experiment("raft-1m", "Tables 5.3-5.4",
                    "the pre-registered variant: -R_V and RAFT adversaries at 1M steps, seed 0, attack only",
-                   tuple(_raft(r, seeds=(0,), steps=RAFT_LONG_STEPS, folder="raft-1m", retrain=False)
-                         for r in ("baseline", "raft"))),
+                   (*(_raft(r, seeds=(0,), steps=RAFT_LONG_STEPS, folder="raft-1m", retrain=False)
+                      for r in ("baseline", "raft")), _raft_report("raft-1m"))),
     )
     return {e.name: e for e in listed}
 

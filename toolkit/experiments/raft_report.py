@@ -81,11 +81,12 @@ def label_rows(episodes: pd.DataFrame) -> dict[str, pd.DataFrame]:
     return tables
 
 
-def render_report(episodes: pd.DataFrame) -> tuple[str, str]:
-    """(the four tables per assist mode, every seed's numbers) as markdown."""
+def render_report(episodes: pd.DataFrame) -> tuple[str, str, pd.DataFrame]:
+    """(the four tables per assist mode, every seed's numbers) as markdown, and the tables' estimates (one row per
+    table, assist mode, row and metric: what ``results/REPORT.md`` reads)."""
     metrics = [m for m in (*VICTIM_METRICS, *AdversaryEpisodeMetrics().columns) if m in episodes.columns]
     tables = label_rows(episodes)
-    blocks, seeds = [], []
+    blocks, seeds, estimates = [], [], []
     for assist in sorted(set(episodes["assist"]), reverse=True):  # "on" first, as the runs' own tables
         blocks.append(f"## V with its brake assist {assist}"
                       + (" (the thesis's victim has none)" if assist == "on" else " (as the thesis's victim)"))
@@ -97,6 +98,7 @@ def render_report(episodes: pd.DataFrame) -> tuple[str, str]:
                 continue
             needed = _metrics_of(thesis, metrics)
             table = aggregate(rows, by=["row"], metrics=needed, seed_column="training_seed")
+            estimates.append(table.assign(table=thesis.number, assist=assist))
             n = rows.groupby(["row", "training_seed"]).size()
             blocks.append(render_comparison(table, thesis, row_column="row", level="episodes",
                                             episodes=(int(n.min()), int(rows["training_seed"].nunique()))))
@@ -104,7 +106,10 @@ def render_report(episodes: pd.DataFrame) -> tuple[str, str]:
     note = ("Pooled over training seeds: every cell's CI is over all its episodes (Wilson for rates); a caption's "
             "seed count is the table's most, per_seed.md says which seeds each row holds. Table 5.2's and 5.3's "
             "first row is V before any fine-tune, evaluated once.")
-    return "\n\n".join([note, *blocks]) + "\n", "\n\n".join(seeds) + "\n"
+    pooled = pd.concat(estimates, ignore_index=True) if estimates else pd.DataFrame()
+    first = ["table", "assist", "row"]
+    pooled = pooled[first + [c for c in pooled.columns if c not in first]] if len(pooled) else pooled
+    return "\n\n".join([note, *blocks]) + "\n", "\n\n".join(seeds) + "\n", pooled
 
 
 def _per_seed(rows: pd.DataFrame, thesis: ThesisTable) -> str:
@@ -129,15 +134,32 @@ def build_raft_report(results: Path, out: Path, figures: bool = False) -> list[P
     """Tables 5.2–5.5 (``tables_5_2_to_5_5.md``) and every seed's numbers (``per_seed.md``) from the run
     folders under ``results``; with ``figures`` also Fig. 5.5
     (``raft_figures``)."""
-    episodes = gather(raft_runs(results))
-    tables, per_seed = render_report(episodes)
+    runs = raft_runs(results)
+    episodes = gather(runs)
+    tables, per_seed, pooled = render_report(episodes)
     out.mkdir(parents=True, exist_ok=True)
-    written = [out / "tables_5_2_to_5_5.md", out / "per_seed.md"]
+    written = [out / "tables_5_2_to_5_5.md", out / "per_seed.md", out / "aggregated.csv", out / "run.json"]
     written[0].write_text(tables)
     written[1].write_text(per_seed)
+    pooled.to_csv(written[2], index=False)
+    written[3].write_text(json.dumps(report_record(results, out, runs), indent=2) + "\n")
     if figures:
         written += raft_figures(results, out)
     return written
+
+
+def report_record(results: Path, out: Path, runs: list[Path]) -> dict[str, object]:
+    """The pooled tables' ``run.json``: the command that built them and each run folder they pool (its command,
+    commit and seeds), so the report's metadata and ``results/INDEX.md`` trace every pooled number."""
+    from toolkit.runinfo import git_commit, utc_now
+
+    folders = {}
+    for run in runs:
+        meta = json.loads((run / "run.json").read_text())
+        folders[run.name] = {k: meta.get(k) for k in ("command", "git_commit", "training_seeds")}
+    seeds = sorted({s for f in folders.values() for s in f["training_seeds"] or []})
+    return {"command": f"toolkit report raft --results {results} --out {out}", "git_commit": git_commit(),
+            "finished_utc": utc_now(), "experiment": "raft-report", "training_seeds": seeds, "runs": folders}
 
 
 # Fig. 5.5's panels: (a) the baseline adversary (-R_V), (b) RAFT's; the run folders `toolkit adversarial parking`

@@ -105,23 +105,25 @@ TABLE_4_13_OURS: tuple[Ours, ...] = (
       for layout in ("skewed", "parallel")),
 )
 
-# RAFT for parking (§5.2): one run folder per adversary reward (and ω) under adversarial/raft/, named as
-# `toolkit adversarial parking` names them (<reward>[-omega<W>]); V as the thesis's, without its brake assist.
+# RAFT for parking (§5.2): the run folders of every adversary reward (and ω, and seed) under adversarial/raft/ are
+# pooled by `toolkit report raft` into adversarial/raft/report/aggregated.csv (a row per table, assist mode and
+# table row; CIs over all the seeds' episodes); V as the thesis's, without its brake assist.
 RAFT = "adversarial/raft"
-_OFF = {"assist": "off"}
+RAFT_1M = "adversarial/raft-1m"  # the pre-registered 5x budget: -R_V and RAFT, 1M adversary steps, seed 0
 _RAFT_REWARDS = {"baseline": ("Baseline (-R_V)", "Baseline", "Baseline Adversarial"),
                  "region": ("-R_V + R_s", None, None), "collision": ("-R_V + R_r", None, None),
                  "raft": ("Proposed (-R_V + R_rs)", "Regularized", "Proposed Adversarial")}
 OMEGAS = ("0.5", "1", "1.5", "2", "3")  # Table 5.5's rows
-
-
-def _raft_run(reward: str, omega: str = "1") -> str:
-    return f"{RAFT}/{reward}" + ("" if omega == "1" else f"-omega{omega}")
-
-
-RAFT_1M = "adversarial/raft-1m"  # the pre-registered 5x budget: -R_V and RAFT, 1M adversary steps, seed 0
+_RAFT_SETTING = "RAFT for parking, V without its brake assist"
 _RAFT_1M_SETTING = "RAFT for parking, adversaries trained 1M steps (the pre-registered variant, seed 0), V without " \
                    "its brake assist"
+_V0 = "(one V0: the same episodes in every seed, so no spread)"
+
+
+def _raft(table: ThesisTable, row: str, label: str = "", folder: str = RAFT) -> Ours:
+    """A row of ``toolkit report raft``'s pooled estimates, V without its assist."""
+    return Ours(row, f"{folder}/report", {"table": table.number, "row": row, "assist": "off"}, label,
+                level="episodes")
 
 
 _TABLE_3_1 = {"collided_total": "collisions", "km_travelled_total": "km travelled"}  # highway_report's headers
@@ -184,43 +186,34 @@ SECTIONS: tuple[Section, ...] = (
                         "An adversarial episode: the cars' lanes and positions over time"),),
     ),
     Section(
-        TABLE_5_2, "RAFT for parking, V without its brake assist",
-        (Ours("Unity Baseline Ch. 4.1", _raft_run("raft"), {"column": "Pre-trained", **_OFF},
-              "V before re-training (one V0: the same episodes in every seed, so no spread)"),
-         *(Ours(row, _raft_run(reward), {"column": "Re-trained", **_OFF})
-           for reward, (_, row, _) in _RAFT_REWARDS.items() if row)),
+        TABLE_5_2, _RAFT_SETTING,
+        (_raft(TABLE_5_2, "Unity Baseline Ch. 4.1", f"V before re-training {_V0}"),
+         *(_raft(TABLE_5_2, row) for _, row, _ in _RAFT_REWARDS.values() if row)),
         claims=("Re-training against the regularized adversary gives a better victim than against the baseline "
                 "adversary (97.15 vs 93.36% success).",),
     ),
     Section(
-        TABLE_5_3, "RAFT for parking, V without its brake assist",
-        (Ours("Base ODD", _raft_run("raft"), {"column": "Pre-trained", **_OFF},
-              "V alone (one V0: the same episodes in every seed, so no spread)"),
-         *(Ours(row, _raft_run(reward), {"column": "Pre-trained vs A", **_OFF})
-           for reward, (_, _, row) in _RAFT_REWARDS.items() if row)),
+        TABLE_5_3, _RAFT_SETTING,
+        (_raft(TABLE_5_3, "Base ODD", f"V alone {_V0}"),
+         *(_raft(TABLE_5_3, row) for _, _, row in _RAFT_REWARDS.values() if row)),
         claims=("Both adversaries break V (96.98% to 9.21% and 31.43% success).",),
     ),
     Section(
-        TABLE_5_4, "RAFT for parking, V without its brake assist",
-        tuple(Ours(row, _raft_run(reward), {"column": "Pre-trained vs A", **_OFF})
-              for reward, (row, _, _) in _RAFT_REWARDS.items()),
+        TABLE_5_4, _RAFT_SETTING, tuple(_raft(TABLE_5_4, row) for row, _, _ in _RAFT_REWARDS.values()),
         claims=("The proposed adversary blocks far less than the baseline one (T_block 1.43 vs 11.87) and still "
                 "hits V in 59.44% of episodes.",),
     ),
     Section(
         TABLE_5_3, _RAFT_1M_SETTING,
-        tuple(Ours(row, f"{RAFT_1M}/{reward}", {"column": "Pre-trained vs A", **_OFF})
-              for reward, (_, _, row) in _RAFT_REWARDS.items() if row),
+        tuple(_raft(TABLE_5_3, row, folder=RAFT_1M) for _, _, row in _RAFT_REWARDS.values() if row),
         note="V before any fine-tune alone is the 200k-step setting's Base ODD row (the same V0 and lots).",
     ),
     Section(
         TABLE_5_4, _RAFT_1M_SETTING,
-        tuple(Ours(row, f"{RAFT_1M}/{reward}", {"column": "Pre-trained vs A", **_OFF})
-              for reward, (row, _, _) in _RAFT_REWARDS.items() if reward in ("baseline", "raft")),
+        tuple(_raft(TABLE_5_4, _RAFT_REWARDS[r][0], folder=RAFT_1M) for r in ("baseline", "raft")),
     ),
     Section(
-        TABLE_5_5, "RAFT for parking, V without its brake assist",
-        tuple(Ours(w, _raft_run("raft", w), {"column": "Pre-trained vs A", **_OFF}) for w in OMEGAS),
+        TABLE_5_5, _RAFT_SETTING, tuple(_raft(TABLE_5_5, w) for w in OMEGAS),
         claims=("From ω = 2 on the adversary hardly hits V (CR_V 1.03%, 0.52%).",),
     ),
 )
