@@ -483,6 +483,12 @@ def test_the_raft_report_puts_each_runs_rows_into_one_set_of_tables(tmp_path, ca
     assert "| Regularized | " in tables and "| Unity Baseline Ch. 4.1 | " in tables
     per_seed = (results / "report" / "per_seed.md").read_text()
     assert "| -R_V + R_r | 0 | " in per_seed
+    pooled = pd.read_csv(results / "report" / "aggregated.csv")  # what REPORT.md reads: one row per cell
+    cell = pooled[(pooled["table"] == 5.4) & (pooled["row"] == "-R_V + R_r")
+                  & (pooled["metric"] == "adversary_hit_victim_pct") & (pooled["level"] == "episodes")]
+    assert len(cell) == len(set(pooled["assist"])) and (cell["n"] == 2).all()  # 2 episodes, each assist mode
+    record = json.loads((results / "report" / "run.json").read_text())
+    assert set(record["runs"]) == {"raft", "collision"} and record["command"].startswith("toolkit report raft")
     assert main(["report", "raft", "--results", str(tmp_path / "nothing")]) == 2
     assert "no run folder of `toolkit adversarial parking`" in capsys.readouterr().err
 
