@@ -51,16 +51,10 @@ class ExecutorProfile:
 # For instance, the DM might indicate the EV to left-overtake vehicles at the maximum possible speed in case
 # of aggressive driving behavior, while a more conservative EV might prefer following the vehicle in front,
 # switching on the ACC." Comfort and standard change lanes only into gaps MOBIL's b_safe = 4 m/s² admits;
-# the aggressive executor takes any gap with nobody alongside. Piloted on seed 0 (1000 greedy episodes, not
-# in results/): with one executor for all styles standard and aggressive drove alike (ACC + b_safe 4:
-# 0.0 / 0.0% collisions, 30.3 / 30.6 m/s; ACC + blind spot only: 1.7 / 1.1%, 29.7 / 30.7 m/s; cruise
-# overtake + b_safe 4: 4.8 / 1.7%, commit e5d3aab's results/highway), the standard agent colliding more.
-# The aggressive executor also passes on the right (§3.1.4: aggressive means "a high number of overtaking
-# maneuvers"): with left-only overtaking it settled in the fast left lane and changed lanes less than standard
-# (Table 3.4 at commit aadf27b: 1.00 / 1.73 against 1.78 / 2.60 left / right changes); passing on both sides,
-# pilots on seeds 0 and 1 (300 greedy episodes each, not in results/) drove 2.3 / 1.0% collisions,
-# 30.7 / 31.0 m/s, 2.52 / 2.10 left and 3.26 / 2.87 right changes; Table 3.4 over 3 seeds (results/highway):
-# 1.3%, 30.2 m/s, 1.91 / 2.56 (seed 2 collapsed late in training to 29.2 m/s, 0.92 / 1.50).
+# the aggressive executor takes any gap with nobody alongside and also passes on the right (§3.1.4: aggressive
+# means "a high number of overtaking maneuvers"). With one executor for every style, standard and aggressive
+# drove alike; the pilots behind this choice: docs/findings.md, "Executor and traffic pilots for the aggressive
+# style".
 STYLE_EXECUTORS: dict[str, ExecutorProfile] = {
     "comfort": ExecutorProfile(overtake_control="acc", lane_change_safe_decel=4.0),
     "standard": ExecutorProfile(overtake_control="acc", lane_change_safe_decel=4.0),
@@ -84,10 +78,8 @@ def style_weights(style: str) -> RewardWeights:
 @dataclass(frozen=True)
 class TrafficConfig:
     # Table 3.2 ("Environment settings" of the high-level DM agent): 10 vehicles per episode. §3.1.1 says
-    # 15–20; with those the lanes jam below the 30–36 m/s band of Eq. 3.8 and the three styles drove alike
-    # (Table 3.4 at commit 7affa78: 21.6 / 22.1 / 24.9 m/s); with 10 (commit e5d3aab's Table 3.4, 3 seeds, cruise
-    # overtake) they drove 25.9 / 28.2 / 28.4 m/s with 3.9 / 8.3 / 7.2 decision changes (thesis 23.9 / 30.6 /
-    # 32.8, 3.6 / 8.2 / 12.5). `--config` with {"traffic": {"npv_count": [15, 20]}} gives §3.1.1's traffic.
+    # 15–20; with those the lanes jam below the 30–36 m/s band of Eq. 3.8 and the three styles drive alike
+    # (docs/findings.md, "Earlier executors"). `--config` with {"traffic": {"npv_count": [15, 20]}} gives §3.1.1's.
     npv_count: tuple[int, int] = (10, 10)
     # NPV desired speed per lane, SUMO lane 0 (right) first [m/s]. §3.1 says only "slower on the right lane,
     # faster on the left"; Table 3.2's [20, 25, 30] are highway-env's target-speed levels of the ego. We set
