@@ -1,10 +1,11 @@
 """Low-speed parking on a pymunk rigid-body simulator (thesis ch. 4.2-4.3).
 
 Importing the package registers the Gymnasium ids ``parking/Perpendicular-v0``, ``parking/Skewed-v0`` and
-``parking/Parallel-v0`` (and §5.2's ``parking/AdversarialPerpendicular-v0``, ``parking.adversarial``), and §4.1's
-Unity scenes ``parking/Garage-v0`` and ``parking/Obstacles-v0`` (``parking.scenes``, ``SCENE_ENV_IDS``).
-``gymnasium.make(id)`` gives the thesis's evaluation conditions (final curriculum phase: NPVs present,
-collisions terminal); pass ``phase=1`` / ``phase=2`` or a ``config`` for training.
+``parking/Parallel-v0`` (one per lot in ``LAYOUTS``: :class:`parking.layouts.Layout`, ``layout(name)``), §5.2's
+``parking/AdversarialPerpendicular-v0`` (``parking.adversarial``), and §4.1's Unity scenes ``parking/Garage-v0``
+and ``parking/Obstacles-v0`` (``parking.scenes``, ``SCENE_ENV_IDS``). ``gymnasium.make(id)`` gives the thesis's
+evaluation conditions (final curriculum phase: NPVs present, collisions terminal); pass ``phase=1`` /
+``phase=2`` or a ``config`` for training.
 """
 
 from __future__ import annotations
@@ -16,7 +17,6 @@ from typing import Any
 import gymnasium as gym
 
 from parking.config import (
-    LAYOUT_NAMES,
     THESIS_PHASES,
     BrakeAssistConfig,
     CurriculumPhase,
@@ -31,12 +31,10 @@ from parking.config import (
     default_rules,
 )
 from parking.errors import ParkingConfigError
+from parking.layouts import LAYOUT_NAMES, LAYOUTS, Layout, layout
 
-ENV_IDS: dict[str, str] = {
-    "perpendicular": "parking/Perpendicular-v0",
-    "skewed": "parking/Skewed-v0",
-    "parallel": "parking/Parallel-v0",
-}
+# Each lot's env id, a view of the registry (parking.layouts.LAYOUTS) for the code that looks ids up by name.
+ENV_IDS: dict[str, str] = {name: lot.env_id for name, lot in LAYOUTS.items()}
 # §5.2's single-agent views of the two-car perpendicular scene (kwargs: learner, frozen, config; see
 # parking.adversarial.view.make_view): RAFT's victim and adversary.
 ADVERSARIAL_ENV_ID = "parking/AdversarialPerpendicular-v0"
@@ -48,10 +46,10 @@ SCENE_ENV_IDS: dict[str, str] = {
 
 
 def _register() -> None:
-    for layout, env_id in ENV_IDS.items():
-        if env_id not in gym.registry:
+    for name, lot in LAYOUTS.items():
+        if lot.env_id not in gym.registry:
             # No max_episode_steps here: the env truncates itself at SimConfig.max_episode_steps (240).
-            gym.register(id=env_id, entry_point="parking.env:ParkingEnv", kwargs={"layout": layout})
+            gym.register(id=lot.env_id, entry_point="parking.env:ParkingEnv", kwargs={"layout": name})
     for scene, env_id in SCENE_ENV_IDS.items():
         if env_id not in gym.registry:  # the env truncates itself at SimConfig.max_episode_steps, as above
             gym.register(id=env_id, entry_point="parking.scenes:SceneEnv", kwargs={"scene": scene})
@@ -64,25 +62,25 @@ _register()
 
 def resolve_layout(layout_or_id: str) -> str:
     """Layout name from a layout name or a registered env id; refuses unknown names."""
-    if layout_or_id in ENV_IDS:
+    if layout_or_id in LAYOUTS:
         return layout_or_id
-    for layout, env_id in ENV_IDS.items():
-        if layout_or_id in (env_id, f"parking:{env_id}"):
-            return layout
-    valid = ", ".join(list(ENV_IDS) + list(ENV_IDS.values()))
+    for name, lot in LAYOUTS.items():
+        if layout_or_id in (lot.env_id, f"parking:{lot.env_id}"):
+            return name
+    valid = ", ".join(list(LAYOUTS) + [lot.env_id for lot in LAYOUTS.values()])
     raise ParkingConfigError(f"unknown parking layout or env id {layout_or_id!r}; valid options: {valid}")
 
 
 def make_env(layout_or_id: str, **kwargs: Any) -> gym.Env:
     """``gymnasium.make`` for a layout name or env id (kwargs as for :class:`parking.env.ParkingEnv`)."""
-    return gym.make(ENV_IDS[resolve_layout(layout_or_id)], **kwargs)
+    return gym.make(LAYOUTS[resolve_layout(layout_or_id)].env_id, **kwargs)
 
 
 def env_id_of(layout: str) -> str:
-    """The registered id of a lot (``ENV_IDS``) or a §4.1 scene (``SCENE_ENV_IDS``)."""
+    """The registered id of a lot (``LAYOUTS``) or a §4.1 scene (``SCENE_ENV_IDS``)."""
     if layout in SCENE_ENV_IDS:
         return SCENE_ENV_IDS[layout]
-    return ENV_IDS[resolve_layout(layout)]
+    return LAYOUTS[resolve_layout(layout)].env_id
 
 
 def _build(env_id: str, kwargs: dict[str, Any]) -> gym.Env:
@@ -102,11 +100,13 @@ def env_fn(layout_or_id: str, **kwargs: Any) -> Callable[[], gym.Env]:
 __all__ = [
     "ADVERSARIAL_ENV_ID",
     "ENV_IDS",
+    "LAYOUTS",
     "LAYOUT_NAMES",
     "THESIS_PHASES",
     "BrakeAssistConfig",
     "CurriculumPhase",
     "LayoutRules",
+    "Layout",
     "LidarConfig",
     "ObservationConfig",
     "ParkingConfigError",
@@ -119,6 +119,7 @@ __all__ = [
     "default_rules",
     "env_fn",
     "env_id_of",
+    "layout",
     "make_env",
     "resolve_layout",
 ]

@@ -15,7 +15,6 @@ from typing import Any, Literal
 
 from parking.errors import ParkingConfigError
 
-LAYOUT_NAMES: tuple[str, ...] = ("perpendicular", "skewed", "parallel")
 OBSERVATION_MODES: tuple[str, ...] = ("thesis", "ego_frame")
 
 
@@ -306,26 +305,10 @@ class LayoutRules:
 
 
 def default_rules(layout: str) -> LayoutRules:
-    """The thesis's rules for each layout."""
-    check_layout_name(layout)
-    if layout == "perpendicular":
-        return LayoutRules()  # §4.2.1
-    if layout == "skewed":
-        return LayoutRules(
-            npv_range=(0, 10),  # §4.3.1: "0 to 10 randomly selected NPVs"
-            npv_pool_nearest=10,  # §4.3.1: "placed in adjacent parking slots" -> the 10 nearest slots
-            success_max_alignment_deg=10.0,  # §4.3.1: goal nullified at >= 10°
-            misaligned_arrival_terminates=True,  # §4.3.1: episode ends on reaching the target
-        )
-    return LayoutRules(
-        npv_range=(0, 2),  # §4.3.1: "0 to 2 NPVs are placed in the adjacent slots"
-        npv_pool_nearest=2,  # the two neighbours of the central target
-        success_max_alignment_deg=6.0,  # §4.3.1: "stricter alignment error threshold of 6° upon arrival"
-        # §4.3.1 makes 6° a condition for success, so a misaligned arrival just continues the episode.
-        misaligned_arrival_terminates=False,
-        far_side_offset_m=9.0,  # design choice: 1.5 slot lengths = beyond the far neighbour's centre
-        forward_pass_zone_m=6.0,  # design choice: one slot length past the target centre
-    )
+    """The thesis's rules for a layout (``parking.layouts.LAYOUTS[layout].rules``)."""
+    from parking.layouts import layout as lookup  # parking.layouts imports this module: resolved on call
+
+    return lookup(layout).rules
 
 
 @dataclass(frozen=True)
@@ -409,9 +392,12 @@ class ParkingEnvConfig:
             if ph.collision_penalty < 0:
                 raise ParkingConfigError(f"phase {ph.name!r}: collision_penalty must be >= 0")
             if ph.max_start_distance_m is not None:
-                if self.layout != "perpendicular":
-                    raise ParkingConfigError(f"phase {ph.name!r}: max_start_distance_m applies to the perpendicular "
-                                             f"layout only (skewed and parallel already start near the target)")
+                from parking.layouts import LAYOUTS  # parking.layouts imports this module: resolved on call
+
+                if not LAYOUTS[self.layout].bounded_start:
+                    bounded = " and ".join(name for name, lot in LAYOUTS.items() if lot.bounded_start)
+                    raise ParkingConfigError(f"phase {ph.name!r}: max_start_distance_m applies to the {bounded} "
+                                             f"layout only (the others already start near the target)")
                 if ph.max_start_distance_m <= 0:
                     raise ParkingConfigError(f"phase {ph.name!r}: max_start_distance_m must be positive")
 
@@ -477,8 +463,19 @@ class ParkingEnvConfig:
 
 def check_layout_name(layout: str) -> None:
     """Raise a ParkingConfigError naming the valid layouts if ``layout`` is not one of them."""
-    if layout not in LAYOUT_NAMES:
-        raise ParkingConfigError(f"unknown parking layout {layout!r}; valid options: {', '.join(LAYOUT_NAMES)}")
+    from parking.layouts import layout as lookup  # parking.layouts imports this module: resolved on call
+
+    lookup(layout)
+
+
+def __getattr__(name: str) -> Any:
+    """``LAYOUT_NAMES``, the registry's names (``parking.layouts.LAYOUT_NAMES``), kept importable from here;
+    looked up on use because ``parking.layouts`` imports this module."""
+    if name == "LAYOUT_NAMES":
+        from parking.layouts import LAYOUT_NAMES
+
+        return LAYOUT_NAMES
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def check_phase(phase: int, n_phases: int) -> None:

@@ -50,7 +50,7 @@ from parking.config import ParkingEnvConfig, check_phase
 from parking.errors import ParkingConfigError
 from parking.geometry import wrap_angle
 from parking.guidance import PathGuide
-from parking.layouts import Scenario, adjacent_slots, build_geometry, npv_corners, sample_scenario
+from parking.layouts import LAYOUTS, Scenario, adjacent_slots, build_geometry, npv_corners, sample_scenario
 from parking.lidar import Lidar
 from parking.observation import ASSIST_HOLD_INPUTS, ParkingObservation
 from parking.replay import FailedScenarioReplay
@@ -101,6 +101,7 @@ class ParkingEnv(gym.Env):
             raise ParkingConfigError(f"unknown render_mode {render_mode!r}; valid options: rgb_array")
         self.config = cfg
         self.render_mode = render_mode
+        self.lot = LAYOUTS[cfg.layout]  # the config has checked the name
         self.geometry = build_geometry(cfg.layout)
         self.rules = cfg.layout_rules
         self._phase = cfg.phase
@@ -186,7 +187,7 @@ class ParkingEnv(gym.Env):
         if "ego_pose" in options:
             x, y, yaw = (float(c) for c in options["ego_pose"])
             side = sc.spawn_side
-            if cfg.layout == "parallel":
+            if self.lot.two_sided:
                 side = -1 if x < self.geometry.slots[sc.target_index].cx else 1
             sc = Scenario(sc.layout, sc.target_index, sc.npv_slots, (x, y, yaw), side)
         self.scenario = sc

@@ -1,5 +1,9 @@
 """Parking-lot geometries (§4.2.1, §4.3.1) and per-episode scenarios drawn from a seed.
 
+A lot is one :class:`Layout` in ``LAYOUTS`` (``layout(name)`` looks one up): its name, gymnasium env id,
+geometry builder, default rules and spawn sampler, and the few facts the env, config and planner branch on.
+Adding a lot is adding one entry there.
+
 Coordinates: metres, x to the right, y up, origin at the lower-left inner corner of the walls. A slot's
 ``yaw`` is the heading of a car driving nose-in (from the slot's opening towards its back).
 
@@ -23,11 +27,12 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
-from parking.config import LAYOUT_NAMES, LayoutRules, VehicleConfig, check_layout_name, default_rules
+from parking.config import LayoutRules, VehicleConfig
 from parking.errors import ParkingConfigError
 from parking.geometry import points_in_rect, polygons_overlap, rect_corners
 
@@ -90,6 +95,33 @@ class Scenario:
     spawn_side: int = 0  # parallel: -1 = started left of the target (drives towards +x), +1 = right
 
 
+# One try of a spawn sampler: (geometry, rng, target slot, rules, spawn side, max start distance) -> a start
+# position (x, y), or None to reject the try; the caller draws the heading and checks the pose for collisions.
+SpawnSampler = Callable[[LayoutGeometry, np.random.Generator, Slot, LayoutRules, int, float | None],
+                        tuple[float, float] | None]
+
+
+@dataclass(frozen=True)
+class Layout:
+    """One parking lot: everything that differs between lots, so no module branches on a lot's name."""
+
+    name: str
+    env_id: str  # its gymnasium id (registered on ``import parking``)
+    build: Callable[[str], LayoutGeometry]  # the static geometry, given ``name`` (use ``build_geometry``: cached)
+    rules: LayoutRules  # the thesis's rules of this lot (``default_rules``)
+    spawn: SpawnSampler  # where the ego starts (§4.2.1, §4.3.1)
+    # The target when none is given (§4.3.1, parallel: "the central one"); None = drawn among all slots.
+    fixed_target: int | None = None
+    # Whether a start side is drawn: the ego starts left or right of the target (§4.3.1, parallel's both-sided
+    # access), ``Scenario.spawn_side`` says which and driving past the far side ends the episode.
+    two_sided: bool = False
+    # Whether the spawn honours ``CurriculumPhase.max_start_distance_m`` (the others start near the target).
+    bounded_start: bool = False
+    # Slots side by side in rows off an aisle, each backed by a wall or another row (§4.2.1, §4.3.1); False
+    # for slots in a line along a kerb. The planner shifts its goal out of a comb slot (HybridAStarConfig).
+    comb: bool = True
+
+
 def _walls(width: float, height: float) -> np.ndarray:
     t = WALL_THICKNESS_M
     boxes = [
@@ -125,7 +157,8 @@ def _comb_geometry(name: str, inclination_deg: float) -> LayoutGeometry:
     return LayoutGeometry(name, size, size, _walls(size, size), tuple(slots), tuple(drivable))
 
 
-def _parallel_geometry() -> LayoutGeometry:
+def _parallel_geometry(name: str) -> LayoutGeometry:
+    """3 slots in a row along the north kerb of the 38 x 16 m area (module docstring)."""
     w, h = PARALLEL_SIZE_M
     cy = h - PARALLEL_KERB_M - 0.5 * SLOT_WIDTH_M
     slots = tuple(
@@ -133,18 +166,14 @@ def _parallel_geometry() -> LayoutGeometry:
         for i in range(3)
     )
     drivable = ((0.0, 0.0, w, h - PARALLEL_KERB_M - SLOT_WIDTH_M),)
-    return LayoutGeometry("parallel", w, h, _walls(w, h), slots, drivable)
+    return LayoutGeometry(name, w, h, _walls(w, h), slots, drivable)
 
 
 @functools.cache
 def build_geometry(layout: str) -> LayoutGeometry:
     """The static geometry of a layout (cached: it never changes)."""
-    check_layout_name(layout)
-    if layout == "perpendicular":
-        return _comb_geometry("perpendicular", 90.0)
-    if layout == "skewed":
-        return _comb_geometry("skewed", SKEW_DEG)
-    return _parallel_geometry()
+    lot = _lookup(layout)
+    return lot.build(lot.name)
 
 
 @functools.cache
@@ -201,42 +230,114 @@ def _area_weights(layout: str) -> np.ndarray:
     return areas / areas.sum()
 
 
-def _spawn(geom: LayoutGeometry, rng: np.random.Generator, target: Slot, obstacles: np.ndarray,
+def _spawn_anywhere(geom: LayoutGeometry, rng: np.random.Generator, target: Slot, rules: LayoutRules,
+                    side: int, max_distance: float | None) -> tuple[float, float] | None:
+    """A start position anywhere in the drivable area (§4.2.1), or within ``max_distance`` of the target's
+    centre; None when that draw left the drivable area (the try is rejected)."""
+    if max_distance is not None:
+        r, angle = max_distance * math.sqrt(float(rng.random())), float(rng.uniform(-math.pi, math.pi))
+        x, y = target.cx + r * math.cos(angle), target.cy + r * math.sin(angle)
+        if not any(x0 <= x <= x1 and y0 <= y <= y1 for x0, y0, x1, y1 in geom.drivable):
+            return None
+        return x, y
+    # §4.2.1: "starting point and orientation chosen randomly within the drivable area"
+    k = int(rng.choice(len(geom.drivable), p=_area_weights(geom.name)))
+    x0, y0, x1, y1 = geom.drivable[k]
+    return float(rng.uniform(x0, x1)), float(rng.uniform(y0, y1))
+
+
+def _spawn_on_aisle(geom: LayoutGeometry, rng: np.random.Generator, target: Slot, rules: LayoutRules,
+                    side: int, max_distance: float | None) -> tuple[float, float]:
+    """A start on the aisle in front of the target (§4.3.1, skewed): on the nearest drivable area aligned with
+    the target slot's axis, ±``rules.lateral_spawn_noise_m`` along it."""
+    noise = rules.lateral_spawn_noise_m
+    ux, uy = math.cos(target.yaw), math.sin(target.yaw)
+    aisle_y = min(((r[1] + r[3]) / 2 for r in geom.drivable), key=lambda a: abs(a - target.cy))
+    t = (target.cy - aisle_y) / uy  # walk back out of the slot along its axis to the aisle centre line
+    return target.cx - t * ux + float(rng.uniform(-noise, noise)), aisle_y
+
+
+def _spawn_beside(geom: LayoutGeometry, rng: np.random.Generator, target: Slot, rules: LayoutRules,
+                  side: int, max_distance: float | None) -> tuple[float, float]:
+    """A start on the lane below the slots, on the ``side`` of the target (§4.3.1, parallel: "left or right
+    side of the area", ±``rules.lateral_spawn_noise_m`` lateral shift)."""
+    noise = rules.lateral_spawn_noise_m
+    return target.cx + side * rules.spawn_side_offset_m + float(rng.uniform(-noise, noise)), PARALLEL_SPAWN_LANE_Y_M
+
+
+def _spawn(lot: Layout, geom: LayoutGeometry, rng: np.random.Generator, target: Slot, obstacles: np.ndarray,
            vehicle: VehicleConfig, rules: LayoutRules, clearance: float,
            max_distance: float | None = None) -> tuple[tuple[float, float, float], int]:
-    """Ego start pose per §4.2.1 (perpendicular) and §4.3.1 (skewed, parallel), rejection-sampled;
-    ``max_distance`` keeps a perpendicular start within that radius of the target's centre."""
-    noise = rules.lateral_spawn_noise_m
+    """Ego start pose per §4.2.1 (perpendicular) and §4.3.1 (skewed, parallel), rejection-sampled from the
+    layout's ``spawn`` proposals; ``max_distance`` keeps a start within that radius of the target's centre
+    (layouts with ``bounded_start`` only)."""
     side = 0
-    if geom.name == "parallel":
+    if lot.two_sided:
         side = -1 if rng.random() < 0.5 else 1  # §4.3.1: "randomized between the left and right side"
     for _ in range(_MAX_SPAWN_TRIES):
         yaw = float(rng.uniform(-math.pi, math.pi))  # random heading (§4.2.1, §4.3.1: 0°-360°)
-        if geom.name == "perpendicular" and max_distance is not None:
-            r, angle = max_distance * math.sqrt(float(rng.random())), float(rng.uniform(-math.pi, math.pi))
-            x, y = target.cx + r * math.cos(angle), target.cy + r * math.sin(angle)
-            if not any(x0 <= x <= x1 and y0 <= y <= y1 for x0, y0, x1, y1 in geom.drivable):
-                continue
-        elif geom.name == "perpendicular":
-            # §4.2.1: "starting point and orientation chosen randomly within the drivable area"
-            k = int(rng.choice(len(geom.drivable), p=_area_weights(geom.name)))
-            x0, y0, x1, y1 = geom.drivable[k]
-            x, y = float(rng.uniform(x0, x1)), float(rng.uniform(y0, y1))
-        elif geom.name == "skewed":
-            # §4.3.1: on the nearest drivable area aligned with the target slot's axis, ±5 m lateral noise.
-            ux, uy = math.cos(target.yaw), math.sin(target.yaw)
-            aisle_y = min(((r[1] + r[3]) / 2 for r in geom.drivable), key=lambda a: abs(a - target.cy))
-            t = (target.cy - aisle_y) / uy  # walk back out of the slot along its axis to the aisle centre line
-            x = target.cx - t * ux + float(rng.uniform(-noise, noise))
-            y = aisle_y
-        else:
-            # §4.3.1: left or right side of the area, ±5 m lateral shift, random rotation.
-            x = target.cx + side * rules.spawn_side_offset_m + float(rng.uniform(-noise, noise))
-            y = PARALLEL_SPAWN_LANE_Y_M
-        pose = (x, y, yaw)
+        xy = lot.spawn(geom, rng, target, rules, side, max_distance)
+        if xy is None:
+            continue
+        pose = (xy[0], xy[1], yaw)
         if _pose_ok(geom, obstacles, target, pose, vehicle, clearance, rules.slot_margin_m):
             return pose, side
     raise RuntimeError(f"no collision-free ego spawn found in {_MAX_SPAWN_TRIES} tries ({geom.name})")
+
+
+PERPENDICULAR = Layout(
+    name="perpendicular",
+    env_id="parking/Perpendicular-v0",
+    build=functools.partial(_comb_geometry, inclination_deg=90.0),  # §4.2.1: slots square to the aisles
+    rules=LayoutRules(),  # §4.2.1
+    spawn=_spawn_anywhere,
+    bounded_start=True,
+)
+SKEWED = Layout(
+    name="skewed",
+    env_id="parking/Skewed-v0",
+    build=functools.partial(_comb_geometry, inclination_deg=SKEW_DEG),
+    rules=LayoutRules(
+        npv_range=(0, 10),  # §4.3.1: "0 to 10 randomly selected NPVs"
+        npv_pool_nearest=10,  # §4.3.1: "placed in adjacent parking slots" -> the 10 nearest slots
+        success_max_alignment_deg=10.0,  # §4.3.1: goal nullified at >= 10°
+        misaligned_arrival_terminates=True,  # §4.3.1: episode ends on reaching the target
+    ),
+    spawn=_spawn_on_aisle,
+)
+PARALLEL = Layout(
+    name="parallel",
+    env_id="parking/Parallel-v0",
+    build=_parallel_geometry,
+    rules=LayoutRules(
+        npv_range=(0, 2),  # §4.3.1: "0 to 2 NPVs are placed in the adjacent slots"
+        npv_pool_nearest=2,  # the two neighbours of the central target
+        success_max_alignment_deg=6.0,  # §4.3.1: "stricter alignment error threshold of 6° upon arrival"
+        # §4.3.1 makes 6° a condition for success, so a misaligned arrival just continues the episode.
+        misaligned_arrival_terminates=False,
+        far_side_offset_m=9.0,  # design choice: 1.5 slot lengths = beyond the far neighbour's centre
+        forward_pass_zone_m=6.0,  # design choice: one slot length past the target centre
+    ),
+    spawn=_spawn_beside,
+    fixed_target=1,  # §4.3.1: the central one of the 3 slots is the target
+    two_sided=True,
+    comb=False,
+)
+# The thesis's three CARLA lots (§4.2.1, §4.3.1), in Table 4.13's order. §4.1's garage and obstacles scenes are
+# not here: they are their own env (parking.scenes.SceneEnv) with their own config, actions and reward.
+LAYOUTS: dict[str, Layout] = {lot.name: lot for lot in (PERPENDICULAR, SKEWED, PARALLEL)}
+LAYOUT_NAMES: tuple[str, ...] = tuple(LAYOUTS)
+
+
+def layout(name: str) -> Layout:
+    """The registered lot ``name``; an unknown name is refused with the valid ones."""
+    lot = LAYOUTS.get(name)
+    if lot is None:
+        raise ParkingConfigError(f"unknown parking layout {name!r}; valid options: {', '.join(LAYOUTS)}")
+    return lot
+
+
+_lookup = layout  # for the functions here whose ``layout`` argument (a name) hides the function
 
 
 def sample_scenario(layout: str, rng: np.random.Generator, n_npvs: int, vehicle: VehicleConfig | None = None,
@@ -247,12 +348,13 @@ def sample_scenario(layout: str, rng: np.random.Generator, n_npvs: int, vehicle:
     ``n_npvs`` is clipped to the NPV pool; ``target_index`` fixes the target (parallel: always the centre);
     ``max_start_distance`` [m] keeps a perpendicular start near the target.
     """
+    lot = _lookup(layout)
     geom = build_geometry(layout)
     vehicle = vehicle or VehicleConfig()
-    rules = rules or default_rules(layout)
+    rules = rules or lot.rules
     n_slots = len(geom.slots)
     if target_index is None:
-        target_index = 1 if layout == "parallel" else int(rng.integers(n_slots))  # §4.3.1: central target
+        target_index = lot.fixed_target if lot.fixed_target is not None else int(rng.integers(n_slots))
     if not 0 <= target_index < n_slots:
         raise ParkingConfigError(f"target_index must be in [0, {n_slots - 1}], got {target_index}")
     target = geom.slots[target_index]
@@ -264,14 +366,14 @@ def sample_scenario(layout: str, rng: np.random.Generator, n_npvs: int, vehicle:
     chosen = rng.choice(len(others), size=n, replace=False) if n else np.zeros(0, dtype=int)
     npv_slots = tuple(sorted(others[int(i)].index for i in chosen))
     obstacles = np.concatenate([geom.walls, npv_corners(geom, npv_slots, vehicle)], axis=0)
-    pose, side = _spawn(geom, rng, target, obstacles, vehicle, rules, clearance, max_start_distance)
+    pose, side = _spawn(lot, geom, rng, target, obstacles, vehicle, rules, clearance, max_start_distance)
     return Scenario(layout, target_index, npv_slots, pose, side)
 
 
 def make_scenario(layout: str, seed: int, n_npvs: int | None = None, vehicle: VehicleConfig | None = None,
                   rules: LayoutRules | None = None) -> Scenario:
     """A scenario as a pure function of ``seed`` (``n_npvs`` None = drawn from the layout's NPV range)."""
-    rules = rules or default_rules(layout)
+    rules = rules or _lookup(layout).rules
     rng = np.random.default_rng(seed)
     if n_npvs is None:
         lo, hi = rules.npv_range
@@ -280,12 +382,15 @@ def make_scenario(layout: str, seed: int, n_npvs: int | None = None, vehicle: Ve
 
 
 __all__ = [
+    "LAYOUTS",
     "LAYOUT_NAMES",
+    "Layout",
     "LayoutGeometry",
     "Scenario",
     "Slot",
     "build_geometry",
     "ego_in_slot",
+    "layout",
     "make_scenario",
     "npv_corners",
     "sample_scenario",

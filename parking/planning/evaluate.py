@@ -1,6 +1,6 @@
 """Hybrid A* plan-and-follow success rates on the parking envs (the §4.1 Table 4.4 comparison baseline).
 
-    python -m parking.planning.evaluate --episodes 20 --json results/parking/hybrid_astar_eval.json
+    python -m parking.planning.evaluate --episodes 20 --json results/parking/hybrid_astar/hybrid_astar_eval.json
 """
 
 from __future__ import annotations
@@ -14,25 +14,24 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from parking.layouts import LAYOUT_NAMES, layout
 from parking.planning.hybrid_astar import HybridAStarPlanner, plan_and_park
 
 
-def evaluate(layouts: tuple[str, ...] = ("perpendicular", "skewed", "parallel"), episodes: int = 20,
+def evaluate(layouts: tuple[str, ...] = LAYOUT_NAMES, episodes: int = 20,
              replans: tuple[int, ...] = (0, 2), phase: int = 3) -> list[dict[str, Any]]:
     """Success rates of plan-and-follow over seeds 0..episodes-1 per layout and re-plan budget."""
-    from parking import ENV_IDS
-
     planner = HybridAStarPlanner()
     rows = []
-    for layout in layouts:
-        env = gym.make(ENV_IDS[layout], phase=phase)
+    for name in layouts:
+        env = gym.make(layout(name).env_id, phase=phase)
         for rp in replans:
             res = []
             for seed in range(episodes):
                 env.reset(seed=seed)
                 res.append(plan_and_park(env, planner, max_replans=rp))
             rows.append({
-                "layout": layout, "max_replans": rp, "episodes": episodes,
+                "layout": name, "max_replans": rp, "episodes": episodes,
                 "plan_found_rate": float(np.mean([r["plan_found"] for r in res])),
                 "success_rate": float(np.mean([r["success"] for r in res])),
                 "collision_rate": float(np.mean([r["collision"] for r in res])),

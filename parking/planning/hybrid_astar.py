@@ -42,6 +42,7 @@ from parking.config import VehicleConfig
 from parking.distance_field import DistanceField
 from parking.geometry import wrap_angle
 from parking.guidance import grid_dijkstra
+from parking.layouts import LAYOUTS
 from parking.planning.reeds_shepp import RSPath, candidates, sample, scalar_candidates
 
 
@@ -276,7 +277,8 @@ class HybridAStarPlanner:
         slot = e.target
         tyaw = float(getattr(e, "_tyaw", slot.yaw))  # the target's heading (``target_reversed`` turns it)
         goal_yaws = [tyaw] + ([tyaw + math.pi] if e.rules.heading_symmetric_slot else [])
-        shift = cfg.goal_shift_m if g.name != "parallel" else 0.0
+        lot = LAYOUTS.get(g.name)  # None: a §4.1 scene's geometry, whose walled lots are backed like comb slots
+        shift = cfg.goal_shift_m if lot is None or lot.comb else 0.0
         gcx, gcy = slot.cx - shift * math.cos(slot.yaw), slot.cy - shift * math.sin(slot.yaw)
         # Goal poses spread over the success window (slot grown by ``slot_margin_m``), less what the follower may
         # miss by (``goal_tolerance_m``): half the slack and all of it, along the slot axis and across it. More

@@ -68,7 +68,7 @@ from toolkit.training import PPOConfig, train
 from toolkit.training.callbacks import EpisodeStatsCallback
 from toolkit.training.trainer import checkpoint_timesteps, latest_checkpoint
 
-LAYOUTS = ("perpendicular", "skewed", "parallel")
+LAYOUTS: tuple[str, ...] = parking.LAYOUT_NAMES  # the CARLA lots, from the registry (parking.layouts.LAYOUTS)
 DEFAULT_TIMESTEPS = 10_000_000  # issue target: >= 97% on perpendicular within 10M steps (thesis: ~60M)
 FINETUNE_TIMESTEPS = 10_000_000  # §4.3.2: ~10M steps for skewed (parallel needed ~40M)
 # §4.2.1: MLP 2×512. The rest are SB3's PPO defaults (the thesis gives none for parking), with a rollout of

@@ -33,10 +33,10 @@ PLAN_COLUMNS = ("plan_found", "plans", "planning_time_s", "first_plan_time_s", "
 
 
 def layouts() -> tuple[str, ...]:
-    """The layouts the parking package knows now (``parking.config.LAYOUT_NAMES``: new ones join by themselves)."""
-    from parking.config import LAYOUT_NAMES
+    """The layouts the parking package knows now (``parking.layouts.LAYOUTS``: new ones join by themselves)."""
+    from parking.layouts import LAYOUT_NAMES
 
-    return tuple(LAYOUT_NAMES)
+    return LAYOUT_NAMES
 
 
 @dataclass(frozen=True)
@@ -104,12 +104,9 @@ def plan_metrics(policy: PlannerPolicy) -> Any:
 
 
 def _make_env(layout: str) -> Any:
-    import gymnasium as gym
-
     import parking
-    from parking.env import ParkingEnv
 
-    return gym.make(parking.ENV_IDS[layout]) if layout in parking.ENV_IDS else ParkingEnv(layout=layout)
+    return parking.make_env(layout)  # every lot of the registry has its env id
 
 
 def run_plan(run: PlanRun) -> pd.DataFrame:
@@ -205,7 +202,7 @@ def add_plan_parser(sub: Any, formatter: type) -> None:
         "per-episode rows and the tables go to the run folder.",
     )
     p.add_argument("--layout", default="perpendicular",
-                   help="parking layout: perpendicular, skewed, parallel or any other in parking.config.LAYOUT_NAMES "
+                   help="parking layout: perpendicular, skewed, parallel or any other in parking.layouts.LAYOUTS "
                    "(default perpendicular)")
     p.add_argument("--cell", type=float, default=0.5, metavar="M",
                    help="closed-set and heuristic grid cell [m] (the thesis's Unity planner: 0.25)")
