@@ -32,7 +32,9 @@ unseeded resets (``parking.replay``); the reset info says ``replayed``.
 
 The env composes the pieces, as ``toolkit.highway`` does: ``parking.observation`` (frames), ``parking.rewards``
 (the terms), ``parking.termination`` (the in-slot test and the reasons), ``parking.brake_assist`` (the assist's
-decision), on ``parking.sim`` and ``parking.lidar``.
+decision), on ``parking.sim`` and ``parking.lidar``. :class:`EgoCarEnv` holds what it shares with §4.1's scenes
+(``parking.scenes.SceneEnv``): the phase switch, the episode's counters, the physics ticks of one decision, the
+episode summary and the renderer.
 """
 
 from __future__ import annotations
@@ -46,7 +48,7 @@ import numpy as np
 from gymnasium import spaces
 
 from parking.brake_assist import STEER_FALLBACKS, BrakeAssist, assist_decision
-from parking.config import ParkingEnvConfig, check_phase
+from parking.config import LidarConfig, ParkingEnvConfig, SimConfig, VehicleConfig, check_phase
 from parking.errors import ParkingConfigError
 from parking.geometry import wrap_angle
 from parking.guidance import PathGuide
@@ -64,31 +66,25 @@ SCENARIO_KEYS: tuple[str, ...] = ("n_npvs", "start_distance_m", "start_clearance
 # What the first contact of an episode was with ("" if none): where the collisions come from.
 COLLISION_OBJECTS: tuple[str, ...] = ("wall", "adjacent_car", "parked_car")
 __all__ = ["ASSIST_HOLD_INPUTS", "COLLISION_OBJECTS", "REWARD_COMPONENTS", "SCENARIO_KEYS", "TERMINATION_REASONS",
-           "STEER_FALLBACKS", "ParkingEnv"]
+           "STEER_FALLBACKS", "EgoCarEnv", "ParkingEnv"]
 
 
-class ParkingEnv(gym.Env):
-    """A parking lot with one ego car; see the module docstring for spaces and reward.
+class EgoCarEnv(gym.Env):
+    """What the CARLA lots' :class:`ParkingEnv` and §4.1's ``parking.scenes.SceneEnv`` share, kept in one place
+    so that both drive, count and switch phases alike: the curriculum phase switch, the episode's counters, the
+    physics ticks of one decision, the episode summary of the last step's info, and the renderer.
 
-    Construct with a layout name and optionally a full :class:`ParkingEnvConfig`, a curriculum ``phase``
-    (1-3; default 3 = evaluation conditions), the ``observation_mode``, ``n_rays``, or dotted ``overrides``
-    such as ``{"reward.heading_symmetric": True}``.
+    A subclass calls ``_configure`` and ``_build_car``, sets ``_phase`` and ``_pending_phase`` and, each reset,
+    ``_collision_terminal`` and ``_scenario_info``; it gives ``_arrival`` and ``_contacted_object``.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 5}  # 5 Hz decisions (§4.2.2)
 
-    def __init__(self, layout: str | None = None, config: ParkingEnvConfig | None = None,
-                 phase: int | None = None, observation_mode: str | None = None, n_rays: int | None = None,
-                 overrides: Mapping[str, Any] | None = None, render_mode: str | None = None) -> None:
-        cfg = config if config is not None else ParkingEnvConfig(layout=layout or "perpendicular")
-        if not isinstance(cfg, ParkingEnvConfig):
-            raise ParkingConfigError(f"config must be a ParkingEnvConfig, got {type(cfg).__name__}")
-        if layout is not None and layout != cfg.layout:
-            if config is not None:  # e.g. gym.make("parking/Perpendicular-v0", config=<skewed config>)
-                raise ParkingConfigError(f"layout {layout!r} conflicts with config.layout {cfg.layout!r}; "
-                                         "make the env id of the config's layout or drop one of them")
-            cfg = cfg.replace(layout=layout)
-        extra: dict[str, Any] = dict(overrides or {})
+    # ------------------------------------------------------------------------------------------ construction
+    def _configure(self, cfg: Any, extra: dict[str, Any], phase: int | None, observation_mode: str | None,
+                   n_rays: int | None, render_mode: str | None) -> None:
+        """Set ``config``: ``cfg`` with the constructor's shorthands (``phase``, ``observation_mode``, ``n_rays``)
+        added to the dotted overrides ``extra``; and ``render_mode``, checked."""
         if phase is not None:
             extra["phase"] = phase
         if observation_mode is not None:
@@ -101,37 +97,23 @@ class ParkingEnv(gym.Env):
             raise ParkingConfigError(f"unknown render_mode {render_mode!r}; valid options: rgb_array")
         self.config = cfg
         self.render_mode = render_mode
-        self.lot = LAYOUTS[cfg.layout]  # the config has checked the name
-        self.geometry = build_geometry(cfg.layout)
-        self.rules = cfg.layout_rules
-        self._phase = cfg.phase
-        self._pending_phase: int | None = None
 
-        v = cfg.vehicle
-        self.sim = ParkingSim(v, cfg.sim, self.geometry.walls)
-        self.lidar = Lidar(cfg.lidar.n_rays, cfg.lidar.range_m)
-        self.assist = BrakeAssist(v.length_m, v.width_m, cfg.assist.margin_m) if cfg.assist.enabled else None
-        rp = cfg.replay
-        self.replay = (FailedScenarioReplay(rp.failed_probability, rp.capacity, rp.max_plays)
-                       if rp.failed_probability > 0 else None)
-        self.observer = ParkingObservation(cfg, self.geometry)
-        self.reward_fn = ParkingReward(cfg, self.geometry)
-        self.termination = Termination(self.rules, v, cfg.sim.max_episode_steps)
-        self.observation_space = self.observer.space
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
-        self._uses_route = cfg.reward.guidance == "free_space_path" or cfg.obs.path_ahead
-        # Distance from the lidar (the body's centre) to the ego's outline along each ray.
+    def _build_car(self, vehicle: VehicleConfig, sim: SimConfig, lidar: LidarConfig, walls: np.ndarray) -> None:
+        """The physics, the lidar and the decision's constants; ``_outline``: the distance from the lidar (the
+        body's centre) to the ego's outline along each ray, which turns lidar ranges into clearances."""
+        self.sim = ParkingSim(vehicle, sim, walls)
+        self.lidar = Lidar(lidar.n_rays, lidar.range_m)
         ang = self.lidar.angles
         with np.errstate(divide="ignore"):
-            self._outline = np.minimum(0.5 * v.length_m / np.abs(np.cos(ang)), 0.5 * v.width_m / np.abs(np.sin(ang)))
-        self._decision_dt = cfg.sim.decision_dt
-        self._ticks = cfg.sim.decision_period
-        self._steer_fallback = cfg.assist.steer_fallback
+            self._outline = np.minimum(0.5 * vehicle.length_m / np.abs(np.cos(ang)),
+                                       0.5 * vehicle.width_m / np.abs(np.sin(ang)))
+        self._decision_dt = sim.decision_dt
+        self._ticks = sim.decision_period
 
-        self.scenario: Scenario | None = None
-        self._steps = 0
-        self.trajectory: list[tuple[float, float, float, bool]] = []
-        self.last_lidar = np.full(cfg.lidar.n_rays, cfg.lidar.range_m)
+    def _clearance_in_range(self, lid: np.ndarray) -> float:
+        """The nearest lidar hit beyond the ego's outline; the lidar range if no ray hits anything."""
+        hit = lid < self.lidar.range_m
+        return float((lid[hit] - self._outline[hit]).min()) if hit.any() else float(self.lidar.range_m)
 
     # ----------------------------------------------------------------------------------------------- phase
     @property
@@ -148,6 +130,152 @@ class ParkingEnv(gym.Env):
         """The phase the next episode will use."""
         return self._pending_phase if self._pending_phase is not None else self._phase
 
+    def _begin_phase(self) -> None:
+        """At reset: the phase ``set_phase`` asked for becomes the episode's (never one episode under two)."""
+        if self._pending_phase is not None:
+            self._phase, self._pending_phase = self._pending_phase, None
+
+    # ------------------------------------------------------------------------------------------- episode
+    def _start_episode(self, x: float, y: float, yaw: float) -> np.ndarray:
+        """Zero the episode's counters at the start pose (x, y, yaw) and scan it; returns the lidar."""
+        self._steps = 0
+        self._episode_over = False
+        self._gear: bool | None = None
+        self._gear_changes = 0
+        self._assist_brakes = 0
+        self._assist_steers = 0
+        self._path = 0.0
+        self._collision_steps = 0
+        self._collision_object = ""
+        self.trajectory = [(x, y, yaw, False)]
+        lid = self.lidar.scan(x, y, yaw)
+        self.last_lidar = lid
+        self._min_lidar = float(lid.min())
+        return lid
+
+    def _arrival(self, x: float, y: float, yaw: float) -> tuple[bool, str | None]:
+        """(in the target at this pose, the termination reason that ends the episode there or None)."""
+        raise NotImplementedError
+
+    def _contacted_object(self) -> str:
+        """What the sim's last contact was with (the episode's ``collision_object``)."""
+        raise NotImplementedError
+
+    def _drive(self, throttle: float, steer: float, brake: float, reverse: bool, x: float, y: float
+               ) -> tuple[bool, bool, str | None, float, float, float]:
+        """Tick the physics for one decision from (x, y), stopping at a terminal contact or an arrival (checked
+        every tick, so the car cannot pass through the target between decisions); count the decision, and it as a
+        collision step if it had a contact.
+
+        Returns (contact, in the target at some tick, termination reason or None, x, y, yaw)."""
+        sim = self.sim
+        tick, arrival = sim.tick, self._arrival
+        yaw = 0.0
+        contact = arrived = False
+        reason: str | None = None
+        for _ in range(self._ticks):
+            hit = tick(throttle, steer, brake, reverse)
+            xn, yn, yaw = sim.pose
+            self._path += math.hypot(xn - x, yn - y)
+            x, y = xn, yn
+            if hit:
+                contact = True
+                if not self._collision_object:
+                    self._collision_object = self._contacted_object()
+                if self._collision_terminal:
+                    reason = "collision"
+                    break
+            in_target, reason = arrival(x, y, yaw)
+            if in_target:
+                arrived = True
+                if reason is not None:
+                    break
+        self._steps += 1
+        if contact:
+            self._collision_steps += 1
+        return contact, arrived, reason, x, y, yaw
+
+    def _episode_summary(self, reason: str, final: Mapping[str, float]) -> dict[str, Any]:
+        """The last step's episode keys; ``final``: the final alignment error (where the target has an axis) and
+        distance, in that order."""
+        return {
+            "success": reason == "success",
+            "is_success": reason == "success",
+            "collision": self._collision_steps > 0,
+            "timeout": reason == "timeout",
+            "termination_reason": reason,
+            "episode_length": self._steps,
+            "episode_length_s": self._steps * self._decision_dt,
+            **final,
+            "gear_changes": self._gear_changes,
+            "assist_brakes": self._assist_brakes,
+            "assist_steers": self._assist_steers,
+            "path_length_m": self._path,
+            "min_lidar_distance_m": self._min_lidar,
+            "collision_steps": self._collision_steps,
+            "collision_object": self._collision_object,
+            **self._scenario_info,
+        }
+
+    # ------------------------------------------------------------------------------------------- rendering
+    def render(self) -> np.ndarray | None:
+        """Bird's-eye RGB frame (slots, target, NPVs, lidar rays, trajectory) when render_mode='rgb_array'."""
+        if self.render_mode != "rgb_array":
+            return None
+        from parking.render import render_frame
+
+        return render_frame(self)
+
+
+class ParkingEnv(EgoCarEnv):
+    """A parking lot with one ego car; see the module docstring for spaces and reward.
+
+    Construct with a layout name and optionally a full :class:`ParkingEnvConfig`, a curriculum ``phase``
+    (1-3; default 3 = evaluation conditions), the ``observation_mode``, ``n_rays``, or dotted ``overrides``
+    such as ``{"reward.heading_symmetric": True}``.
+    """
+
+    def __init__(self, layout: str | None = None, config: ParkingEnvConfig | None = None,
+                 phase: int | None = None, observation_mode: str | None = None, n_rays: int | None = None,
+                 overrides: Mapping[str, Any] | None = None, render_mode: str | None = None) -> None:
+        cfg = config if config is not None else ParkingEnvConfig(layout=layout or "perpendicular")
+        if not isinstance(cfg, ParkingEnvConfig):
+            raise ParkingConfigError(f"config must be a ParkingEnvConfig, got {type(cfg).__name__}")
+        if layout is not None and layout != cfg.layout:
+            if config is not None:  # e.g. gym.make("parking/Perpendicular-v0", config=<skewed config>)
+                raise ParkingConfigError(f"layout {layout!r} conflicts with config.layout {cfg.layout!r}; "
+                                         "make the env id of the config's layout or drop one of them")
+            cfg = cfg.replace(layout=layout)
+        self._configure(cfg, dict(overrides or {}), phase, observation_mode, n_rays, render_mode)
+        cfg = self.config
+        self.lot = LAYOUTS[cfg.layout]  # the config has checked the name
+        self.geometry = build_geometry(cfg.layout)
+        self.rules = cfg.layout_rules
+        self._phase = cfg.phase
+        self._pending_phase: int | None = None
+
+        v = cfg.vehicle
+        self._build_car(v, cfg.sim, cfg.lidar, self.geometry.walls)
+        self.assist = BrakeAssist(v.length_m, v.width_m, cfg.assist.margin_m) if cfg.assist.enabled else None
+        rp = cfg.replay
+        self.replay = (FailedScenarioReplay(rp.failed_probability, rp.capacity, rp.max_plays)
+                       if rp.failed_probability > 0 else None)
+        rw = cfg.reward
+        self.observer = ParkingObservation(cfg.obs, cfg.lidar, v, cfg.sim.decision_dt, self.geometry,
+                                           self.rules.heading_symmetric_slot,
+                                           rw.guidance_lookahead_m + rw.guidance_resolution_m)
+        self.reward_fn = ParkingReward(cfg, self.geometry)
+        self.termination = Termination(self.rules, v, cfg.sim.max_episode_steps)
+        self.observation_space = self.observer.space
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
+        self._uses_route = cfg.reward.guidance == "free_space_path" or cfg.obs.path_ahead
+        self._steer_fallback = cfg.assist.steer_fallback
+
+        self.scenario: Scenario | None = None
+        self._steps = 0
+        self.trajectory: list[tuple[float, float, float, bool]] = []
+        self.last_lidar = np.full(cfg.lidar.n_rays, cfg.lidar.range_m)
+
     # ----------------------------------------------------------------------------------------------- reset
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[np.ndarray, dict[str, Any]]:
@@ -163,8 +291,7 @@ class ParkingEnv(gym.Env):
             seed = self.replay.episode_seed(seed)
         super().reset(seed=seed)
         options = dict(options or {})
-        if self._pending_phase is not None:
-            self._phase, self._pending_phase = self._pending_phase, None
+        self._begin_phase()
         cfg = self.config
         ph = cfg.phases[self._phase - 1]
         rng = self.np_random
@@ -218,21 +345,9 @@ class ParkingEnv(gym.Env):
                                     rw.guidance_narrow_weight, rw.guidance_narrow_margin_m)
         self.reward_fn.reset((self._tx, self._ty), self._guide, self._collision_penalty)
 
-        self._steps = 0
-        self._episode_over = False
-        self._gear: bool | None = None
-        self._gear_changes = 0
-        self._assist_brakes = 0
-        self._assist_steers = 0
+        lid = self._start_episode(x, y, yaw)
         self._last_steer: float | None = None  # the steering the last decision drove with
         self._held = 0  # consecutive braked decisions (obs.assist_hold)
-        self._path = 0.0
-        self._collision_steps = 0
-        self._collision_object = ""
-        self.trajectory = [(x, y, yaw, False)]
-        lid = self.lidar.scan(x, y, yaw)
-        self.last_lidar = lid
-        self._min_lidar = float(lid.min())
         self.observer.reset((self._tx, self._ty, self._tyaw), self._guide, lid, x, y, yaw, self.sim.velocity,
                             self.sim.yaw_rate)
         # How hard the scenario is, for breaking evaluation results down (repeated in the final step's info).
@@ -272,9 +387,6 @@ class ParkingEnv(gym.Env):
         sim = self.sim
         x0, y0, _ = sim.pose
         contact, arrived, reason, x, y, yaw = self._drive(throttle, steer, brake, reverse, x0, y0)
-        self._steps += 1
-        if contact:
-            self._collision_steps += 1
         termination = self.termination
         side = self.scenario.spawn_side
         if reason is None and side and termination.past_far_side(x, side):
@@ -316,33 +428,12 @@ class ParkingEnv(gym.Env):
         self._gear = reverse
         return throttle, steer, brake, reverse
 
-    def _drive(self, throttle: float, steer: float, brake: float, reverse: bool, x: float, y: float
-               ) -> tuple[bool, bool, str | None, float, float, float]:
-        """Tick the physics for one decision from (x, y), stopping at a terminal contact or an arrival (checked
-        every tick, so the car cannot pass through the slot between decisions).
-
-        Returns (contact, in the slot at some tick, termination reason or None, x, y, yaw)."""
-        sim = self.sim
-        tick, in_target = sim.tick, self.termination.in_target
-        yaw = 0.0
-        contact = arrived = False
-        for _ in range(self._ticks):
-            hit = tick(throttle, steer, brake, reverse)
-            xn, yn, yaw = sim.pose
-            self._path += math.hypot(xn - x, yn - y)
-            x, y = xn, yn
-            if hit:
-                contact = True
-                if not self._collision_object:
-                    self._collision_object = self._contacted_object()
-                if self._collision_terminal:
-                    return contact, arrived, "collision", x, y, yaw
-            if in_target(x, y, yaw):
-                arrived = True
-                reason = self.termination.arrival(yaw, sim.speed)
-                if reason is not None:
-                    return contact, arrived, reason, x, y, yaw
-        return contact, arrived, None, x, y, yaw
+    def _arrival(self, x: float, y: float, yaw: float) -> tuple[bool, str | None]:
+        """In the slot, and the reason it ends the episode (``Termination.arrival``: none while it may not yet)."""
+        termination = self.termination
+        if not termination.in_target(x, y, yaw):
+            return False, None
+        return True, termination.arrival(yaw, self.sim.speed)
 
     def _info(self, components: dict[str, float], contact: bool, arrived: bool, dist: float, align_deg: float,
               lid_min: float, clearance: float, speed: float, reverse: bool, braked: bool, steered: bool,
@@ -366,25 +457,8 @@ class ParkingEnv(gym.Env):
         if reason is not None:
             if self.replay is not None:
                 self.replay.record(reason == "success")
-            info.update({
-                "success": reason == "success",
-                "is_success": reason == "success",
-                "collision": self._collision_steps > 0,
-                "timeout": reason == "timeout",
-                "termination_reason": reason,
-                "episode_length": self._steps,
-                "episode_length_s": self._steps * self._decision_dt,
-                "final_alignment_error_deg": align_deg,
-                "final_distance_m": dist,
-                "gear_changes": self._gear_changes,
-                "assist_brakes": self._assist_brakes,
-                "assist_steers": self._assist_steers,
-                "path_length_m": self._path,
-                "min_lidar_distance_m": self._min_lidar,
-                "collision_steps": self._collision_steps,
-                "collision_object": self._collision_object,
-                **self._scenario_info,
-            })
+            info.update(self._episode_summary(reason, {"final_alignment_error_deg": align_deg,
+                                                       "final_distance_m": dist}))
         return info
 
     # --------------------------------------------------------------------------------------------- helpers
@@ -395,20 +469,7 @@ class ParkingEnv(gym.Env):
             return "wall"
         return "adjacent_car" if npv in adjacent_slots(self.config.layout, self.scenario.target_index) else "parked_car"
 
-    def _clearance_in_range(self, lid: np.ndarray) -> float:
-        """The nearest lidar hit beyond the ego's outline; the lidar range if no ray hits anything."""
-        hit = lid < self.lidar.range_m
-        return float((lid[hit] - self._outline[hit]).min()) if hit.any() else float(self.lidar.range_m)
-
     # ------------------------------------------------------------------------------------------- rendering
-    def render(self) -> np.ndarray | None:
-        """Bird's-eye RGB frame (slots, target, NPVs, lidar rays, trajectory) when render_mode='rgb_array'."""
-        if self.render_mode != "rgb_array":
-            return None
-        from parking.render import render_frame
-
-        return render_frame(self)
-
     def close(self) -> None:
         """Release the renderer, if any."""
         self._renderer = None

@@ -9,6 +9,10 @@ are stacked oldest first (``obs.n_stack``). See ``parking.config.ObservationConf
 
 One frame is written per decision into a preallocated array (the env's hot path), so the class keeps the scales
 and per-episode target as plain attributes rather than recomputing them.
+
+Both parking envs observe through this class: ``parking.env`` (the CARLA lots) and ``parking.scenes`` (§4.1's
+garage and obstacles, whose target axis is always 180°-periodic and which have no route), so a frame is written
+in one place.
 """
 
 from __future__ import annotations
@@ -18,7 +22,7 @@ import math
 import numpy as np
 from gymnasium import spaces
 
-from parking.config import ParkingEnvConfig, max_yaw_rate
+from parking.config import LidarConfig, ObservationConfig, VehicleConfig, max_yaw_rate
 from parking.guidance import PathGuide
 from parking.layouts import LayoutGeometry
 
@@ -28,30 +32,35 @@ ASSIST_HOLD_INPUTS = 2  # obs.assist_hold: held (0/1) and decisions held in a ro
 class ParkingObservation:
     """The env's observation: frame writer, frame stack and the assist-hold inputs (module docstring)."""
 
-    def __init__(self, config: ParkingEnvConfig, geometry: LayoutGeometry) -> None:
-        cfg, v = config, config.vehicle
-        self._n_rays = cfg.lidar.n_rays
-        self._ego_frame = cfg.obs.mode == "ego_frame"
-        self._lot_pose = cfg.obs.lot_pose
-        self._near_target = cfg.obs.near_target_m > 0
-        self._path_ahead = cfg.obs.path_ahead
-        self._symmetric = config.layout_rules.heading_symmetric_slot  # 180°-periodic slot-axis features
+    def __init__(self, obs: ObservationConfig, lidar: LidarConfig, vehicle: VehicleConfig, decision_dt: float,
+                 geometry: LayoutGeometry, symmetric_slot: bool, ahead_scale: float = 0.0) -> None:
+        """The config sections rather than a whole env config, so that both envs' configs can build it.
+
+        ``symmetric_slot``: the slot-axis features are 180°-periodic; ``ahead_scale``: obs.path_ahead's
+        lookahead plus a cell [m] (unused without it)."""
+        v = vehicle
+        self._n_rays = lidar.n_rays
+        self._ego_frame = obs.mode == "ego_frame"
+        self._lot_pose = obs.lot_pose
+        self._near_target = obs.near_target_m > 0
+        self._path_ahead = obs.path_ahead
+        self._symmetric = symmetric_slot  # 180°-periodic slot-axis features
         per_frame = (self._n_rays + (9 if self._ego_frame else 7) + (4 if self._lot_pose else 0)
                      + (2 if self._near_target else 0) + (3 if self._path_ahead else 0))
-        self.frames = np.zeros((cfg.obs.n_stack, per_frame), dtype=np.float32)
-        self._hold_scale = cfg.obs.assist_hold_scale if cfg.obs.assist_hold else 0  # 0: not observed
-        n_obs = cfg.obs.n_stack * per_frame + (ASSIST_HOLD_INPUTS if self._hold_scale else 0)
+        self.frames = np.zeros((obs.n_stack, per_frame), dtype=np.float32)
+        self._hold_scale = obs.assist_hold_scale if obs.assist_hold else 0  # 0: not observed
+        n_obs = obs.n_stack * per_frame + (ASSIST_HOLD_INPUTS if self._hold_scale else 0)
         self.space = spaces.Box(-1.0, 1.0, shape=(n_obs,), dtype=np.float32)
 
         self._pos_scale = max(geometry.width_m, geometry.height_m)
         self._v_scale = max(v.max_speed_mps, v.max_reverse_speed_mps)
         self._a_scale = v.max_brake_mps2
         self._w_scale = max_yaw_rate(v)
-        self._inv_range = 1.0 / cfg.lidar.range_m
+        self._inv_range = 1.0 / lidar.range_m
         self._lot_half = (0.5 * geometry.width_m, 0.5 * geometry.height_m)  # obs.lot_pose
-        self._near_gain = self._pos_scale / cfg.obs.near_target_m if self._near_target else 0.0
-        self._ahead_scale = cfg.reward.guidance_lookahead_m + cfg.reward.guidance_resolution_m  # obs.path_ahead
-        self._decision_dt = cfg.sim.decision_dt
+        self._near_gain = self._pos_scale / obs.near_target_m if self._near_target else 0.0
+        self._ahead_scale = ahead_scale  # obs.path_ahead
+        self._decision_dt = decision_dt
         self._tx = self._ty = self._tyaw = 0.0
         self._guide: PathGuide | None = None
         self._vx_prev = self._vy_prev = 0.0

@@ -30,16 +30,16 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from parking.config import LidarConfig, ObservationConfig, SimConfig, VehicleConfig, check_phase, max_yaw_rate
+from parking.config import LidarConfig, ObservationConfig, SimConfig, VehicleConfig, check_phase
+from parking.env import EgoCarEnv
 from parking.errors import ParkingConfigError
 from parking.garage import GarageConfig, door_corners, garage_geometry
 from parking.geometry import polygons_overlap, rect_corners, wrap_angle
 from parking.layouts import LayoutGeometry, Scenario, Slot, ego_in_slot
-from parking.lidar import Lidar
+from parking.observation import ParkingObservation
 from parking.obstacles import (
     FINAL_LEVEL,
     OBSTACLE_LEVELS,
@@ -48,7 +48,6 @@ from parking.obstacles import (
     field_geometry,
     sample_obstacle_scene,
 )
-from parking.sim import ParkingSim
 from toolkit.spaces import EpisodeOverError, check_action
 
 SCENE_NAMES: tuple[str, ...] = ("garage", "obstacles")
@@ -202,14 +201,14 @@ def scene_config(scene: str, level: int | None = None) -> SceneEnvConfig:
     return SceneEnvConfig(scene="obstacles", level=FINAL_LEVEL if level is None else level, reward=reward)
 
 
-class SceneEnv(gym.Env):
+class SceneEnv(EgoCarEnv):
     """A §4.1 scene with one ego car; see the module docstring for spaces, reward and stages.
 
     Construct with a scene name (or a full :class:`SceneEnvConfig`) and optionally ``level`` (obstacles),
-    ``phase`` (1-based stage), ``observation_mode``, ``n_rays`` or dotted ``overrides``.
+    ``phase`` (1-based stage), ``observation_mode``, ``n_rays`` or dotted ``overrides``. The phase switch, the
+    physics ticks of a decision, the episode summary and the renderer are ``parking.env.EgoCarEnv``'s, the
+    observation frames ``parking.observation.ParkingObservation``'s, as in the CARLA lots.
     """
-
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 5}  # 5 Hz decisions (§4.2.2)
 
     def __init__(self, scene: str | None = None, config: SceneEnvConfig | None = None, level: int | None = None,
                  phase: int | None = None, observation_mode: str | None = None, n_rays: int | None = None,
@@ -222,18 +221,8 @@ class SceneEnv(gym.Env):
         extra: dict[str, Any] = dict(overrides or {})
         if config is not None and level is not None:
             extra["level"] = level
-        if phase is not None:
-            extra["phase"] = phase
-        if observation_mode is not None:
-            extra["obs.mode"] = observation_mode
-        if n_rays is not None:
-            extra["lidar.n_rays"] = n_rays
-        if extra:
-            cfg = cfg.with_overrides(extra)
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ParkingConfigError(f"unknown render_mode {render_mode!r}; valid options: rgb_array")
-        self.config = cfg
-        self.render_mode = render_mode
+        self._configure(cfg, extra, phase, observation_mode, n_rays, render_mode)
+        cfg = self.config
         self._garage = cfg.scene == "garage"
         self.geometry: LayoutGeometry = garage_geometry(cfg.garage) if self._garage else field_geometry(cfg.obstacles)
         assert cfg.phase is not None
@@ -241,50 +230,19 @@ class SceneEnv(gym.Env):
         self._pending_phase: int | None = None
 
         v = cfg.vehicle
-        self.sim = ParkingSim(v, cfg.sim, self.geometry.walls)
-        self.lidar = Lidar(cfg.lidar.n_rays, cfg.lidar.range_m)
-        self._n_rays = cfg.lidar.n_rays
-        self._ego_frame = cfg.obs.mode == "ego_frame"
-        self._lot_pose = cfg.obs.lot_pose
-        self._near_target = cfg.obs.near_target_m > 0
-        per_frame = (self._n_rays + (9 if self._ego_frame else 7) + (4 if self._lot_pose else 0)
-                     + (2 if self._near_target else 0))
-        self._frames = np.zeros((cfg.obs.n_stack, per_frame), dtype=np.float32)
-        self.observation_space = spaces.Box(-1.0, 1.0, shape=(cfg.obs.n_stack * per_frame,), dtype=np.float32)
+        self._build_car(v, cfg.sim, cfg.lidar, self.geometry.walls)
+        # The frames of parking.env: the target's axis is the open lot's, 180°-periodic (the obstacles' target
+        # point has axis 0, so ego_frame's axis features give the heading); no route (obs.path_ahead refused).
+        self.observer = ParkingObservation(cfg.obs, cfg.lidar, v, cfg.sim.decision_dt, self.geometry,
+                                           symmetric_slot=True)
+        self.observation_space = self.observer.space
         self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)  # Table 4.1: 3 outputs
-
-        self._pos_scale = max(self.geometry.width_m, self.geometry.height_m)
-        self._v_scale = max(v.max_speed_mps, v.max_reverse_speed_mps)
-        self._a_scale = v.max_brake_mps2
-        self._w_scale = max_yaw_rate(v)
-        self._inv_range = 1.0 / cfg.lidar.range_m
-        self._lot_half = (0.5 * self.geometry.width_m, 0.5 * self.geometry.height_m)
-        self._near_gain = self._pos_scale / cfg.obs.near_target_m if self._near_target else 0.0
-        self._decision_dt = cfg.sim.decision_dt
-        ang = self.lidar.angles
-        with np.errstate(divide="ignore"):
-            self._outline = np.minimum(0.5 * v.length_m / np.abs(np.cos(ang)), 0.5 * v.width_m / np.abs(np.sin(ang)))
 
         self.scenario: Scenario | None = None
         self.npv_polygons = np.zeros((0, 4, 2))  # the episode's doors or obstacles (the renderer draws them)
         self._steps = 0
         self.trajectory: list[tuple[float, float, float, bool]] = []
-        self.last_lidar = np.full(self._n_rays, cfg.lidar.range_m)
-
-    # ----------------------------------------------------------------------------------------------- phase
-    @property
-    def phase(self) -> int:
-        """The curriculum stage (1-based) of the current episode."""
-        return self._phase
-
-    def set_phase(self, phase: int) -> None:
-        """Switch the stage from the next ``reset()`` on (callable via ``VecEnv.env_method``)."""
-        check_phase(phase, len(self.config.phases))
-        self._pending_phase = int(phase)
-
-    def get_phase(self) -> int:
-        """The stage the next episode will use."""
-        return self._pending_phase if self._pending_phase is not None else self._phase
+        self.last_lidar = np.full(cfg.lidar.n_rays, cfg.lidar.range_m)
 
     # ----------------------------------------------------------------------------------------------- reset
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -294,8 +252,7 @@ class SceneEnv(gym.Env):
         (x, y, yaw), for scripted tests."""
         super().reset(seed=seed)
         options = dict(options or {})
-        if self._pending_phase is not None:
-            self._phase, self._pending_phase = self._pending_phase, None
+        self._begin_phase()
         cfg = self.config
         stage = cfg.phases[self._phase - 1]
         self._collision_penalty = stage.collision_penalty
@@ -331,29 +288,17 @@ class SceneEnv(gym.Env):
         x, y, yaw = pose
         self.sim.place_ego(x, y, yaw)
 
-        self._steps = 0
-        self._episode_over = False
-        self._gear: bool | None = None
-        self._gear_changes = 0
-        self._path = 0.0
-        self._collision_steps = 0
-        self._collision_object = ""
-        self._vx_prev, self._vy_prev = self.sim.velocity
-        self.trajectory = [(x, y, yaw, False)]
-        lid = self.lidar.scan(x, y, yaw)
-        self.last_lidar = lid
-        self._min_lidar = float(lid.min())
-        self._write_frame(self._frames[-1], lid, x, y, yaw, 0.0, 0.0)
-        self._frames[:-1] = self._frames[-1]
-        hit = lid < self.lidar.range_m
+        lid = self._start_episode(x, y, yaw)
+        self.observer.reset((self._tx, self._ty, self._tyaw), None, lid, x, y, yaw, self.sim.velocity,
+                            self.sim.yaw_rate)
         self._scenario_info = {
             "n_npvs": len(polys),  # closed lots' doors (garage) or obstacles
             "start_distance_m": math.hypot(x - target.cx, y - target.cy),
-            "start_clearance_m": float((lid[hit] - self._outline[hit]).min()) if hit.any() else self.lidar.range_m,
+            "start_clearance_m": self._clearance_in_range(lid),
         }
         info = {"phase": self._phase, "target_index": target.index, "target_xy": (target.cx, target.cy),
                 **self._scenario_info}
-        return self._frames.flatten(), info
+        return self.observer.observe(0), info  # 0: no assist, so never a held decision
 
     def _corridor_pose(self, rng: np.random.Generator, obstacles: np.ndarray, target: Slot,
                        clearance: float) -> tuple[float, float, float]:
@@ -388,27 +333,7 @@ class SceneEnv(gym.Env):
         cfg = self.config
         sim = self.sim
         x0, y0, _ = sim.pose
-        x, y, yaw = x0, y0, 0.0
-        contact = False
-        reason: str | None = None
-        for _ in range(cfg.sim.decision_period):
-            hit = sim.tick(throttle, steer, brake, reverse)
-            xn, yn, yaw = sim.pose
-            self._path += math.hypot(xn - x, yn - y)
-            x, y = xn, yn
-            if hit:
-                contact = True
-                if not self._collision_object:
-                    self._collision_object = self._contacted_object()
-                if self._collision_terminal:
-                    reason = "collision"
-                    break
-            if self._arrived(x, y, yaw):
-                reason = "success"
-                break
-        self._steps += 1
-        if contact:
-            self._collision_steps += 1
+        contact, _, reason, x, y, yaw = self._drive(throttle, steer, brake, reverse, x0, y0)
 
         rw = cfg.reward
         dx, dy = self._tx - x, self._ty - y
@@ -436,12 +361,7 @@ class SceneEnv(gym.Env):
         self.last_lidar = lid
         lid_min = float(lid.min())
         self._min_lidar = min(self._min_lidar, lid_min)
-        vx, vy = sim.velocity
-        ax, ay = (vx - self._vx_prev) / self._decision_dt, (vy - self._vy_prev) / self._decision_dt
-        self._vx_prev, self._vy_prev = vx, vy
-        fr = self._frames
-        fr[:-1] = fr[1:]
-        self._write_frame(fr[-1], lid, x, y, yaw, ax, ay)
+        self.observer.push(lid, x, y, yaw, sim.velocity, sim.yaw_rate)
         self.trajectory.append((x, y, yaw, reverse))
         # The angle between car and lot axes (garage only: the obstacles' target point has no axis, so their info
         # has no alignment keys and the metrics row reads NaN; a NaN in info would fail gymnasium's determinism check).
@@ -460,76 +380,27 @@ class SceneEnv(gym.Env):
             "phase": self._phase,
         }
         if terminated or truncated:
-            info.update({
-                "success": reason == "success",
-                "is_success": reason == "success",
-                "collision": self._collision_steps > 0,
-                "timeout": reason == "timeout",
-                "termination_reason": reason,
-                "episode_length": self._steps,
-                "episode_length_s": self._steps * self._decision_dt,
-                **{f"final_{k}": v for k, v in align.items()},
-                "final_distance_m": math.hypot(dx, dy),
-                "gear_changes": self._gear_changes,
-                "assist_brakes": 0,
-                "assist_steers": 0,
-                "path_length_m": self._path,
-                "min_lidar_distance_m": self._min_lidar,
-                "collision_steps": self._collision_steps,
-                "collision_object": self._collision_object,
-                **self._scenario_info,
-            })
+            assert reason is not None
+            final = {**{f"final_{k}": v for k, v in align.items()}, "final_distance_m": math.hypot(dx, dy)}
+            info.update(self._episode_summary(reason, final))  # no assist here: assist_brakes/steers stay 0
         self._episode_over = terminated or truncated
-        return self._frames.flatten(), reward, terminated, truncated, info
+        return self.observer.observe(0), reward, terminated, truncated, info
 
     # --------------------------------------------------------------------------------------------- helpers
-    def _arrived(self, x: float, y: float, yaw: float) -> bool:
-        """Garage: the whole car inside the open lot; obstacles: the centre within the target radius."""
+    def _arrival(self, x: float, y: float, yaw: float) -> tuple[bool, str | None]:
+        """Garage: the whole car inside the open lot; obstacles: the centre within the target radius. Arriving
+        is success (any alignment)."""
         if self._garage:
-            return ego_in_slot(x, y, yaw, self.target, self.config.vehicle, 0.0)
-        return math.hypot(x - self._tx, y - self._ty) <= self.config.obstacles.target_radius_m
+            arrived = ego_in_slot(x, y, yaw, self.target, self.config.vehicle, 0.0)
+        else:
+            arrived = math.hypot(x - self._tx, y - self._ty) <= self.config.obstacles.target_radius_m
+        return arrived, "success" if arrived else None
 
     def _contacted_object(self) -> str:
         """``wall``, or the episode's boxes: a closed lot's ``door`` (garage) or an ``obstacle``."""
         if self.sim.contacted_npv() is None:
             return "wall"
         return "door" if self._garage else "obstacle"
-
-    def _write_frame(self, row: np.ndarray, lidar: np.ndarray, x: float, y: float, yaw: float, ax: float,
-                     ay: float) -> None:
-        """One observation frame as ``parking.env`` writes it (the target's axis is the open lot's, 180°-periodic;
-        the obstacles' target point has axis 0, so ego_frame's axis features give the heading)."""
-        vx, vy = self.sim.velocity
-        w = self.sim.yaw_rate
-        dx, dy = self._tx - x, self._ty - y
-        ps, vs, acs = self._pos_scale, self._v_scale, self._a_scale
-        if self._ego_frame:
-            c, s = math.cos(yaw), math.sin(yaw)
-            rel = 2.0 * (self._tyaw - yaw)
-            tail: tuple[float, ...] = (
-                (c * dx + s * dy) / ps, (-s * dx + c * dy) / ps, math.cos(rel), math.sin(rel),
-                (c * vx + s * vy) / vs, (-s * vx + c * vy) / vs, (c * ax + s * ay) / acs, (-s * ax + c * ay) / acs,
-                w / self._w_scale,
-            )
-        else:
-            tail = (dx / ps, dy / ps, vx / vs, vy / vs, ax / acs, ay / acs, w / self._w_scale)
-        if self._lot_pose:
-            hw, hh = self._lot_half
-            tail += ((x - hw) / hw, (y - hh) / hh, math.cos(yaw), math.sin(yaw))
-        if self._near_target:
-            tail += (tail[0] * self._near_gain, tail[1] * self._near_gain)
-        n = self._n_rays
-        np.multiply(lidar, self._inv_range, out=row[:n], casting="unsafe")
-        row[n:] = [-1.0 if v < -1.0 else (1.0 if v > 1.0 else v) for v in tail]
-
-    # ------------------------------------------------------------------------------------------- rendering
-    def render(self) -> np.ndarray | None:
-        """Bird's-eye RGB frame (``parking.render``) when render_mode='rgb_array'."""
-        if self.render_mode != "rgb_array":
-            return None
-        from parking.render import render_frame
-
-        return render_frame(self)
 
 
 __all__ = ["GARAGE_STAGES", "SCENE_NAMES", "SCENE_REWARD_COMPONENTS", "SCENE_SUCCESS_THRESHOLD", "SCENE_WINDOW",
