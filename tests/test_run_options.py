@@ -148,3 +148,11 @@ def test_each_experiment_keeps_its_defaults():
     assert (runs[0].timesteps, runs[0].deterministic, runs[0].env_overrides) == (None, True, {})
     with pytest.raises(TypeError):
         highway.HighwayRun("standard")  # keyword-only: every field is a CLI option named by keyword
+
+
+def test_a_setting_added_after_a_folder_was_written_differs_only_when_on():
+    recorded = {"settings": {"experiment": "adversarial-parking", "n_envs": 8}}
+    assert differences(recorded, {"experiment": "adversarial-parking", "n_envs": 8, "reattack": False}) == []
+    assert differences(recorded, {"experiment": "adversarial-parking", "n_envs": 8, "reattack": True}) == [
+        "reattack: unset -> true"]
+    assert differences(recorded, {"experiment": "adversarial-parking", "n_envs": 4}) == ["n_envs: 8 -> 4"]

@@ -103,7 +103,8 @@ def differences(recorded: Mapping[str, Any], settings: Mapping[str, Any], *, res
     One entry per top-level setting (its first differing field), those set on both sides first, so the line
     names what matters (``style: "aggressive" -> "standard"``) before what follows from it. A ``run.json``
     without recorded settings (older folders) is compared on the fields it has (``LEGACY_FIELDS``), keys
-    missing on either side being unknown rather than different.
+    missing on either side being unknown rather than different; a setting the folder predates is no difference
+    while it is off (False or None), as the folder ran without it.
     """
     legacy = "settings" not in recorded
     old = {k: recorded[k] for k in LEGACY_FIELDS if k in recorded} if legacy else recorded["settings"]
@@ -114,7 +115,9 @@ def differences(recorded: Mapping[str, Any], settings: Mapping[str, Any], *, res
         a, b = flat_old.get(key), flat_new.get(key)
         top = key.split(".")[0]
         new_seed = top in PER_SEED and (a is None or b is None)  # a seed only one side has: not a difference
-        if a != b and top not in first and not (resume and top in RESUMABLE) and not new_seed:
+        # a setting added after the folder was written, here off (False/None): the folder ran without it too
+        added_off = key not in flat_old and b in (False, None) and not legacy
+        if a != b and top not in first and not (resume and top in RESUMABLE) and not new_seed and not added_off:
             first[top] = key
     both_set = sorted(first, key=lambda top: flat_old.get(first[top]) is None or flat_new.get(first[top]) is None)
     return [f"{first[t]}: {_show(flat_old.get(first[t]))} -> {_show(flat_new.get(first[t]))}" for t in both_set]
