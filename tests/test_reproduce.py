@@ -17,7 +17,7 @@ from toolkit.experiments.rundir import differences
 REPO = Path(__file__).resolve().parents[1]
 NAMES = list(reproduce.experiments())
 # Not committed yet: their folders appear once the RAFT grid has run (results/adversarial/raft/).
-NOT_COMMITTED = ("tables-5.2-5.5",)
+NOT_COMMITTED: tuple[str, ...] = ()
 
 
 def _dry_run(capsys: pytest.CaptureFixture[str], *argv: str) -> list[list[str]]:
