@@ -39,9 +39,9 @@ VICTIM_SEEDS_5_1 = (0, 1)  # Table 5.1's 2 training seeds (results/adversarial/t
 RAFT_STEPS = 200_000
 RAFT_EPISODES = 1_000
 RAFT_SEEDS = (0, 1, 2)
-RAFT_OMEGAS = ("0.5", "1.5", "2", "3")  # Table 5.5's rows besides omega 1 (toolkit.report.sources.OMEGAS)
+RAFT_OMEGAS = ("0.5", "1.5", "2", "3")  # Table 5.5's rows besides omega 1
 RAFT_LONG_STEPS = 1_000_000  # the pre-registered variant: 5x the budget, -R_V and RAFT, seed 0, attack only
-RAFT_RETRAINED = ("baseline", "raft")  # the rewards whose re-trained V Table 5.2 reads (sources._RAFT_REWARDS)
+RAFT_RETRAINED = ("baseline", "raft")  # the rewards whose re-trained V Table 5.2 reads
 # The pre-registered V0, toolkit.experiments.adversarial_parking.COMMITTED_VICTIM (not imported: that module
 # loads the trainer, and `toolkit reproduce --list` should not wait for it; tests/test_reproduce.py checks both agree).
 COMMITTED_VICTIM = Path("results/parking/table_4_13/headline-seed2/seed2/model.zip")

@@ -107,13 +107,10 @@ TABLE_4_13_OURS: tuple[Ours, ...] = (
 
 # RAFT for parking (§5.2): the run folders of every adversary reward (and ω, and seed) under adversarial/raft/ are
 # pooled by `toolkit report raft` into adversarial/raft/report/aggregated.csv (a row per table, assist mode and
-# table row; CIs over all the seeds' episodes); V as the thesis's, without its brake assist.
+# table row, named as the thesis's rows; CIs over all the seeds' episodes); V as the thesis's, without its assist.
 RAFT = "adversarial/raft"
 RAFT_1M = "adversarial/raft-1m"  # the pre-registered 5x budget: -R_V and RAFT, 1M adversary steps, seed 0
-_RAFT_REWARDS = {"baseline": ("Baseline (-R_V)", "Baseline", "Baseline Adversarial"),
-                 "region": ("-R_V + R_s", None, None), "collision": ("-R_V + R_r", None, None),
-                 "raft": ("Proposed (-R_V + R_rs)", "Regularized", "Proposed Adversarial")}
-OMEGAS = ("0.5", "1", "1.5", "2", "3")  # Table 5.5's rows
+_RAFT_1M_ADVERSARIES = ("Baseline (-R_V)", "Proposed (-R_V + R_rs)")  # Table 5.4's rows the 1M variant trained
 _RAFT_SETTING = "RAFT for parking, V without its brake assist"
 _RAFT_1M_SETTING = "RAFT for parking, adversaries trained 1M steps (the pre-registered variant, seed 0), V without " \
                    "its brake assist"
@@ -188,32 +185,32 @@ SECTIONS: tuple[Section, ...] = (
     Section(
         TABLE_5_2, _RAFT_SETTING,
         (_raft(TABLE_5_2, "Unity Baseline Ch. 4.1", f"V before re-training {_V0}"),
-         *(_raft(TABLE_5_2, row) for _, row, _ in _RAFT_REWARDS.values() if row)),
+         *(_raft(TABLE_5_2, row) for row in TABLE_5_2.rows if row != "Unity Baseline Ch. 4.1")),
         claims=("Re-training against the regularized adversary gives a better victim than against the baseline "
                 "adversary (97.15 vs 93.36% success).",),
     ),
     Section(
         TABLE_5_3, _RAFT_SETTING,
         (_raft(TABLE_5_3, "Base ODD", f"V alone {_V0}"),
-         *(_raft(TABLE_5_3, row) for _, _, row in _RAFT_REWARDS.values() if row)),
+         *(_raft(TABLE_5_3, row) for row in TABLE_5_3.rows if row != "Base ODD")),
         claims=("Both adversaries break V (96.98% to 9.21% and 31.43% success).",),
     ),
     Section(
-        TABLE_5_4, _RAFT_SETTING, tuple(_raft(TABLE_5_4, row) for row, _, _ in _RAFT_REWARDS.values()),
+        TABLE_5_4, _RAFT_SETTING, tuple(_raft(TABLE_5_4, row) for row in TABLE_5_4.rows),
         claims=("The proposed adversary blocks far less than the baseline one (T_block 1.43 vs 11.87) and still "
                 "hits V in 59.44% of episodes.",),
     ),
     Section(
         TABLE_5_3, _RAFT_1M_SETTING,
-        tuple(_raft(TABLE_5_3, row, folder=RAFT_1M) for _, _, row in _RAFT_REWARDS.values() if row),
+        tuple(_raft(TABLE_5_3, row, folder=RAFT_1M) for row in TABLE_5_3.rows if row != "Base ODD"),
         note="V before any fine-tune alone is the 200k-step setting's Base ODD row (the same V0 and lots).",
     ),
     Section(
         TABLE_5_4, _RAFT_1M_SETTING,
-        tuple(_raft(TABLE_5_4, _RAFT_REWARDS[r][0], folder=RAFT_1M) for r in ("baseline", "raft")),
+        tuple(_raft(TABLE_5_4, row, folder=RAFT_1M) for row in _RAFT_1M_ADVERSARIES),
     ),
     Section(
-        TABLE_5_5, _RAFT_SETTING, tuple(_raft(TABLE_5_5, w) for w in OMEGAS),
+        TABLE_5_5, _RAFT_SETTING, tuple(_raft(TABLE_5_5, w) for w in TABLE_5_5.rows),
         claims=("From ω = 2 on the adversary hardly hits V (CR_V 1.03%, 0.52%).",),
     ),
 )
