@@ -6,6 +6,7 @@ Scripted scenes use the perpendicular lot's south row: target slot 7 at (25, 2.5
 opening on the aisle y = 5-20 m; Ar_T is then x in [22.5, 27.5], y in [0, 10].
 """
 
+import hashlib
 import json
 import math
 import shutil
@@ -464,6 +465,32 @@ def test_a_victim_budget_of_zero_trains_and_evaluates_the_adversary_only(tmp_pat
     assert "| -R_V + R_s | " in (out / "table.md").read_text()  # its Table 5.4 row
     assert main(args[:-3] + ["--cycles", "2", "--out", str(tmp_path / "two"), "--no-progress"]) == 2
     assert "allows 1 cycle" in capsys.readouterr().err and not (tmp_path / "two").exists()
+
+
+def test_a_given_adversary_stands_in_for_phase_1_and_stays_frozen(tmp_path, capsys):
+    ppo = json.dumps({"rollout_steps": 256, "batch_size": 128, "n_epochs": 1})
+    tiny = ["adversarial", "parking", "--victim", str(COMMITTED_VICTIM), "--reward", "baseline", "--n-envs", "1",
+            "--ppo", ppo, "--adversary-timesteps", "256", "--eval-episodes", "2", "--static-episodes", "0",
+            "--guard-episodes", "0", "--no-progress"]
+    assert main([*tiny, "--victim-timesteps", "0", "--out", str(tmp_path / "attack")]) == 0
+    adversary = tmp_path / "attack" / "seed0" / "cycle1" / "adversary" / "model.zip"
+    before = adversary.read_bytes()
+    out = tmp_path / "harden"
+    assert main([*tiny, "--adversary", str(adversary), "--victim-timesteps", "256", "--out", str(out)]) == 0
+    capsys.readouterr()
+    given = json.loads((out / "seed0" / "cycle1" / "adversary" / "phase.json").read_text())
+    assert given["given"] and given["model"] == str(adversary) and given["timesteps"] == 0
+    assert not (out / "seed0" / "cycle1" / "adversary" / "model.zip").exists()  # nothing trained in phase 1
+    victim_phase = json.loads((out / "seed0" / "cycle1" / "victim" / "phase.json").read_text())
+    assert victim_phase["frozen"] == {ADVERSARY: str(adversary)} and adversary.read_bytes() == before
+    settings = json.loads((out / "run.json").read_text())["settings"]
+    assert settings["adversary_sha256"] == {"0": hashlib.sha256(before).hexdigest()}
+    assert set(pd.read_csv(out / "aggregated.csv")["column"]) == {"Pre-trained vs A", "Re-trained vs A"}
+    # a model of the other side (V's policy as the adversary) is refused before any work, in one line
+    assert main([*tiny, "--adversary", str(COMMITTED_VICTIM), "--out", str(tmp_path / "wrong")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "does not fit this environment" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "wrong").exists()
 
 
 def test_the_raft_report_puts_each_runs_rows_into_one_set_of_tables(tmp_path, capsys):

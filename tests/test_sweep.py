@@ -6,6 +6,7 @@ whole file runs in a few minutes on a busy 2-core machine.
 
 import json
 import os
+import shlex
 import textwrap
 import time
 
@@ -32,6 +33,13 @@ def write(tmp_path, body, name="sweep.toml"):
     return path
 
 
+def assert_commands_recorded(out):
+    """Each trial's run.json names the trial's own command, not the worker process's argv (a Ray worker's)."""
+    for marker in out.glob(f"trials/*/{MARKER}"):
+        argv = json.loads(marker.read_text())["argv"]
+        assert json.loads((marker.parent / "run.json").read_text())["command"] == shlex.join(["toolkit", *argv])
+
+
 def grid_file(tmp_path, seeds="[0, 1]", name="grid"):
     return write(tmp_path, f'[sweep]\nname = "{name}"\nout = "{tmp_path / name}"\nretries = 1\n'
                  f"[[grid]]{TINY}seed = {seeds}\n", f"{name}.toml")
@@ -54,6 +62,7 @@ def test_a_tiny_grid_writes_each_run_folder_and_the_gathered_tables_and_a_rerun_
     assert {t["status"] for t in state.values()} == {"ok"}
     printed = capsys.readouterr().out
     assert "parking_seed=0  ok" in printed and "2/2 trials succeeded" in printed
+    assert_commands_recorded(out)
 
     model = out / "trials" / "parking_seed=0" / "seed0" / "model.zip"
     mtime = model.stat().st_mtime
@@ -82,6 +91,7 @@ def test_the_same_grid_on_ray_gives_the_same_tables(tmp_path):
     assert {o.status for o in outcomes.values()} == {"ok"}
     a, b = (pd.read_csv(tmp_path / n / "aggregated.csv") for n in ("local", "onray"))
     pd.testing.assert_frame_equal(a, b)  # same seeds, same code path: the same numbers
+    assert_commands_recorded(tmp_path / "onray")
 
 
 def crash_some(trial, attempt):

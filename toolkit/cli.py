@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from toolkit.errors import ToolkitError
+from toolkit.runinfo import record_command
 
 if TYPE_CHECKING:
     from toolkit.presets import Overrides
@@ -192,6 +193,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--victim", type=Path, required=True, metavar="PATH",
                     help="the victim's trained model ('{seed}' in PATH: one victim per --seed), e.g. the committed "
                     "results/parking/table_4_13/headline-seed2/seed2/model.zip")
+    ap.add_argument("--adversary", type=Path, metavar="PATH",
+                    help="a trained adversary ('{seed}' as for --victim) as cycle 1's phase 1 instead of a new one: "
+                    "harden V against it, or with --victim-timesteps 0 only evaluate V against it")
     ap.add_argument("--config", nargs="+", metavar="SOURCE", help="the victim's env overrides (dotted keys, as "
                     "for `toolkit parking`, with \"obs.mode\"): presets (raft-victim), JSON files or inline, later "
                     "wins; default: the committed victim's settings (--set applies on top of either)")
@@ -298,6 +302,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     parser = build_parser()
     args = parser.parse_args(argv)
+    record_command(sys.argv[1:] if argv is None else argv)
     try:
         code = _dispatch(args)
         sys.stdout.flush()  # a closed pipe shows here, inside the handler, not at interpreter exit
@@ -482,7 +487,8 @@ def _adversarial_parking(args: argparse.Namespace) -> int:
     resolved = _overrides(args, "adversarial parking", env_base=VICTIM_RECIPE)
     ppo = resolved.ppo
     run = AdversarialParkingRun(
-        victim=args.victim, seeds=tuple(args.seed), cycles=args.cycles, reward=args.reward, omega=args.omega,
+        victim=args.victim, adversary=args.adversary, seeds=tuple(args.seed), cycles=args.cycles,
+        reward=args.reward, omega=args.omega,
         victim_config=resolved.env,
         adversary_timesteps=args.adversary_timesteps, victim_timesteps=args.victim_timesteps,
         victim_stop=victim_stop, adversary_ppo=ADVERSARY_PPO.with_overrides(ppo),

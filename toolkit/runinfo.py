@@ -6,12 +6,16 @@ import contextlib
 import json
 import os
 import platform
+import shlex
 import subprocess
 import sys
+from collections.abc import Sequence
 from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
 from typing import Any
+
+_COMMAND: list[str] | None = None  # the toolkit argv this process runs (set by the CLI and by a sweep's trial)
 
 PACKAGES = ("torch", "stable-baselines3", "gymnasium", "libsumo", "eclipse-sumo", "pymunk", "numpy", "pandas")
 
@@ -51,10 +55,26 @@ def utc_now() -> str:
     return datetime.now(timezone.utc).isoformat(timespec="seconds")
 
 
+def record_command(argv: Sequence[str]) -> None:
+    """Remember the toolkit command this process runs, for ``run.json``: a sweep trial in a Ray worker or pool
+    process, or ``toolkit.cli.main(argv)`` called from Python, has another ``sys.argv`` than the command."""
+    global _COMMAND
+    _COMMAND = [str(a) for a in argv]
+
+
+def command_line() -> str:
+    """The command this process runs, as a user would type it."""
+    if _COMMAND is not None:
+        return shlex.join(["toolkit", *_COMMAND])
+    if Path(sys.argv[0]).name == "toolkit":
+        return shlex.join(["toolkit", *sys.argv[1:]])
+    return shlex.join(sys.argv)
+
+
 def write_metadata(path: Path, **fields: Any) -> None:
     """Write ``run.json``; the command line and environment facts are added to ``fields``."""
     info = {
-        "command": " ".join(["toolkit", *sys.argv[1:]]) if Path(sys.argv[0]).name == "toolkit" else " ".join(sys.argv),
+        "command": command_line(),
         "git_commit": fields.pop("git_commit", None) or git_commit(),
         "finished_utc": utc_now(),
         **fields,

@@ -140,14 +140,23 @@ class StopOnRate(BaseCallback):
 
 
 def run_cycles(cycle: Cycle, victim_model: Path, out: Path, *, seed: int = 0, resume: bool = False,
-               progress: bool = True, keep_checkpoints: int = 2) -> list[PhaseResult]:
-    """Alternate the phases from ``victim_model``; each phase's result, in order (also in its ``phase.json``)."""
+               progress: bool = True, keep_checkpoints: int = 2,
+               adversary_model: Path | None = None) -> list[PhaseResult]:
+    """Alternate the phases from ``victim_model``; each phase's result, in order (also in its ``phase.json``).
+
+    With ``adversary_model``, cycle 1's phase 1 is that trained adversary instead of a new one: V is hardened
+    against (or, with a victim budget of 0, only evaluated against) an attack trained elsewhere.
+    """
     results: list[PhaseResult] = []
     victim = victim_model
     for c in range(1, cycle.cycles + 1):
-        adversary_phase = train_phase(cycle, cycle.adversary, out / f"cycle{c}" / "adversary", c,
-                                 frozen={cycle.victim.agent: victim}, from_model=None, seed=seed + 1000 * c,
-                                 resume=resume, progress=progress, keep_checkpoints=keep_checkpoints)
+        folder = out / f"cycle{c}" / "adversary"
+        if c == 1 and adversary_model is not None:
+            adversary_phase = given_phase(cycle.adversary, folder, adversary_model, frozen={cycle.victim.agent: victim})
+        else:
+            adversary_phase = train_phase(cycle, cycle.adversary, folder, c, frozen={cycle.victim.agent: victim},
+                                          from_model=None, seed=seed + 1000 * c, resume=resume, progress=progress,
+                                          keep_checkpoints=keep_checkpoints)
         results.append(adversary_phase)
         if cycle.victim.timesteps == 0:  # attack only: the adversary's metrics (Tables 5.4, 5.5) need no phase 2
             break
@@ -172,6 +181,18 @@ def reattack(cycle: Cycle, victim_model: Path, out: Path, *, seed: int = 0, resu
     return train_phase(cycle, cycle.adversary, out / "reattack", 0, frozen={cycle.victim.agent: victim_model},
                        from_model=None, seed=seed + 999, resume=resume, progress=progress,
                        keep_checkpoints=keep_checkpoints)
+
+
+def given_phase(side: Side, folder: Path, model: Path, *, frozen: Mapping[str, Path]) -> PhaseResult:
+    """A phase not trained here: ``model`` stands in for it, recorded in ``folder``'s ``phase.json`` as given."""
+    phase = PhaseResult(cycle=1, learner=side.agent, model=str(model), timesteps=0, stopped_by_rule=False,
+                        final_rate=None, wall_time_s=0.0)
+    folder.mkdir(parents=True, exist_ok=True)
+    record = {**vars(phase), "given": True, "git_commit": git_commit(),
+              "frozen": {a: str(p) for a, p in frozen.items()}, "from_model": None, "rule": None,
+              "robust_before_training": False, "guard": None}
+    (folder / PHASE_FILE).write_text(json.dumps(record, indent=2) + "\n")
+    return phase
 
 
 def train_phase(cycle: Cycle, side: Side, folder: Path, index: int, *, frozen: Mapping[str, Path],

@@ -95,6 +95,7 @@ class AdversarialParkingRun(RunOptions):
     """What ``toolkit adversarial parking`` does; fields (these and ``RunOptions``') are its CLI options."""
 
     victim: Path  # '{seed}' in the path: one victim per training seed
+    adversary: Path | None = None  # a trained adversary as cycle 1's phase 1 ('{seed}' as for the victim)
     cycles: int = 1
     reward: str = "raft"
     omega: float = 1.0
@@ -187,6 +188,7 @@ class AdversarialParkingRun(RunOptions):
             "adversary_ppo": self.adversary_ppo.to_dict(), "victim_ppo": self.victim_ppo.to_dict(),
             "n_envs": self.n_envs, "guard": [self.guard_episodes, self.guard_every] if self.guard_episodes else None,
             "reattack": self.reattack,
+            "adversary_sha256": model_digests(self.adversary, self.seeds) if self.adversary else None,
         }
 
 
@@ -196,6 +198,10 @@ def run_adversarial_parking(run: AdversarialParkingRun) -> pd.DataFrame:
     if run.ray:
         run = replace(run, out=run.out_dir.absolute())
     check_models(run.seeds, run.victim, None, STATIC_ID, run.static_kwargs(run.assist_modes[0]))
+    for seed in run.seeds if run.adversary is not None else ():
+        check_models((seed,), run.adversary, None, VIEW_ID,
+                     {"learner": ADVERSARY, "frozen": {VICTIM: str(seed_path(run.victim, seed))},
+                      "config": run.scene_overrides})
     out = run.out_dir
     check_writable(out)
     with locked(out):
@@ -248,7 +254,8 @@ def _train_seed(run: AdversarialParkingRun, seed: int) -> dict[str, Any]:
     assert victim is not None
     cycle = run.cycle()
     phases = run_cycles(cycle, victim, run.out_dir / f"seed{seed}", seed=seed, resume=run.resume,
-                        progress=run.progress, keep_checkpoints=run.keep_checkpoints)
+                        progress=run.progress, keep_checkpoints=run.keep_checkpoints,
+                        adversary_model=seed_path(run.adversary, seed))
     hardened = phases[-1].model if phases[-1].learner == VICTIM else None
     models = {"victim0": str(victim), "adversary1": phases[0].model, "victim_final": hardened, "reattack": None,
               "phases": [vars(p) for p in phases]}

@@ -121,6 +121,7 @@ def run_trial(trial: Trial, attempt: int) -> Outcome:
     ``crashed``, its traceback in the log.
     """
     from toolkit.cli import _dispatch, build_parser
+    from toolkit.runinfo import record_command
 
     if os.path.isdir(trial.cwd):
         os.chdir(trial.cwd)
@@ -130,7 +131,9 @@ def run_trial(trial: Trial, attempt: int) -> Outcome:
     with _output_to(Path(trial.log)):
         print(f"== {trial.name}: attempt {attempt}: toolkit {' '.join(argv)}", flush=True)
         try:
-            code = _dispatch(build_parser().parse_args(argv))
+            args = build_parser().parse_args(argv)
+            record_command(argv)
+            code = _dispatch(args)
         except ToolkitError as exc:
             print(f"toolkit: error: {exc}", file=sys.stderr, flush=True)
             return Outcome("refused", time.perf_counter() - t0, str(exc), attempt)
