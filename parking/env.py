@@ -51,6 +51,7 @@ from parking.brake_assist import STEER_FALLBACKS, BrakeAssist, assist_decision
 from parking.config import LidarConfig, ParkingEnvConfig, SimConfig, VehicleConfig, check_phase
 from parking.errors import ParkingConfigError
 from parking.geometry import wrap_angle
+from parking.goal_window import GoalWindow
 from parking.guidance import PathGuide
 from parking.layouts import LAYOUTS, Scenario, adjacent_slots, build_geometry, npv_corners, sample_scenario
 from parking.lidar import Lidar
@@ -159,6 +160,17 @@ class EgoCarEnv(gym.Env):
 
     def _contacted_object(self) -> str:
         """What the sim's last contact was with (the episode's ``collision_object``)."""
+        raise NotImplementedError
+
+    # ------------------------------------------------------------------------------------------ planning
+    def planning_goal(self) -> GoalWindow:
+        """The current episode's success window, for a planner (``parking.planning``; after ``reset``)."""
+        raise NotImplementedError
+
+    def drive_action(self, throttle: float, steer: float, brake: float, reverse: bool) -> np.ndarray:
+        """An action of this env's space that commands ``throttle``, ``brake`` in [0, 1], ``steer`` in [-1, 1]
+        (a fraction of full lock) in the forward or ``reverse`` gear: what a path follower sends, whatever the
+        env's action layout."""
         raise NotImplementedError
 
     def _drive(self, throttle: float, steer: float, brake: float, reverse: bool, x: float, y: float
@@ -460,6 +472,20 @@ class ParkingEnv(EgoCarEnv):
             info.update(self._episode_summary(reason, {"final_alignment_error_deg": align_deg,
                                                        "final_distance_m": dist}))
         return info
+
+    # ------------------------------------------------------------------------------------------ planning
+    def planning_goal(self) -> GoalWindow:
+        """The target slot grown by ``rules.slot_margin_m`` (``Termination.in_target``), on the target's heading
+        or, with ``rules.heading_symmetric_slot``, either; backed where the layout's slots are a comb."""
+        t, v, m = self.target, self.config.vehicle, self.rules.slot_margin_m
+        headings = (self._tyaw, self._tyaw + math.pi) if self.rules.heading_symmetric_slot else (self._tyaw,)
+        return GoalWindow(t.cx, t.cy, t.yaw, 0.5 * (t.length + 2 * m - v.length_m),
+                          0.5 * (t.width + 2 * m - v.width_m), headings, backed=self.lot.comb)
+
+    def drive_action(self, throttle: float, steer: float, brake: float, reverse: bool) -> np.ndarray:
+        """(throttle, steering, brake, reverse) in the module docstring's action layout (-1: off / forward)."""
+        return np.array([throttle if throttle > 0 else -1.0, steer, brake if brake > 0 else -1.0,
+                         1.0 if reverse else -1.0], dtype=np.float32)
 
     # --------------------------------------------------------------------------------------------- helpers
     def _contacted_object(self) -> str:

@@ -38,6 +38,7 @@ from parking.env import EgoCarEnv
 from parking.errors import ParkingConfigError
 from parking.garage import GarageConfig, door_corners, garage_geometry
 from parking.geometry import polygons_overlap, rect_corners, wrap_angle
+from parking.goal_window import GoalWindow
 from parking.layouts import LayoutGeometry, Scenario, Slot, ego_in_slot
 from parking.observation import ParkingObservation
 from parking.obstacles import (
@@ -385,6 +386,21 @@ class SceneEnv(EgoCarEnv):
             info.update(self._episode_summary(reason, final))  # no assist here: assist_brakes/steers stay 0
         self._episode_over = terminated or truncated
         return self.observer.observe(0), reward, terminated, truncated, info
+
+    # ------------------------------------------------------------------------------------------ planning
+    def planning_goal(self) -> GoalWindow:
+        """Garage: the open lot, the whole car inside (no margin), nose-in or tail-in, backed by the outer wall;
+        obstacles: the disc of ``obstacles.target_radius_m`` around the target point, any heading (``_arrival``)."""
+        t, v = self.target, self.config.vehicle
+        if self._garage:
+            return GoalWindow(t.cx, t.cy, t.yaw, 0.5 * (t.length - v.length_m), 0.5 * (t.width - v.width_m),
+                              (t.yaw, t.yaw + math.pi), backed=True)
+        r = self.config.obstacles.target_radius_m
+        return GoalWindow(t.cx, t.cy, 0.0, r, r, None, backed=False, round=True)
+
+    def drive_action(self, throttle: float, steer: float, brake: float, reverse: bool) -> np.ndarray:
+        """(motor, steering, brake): the motor signed by the gear (module docstring), brake -1 for off."""
+        return np.array([-throttle if reverse else throttle, steer, brake if brake > 0 else -1.0], dtype=np.float32)
 
     # --------------------------------------------------------------------------------------------- helpers
     def _arrival(self, x: float, y: float, yaw: float) -> tuple[bool, str | None]:

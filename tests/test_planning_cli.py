@@ -30,8 +30,37 @@ def test_plan_writes_rows_and_tables_on_the_evaluation_seeds(tmp_path, capsys) -
     assert main(["plan", "--layout", "skewed", "--cell", "1.0", "--episodes", "2", "--out", str(out)]) == 2
 
 
+@pytest.mark.parametrize("layout,level,table", [("garage", None, "Table 4.4"), ("obstacles", 6, "Table 4.6"),
+                                                 ("obstacles", 3, "final level")])
+def test_plan_on_a_scene_plays_the_learned_agents_test_episodes(tmp_path, layout, level, table) -> None:
+    import gymnasium as gym
+
+    import parking
+
+    out = tmp_path / "run"
+    extra = ["--level", str(level)] if level is not None else []
+    assert main(["plan", "--layout", layout, *extra, "--episodes", "2", "--out", str(out), "--no-progress"]) == 0
+    rows = pd.read_csv(out / "eval" / layout / "chunk000" / "episodes.csv")
+    assert list(rows["seed"]) == [1_000_000, 1_000_001]
+    assert {"success", "collision", "gear_changes", "path_length_m", "reward_distance", *PLAN_COLUMNS} <= set(rows)
+    # the episodes the learned agent is tested on: its env (the test stage, the level), reset with the same seed
+    env = gym.make(parking.env_id_of(layout), **({"level": level} if level is not None else {}))
+    for seed, start_distance in zip(rows["seed"], rows["start_distance_m"], strict=True):
+        assert env.reset(seed=int(seed))[1]["start_distance_m"] == pytest.approx(start_distance)
+    if level is not None:
+        assert (rows["level"] == level).all()
+    run = json.loads((out / "run.json").read_text())
+    assert run["level"] == level and run["settings"]["env"]["scene"] == layout
+    assert table in (out / "table.md").read_text()
+
+
 @pytest.mark.parametrize("args,message", [
     (["--layout", "roundabout"], "unknown layout 'roundabout'"),
+    (["--layout", "obstacles", "--level", "2"], "unknown obstacle level 2"),
+    (["--layout", "obstacles", "--level", "7"], "choose one of 0, 1, 3, 4, 5, 6"),
+    (["--layout", "garage", "--level", "3"], "--level picks the obstacles scene's difficulty"),
+    (["--layout", "perpendicular", "--level", "6"], "it needs --layout obstacles"),
+    (["--cruise", "0"], "--cruise must be a speed"),
     (["--cell", "0"], "--cell must be a positive"),
     (["--cell", "-0.5"], "--cell must be a positive"),
     (["--episodes", "0"], "--episodes must be at least 1"),

@@ -11,8 +11,9 @@ semi-structured environments", IJRR 29(5):
 * heuristic: max of the holonomic-with-obstacles cost-to-go (an 8-connected Dijkstra over the closed-set
   grid, once per plan) and the non-holonomic-without-obstacles one (the Reeds-Shepp length, from a table
   over poses relative to the goal built once per process);
-* goal: analytic Reeds-Shepp expansions (all 44 words, best few by cost) to the slot pose, nose-in or
-  tail-in, collision-checked as one numpy batch;
+* goal: analytic Reeds-Shepp expansions (all 44 words, best few by cost) to goal poses spread over the env's
+  success window (``env.planning_goal()``: a lot's slot nose-in or tail-in, the garage's open lot, the
+  obstacle field's target disc on any heading), collision-checked as one numpy batch;
 * collisions: the car outline (sampled every ``outline_spacing_m``, inflated by ``safety_margin_m``)
   looked up in a 10 cm clearance field of walls and parked cars (``DistanceField``), all poses of an
   expansion's six primitives in one lookup.
@@ -23,8 +24,10 @@ search stops at ``max_expansions`` or ``time_limit_s`` (``expansion_limit``, ``t
 open list runs dry (``exhausted``).
 
 The path is then driven in the env by :func:`follow_plan` (the plan's steering as feed-forward plus
-heading/cross-track feedback, one gear segment at a time, stopping to change gear), so success is measured by
-the env's own rules.
+heading/cross-track feedback, one gear segment at a time, stopping to change gear; the commands through
+``env.drive_action``, whatever the env's action layout), so success is measured by the env's own rules. One
+planner for every layout: what differs between the lots and §4.1's scenes is what each env exposes
+(``geometry``, ``npv_polygons``, ``planning_goal()``, ``drive_action()``, ``config.vehicle``).
 """
 
 from __future__ import annotations
@@ -41,8 +44,8 @@ import numpy as np
 from parking.config import VehicleConfig
 from parking.distance_field import DistanceField
 from parking.geometry import wrap_angle
-from parking.guidance import grid_dijkstra
-from parking.layouts import LAYOUTS
+from parking.goal_window import GoalWindow
+from parking.guidance import grid_distances
 from parking.planning.reeds_shepp import RSPath, candidates, sample, scalar_candidates
 
 
@@ -69,14 +72,21 @@ class HybridAStarConfig:
     # parallel plans (0.087 -> 0.048 s, 3.9 -> 2.6 s, same 20/20 found; docs/findings.md, "Hybrid A* speed").
     heuristic_weight: float = 3.0
     outline_spacing_m: float = 0.2  # car outline samples; clearance grows by half of it
-    # The goal pose is the slot centre moved this far towards the opening (comb slots only): a 4.90 m car in
-    # a 5.00 m slot is 5 cm from a wall or the NPV behind, closer than any margin; the env's success window
-    # (0.25 m margin) still holds.
+    # The goal pose is the slot centre moved this far towards the opening (backed windows only: comb slots, the
+    # garage's walled lots): a 4.90 m car in a 5.00 m slot is 5 cm from a wall or the NPV behind, closer than
+    # any margin; the env's success window (0.25 m margin) still holds.
     goal_shift_m: float = 0.25
     # Goal poses beyond the nominal one: offsets inside the success window less this much (design choice: twice
     # the ~0.1 m the follower ends off its path's end), at most ``max_goals`` offsets (x2 for two headings).
     goal_tolerance_m: float = 0.2
     max_goals: int = 3
+    # A backed window's nominal goal stays this far inside its edge towards the opening: what the 0.25 m shift
+    # leaves of the lots' +-0.30 m (4.90 m car, 5.00 m slot, 0.25 m margin), the setting the lots were measured
+    # with; the garage's 5.3 m lot (+-0.20 m, no margin) then gets 0.15 m.
+    goal_edge_m: float = 0.05
+    # Headings of the goal poses where any heading counts (the obstacle field's target point, §4.1.1): design
+    # choice, every 45°; the search can arrive on any, the analytic expansions aim at the 2 nearest.
+    any_heading_goals: int = 8
     # Bounds: a plan that finds nothing stops at the first of these and says so (``PlannedPath.info["reason"]``).
     # 20k expansions: ~6x the most (3,145) any plan of 200 evaluation episodes per layout needed at the defaults
     # (docs/findings.md, "Hybrid A* speed"); 5 s: 10x issue 35's 99th-percentile target (a wall-clock bound, so
@@ -190,7 +200,8 @@ def clearance_field(obstacles: np.ndarray, width: float, height: float, resoluti
 
 
 class HybridAStarPlanner:
-    """Plans from the ego's pose into the target slot of a :class:`parking.env.ParkingEnv` scene."""
+    """Plans from the ego's pose into the success window of a parking env's episode (a CARLA lot's
+    :class:`parking.env.ParkingEnv` or a §4.1 :class:`parking.scenes.SceneEnv`; ``vehicle``: the env's car)."""
 
     def __init__(self, config: HybridAStarConfig | None = None, vehicle: VehicleConfig | None = None) -> None:
         self.cfg = config or HybridAStarConfig()
@@ -259,44 +270,56 @@ class HybridAStarPlanner:
         # 0.99 m from axle to rear bumper) even after the half-cell rounding of the lookup, so a cut-off cell
         # is really cut off for the car.
         free = field_.lookup(np.stack([gx, gy], axis=2)) > 0.5 * self.vehicle.width_m * 0.8
-        best = np.full(nx * ny, np.inf)
-        for gxy in scene.goals:
-            sx = min(max(int(gxy[0] / res), 0), nx - 1)
-            sy = min(max(int(gxy[1] / res), 0), ny - 1)
-            dist, _ = grid_dijkstra(free, (sx, sy), res)
-            np.minimum(best, dist, out=best)
-        return best.reshape(nx, ny), free
+        sources = [(min(max(int(gx_ / res), 0), nx - 1), min(max(int(gy_ / res), 0), ny - 1))
+                   for gx_, gy_, _ in scene.goals]
+        return grid_distances(free, sources, res).reshape(nx, ny), free
 
     def scene(self, env: Any) -> Scene:
-        """The planning problem of an env's current episode (after ``reset``)."""
+        """The planning problem of an env's current episode (after ``reset``): its walls and boxes as the env's
+        lidar and sim see them, the ego's rear axle, and goal poses inside the env's success window
+        (``env.planning_goal()``, a :class:`parking.goal_window.GoalWindow`)."""
         e = env.unwrapped if hasattr(env, "unwrapped") else env
-        cfg = self.cfg
+        if e.config.vehicle != self.vehicle:
+            raise ValueError("the planner's car is not the env's (plan with HybridAStarPlanner(vehicle="
+                             "env.unwrapped.config.vehicle))")
         g = e.geometry
         x, y, yaw = e.sim.pose
         start = (x - self.lr * math.cos(yaw), y - self.lr * math.sin(yaw), yaw)
-        slot = e.target
-        tyaw = float(getattr(e, "_tyaw", slot.yaw))  # the target's heading (``target_reversed`` turns it)
-        goal_yaws = [tyaw] + ([tyaw + math.pi] if e.rules.heading_symmetric_slot else [])
-        lot = LAYOUTS.get(g.name)  # None: a §4.1 scene's geometry, whose walled lots are backed like comb slots
-        shift = cfg.goal_shift_m if lot is None or lot.comb else 0.0
-        gcx, gcy = slot.cx - shift * math.cos(slot.yaw), slot.cy - shift * math.sin(slot.yaw)
-        # Goal poses spread over the success window (slot grown by ``slot_margin_m``), less what the follower may
-        # miss by (``goal_tolerance_m``): half the slack and all of it, along the slot axis and across it. More
-        # goals make more analytic expansions connect (a parallel slot's 1.6 m of slack is most of the
-        # manoeuvre); each offset is kept only where the car fits with the safety margin.
-        margin = float(getattr(e.rules, "slot_margin_m", 0.0))
-        along = 0.5 * (slot.length + 2 * margin - self.vehicle.length_m) - shift - cfg.goal_tolerance_m
-        across = 0.5 * (slot.width + 2 * margin - self.vehicle.width_m) - cfg.goal_tolerance_m
+        obstacles = np.concatenate([g.walls, e.npv_polygons], axis=0)  # what the env's lidar and sim see
+        return Scene(g.width_m, g.height_m, obstacles, start, self.goal_poses(e.planning_goal()))
+
+    def goal_poses(self, win: GoalWindow) -> tuple[tuple[float, float, float], ...]:
+        """Rear-axle goal poses spread over a success window, nominal first.
+
+        Backed windows move the nominal pose ``goal_shift_m`` towards the opening, at most to ``goal_edge_m``
+        inside the window's edge. The others: half the remaining slack and all of it, along the window's axis
+        and across it, less what the follower may miss by (``goal_tolerance_m``), at most ``max_goals`` offsets
+        (more goals make more analytic expansions connect: a parallel slot's 1.6 m of slack is most of the
+        manoeuvre); each on every heading that counts (``any_heading_goals`` spread round the circle where any
+        does; a round window's offsets then lie along each heading, so inside its disc). A pose the car does not
+        fit in with the safety margin is dropped by the search.
+        """
+        cfg = self.cfg
+        room = win.half_along_m - cfg.goal_edge_m  # + 1e-9: the lots' 0.25 m must not become 0.2499...
+        shift = (cfg.goal_shift_m if cfg.goal_shift_m <= room + 1e-9 else max(room, 0.0)) if win.backed else 0.0
+        along = win.half_along_m - shift - cfg.goal_tolerance_m
+        across = win.half_across_m - cfg.goal_tolerance_m
         offsets = [(0.0, 0.0)]
         for slack, axis in ((along, 0), (across, 1)):
             if slack > 0.05:
                 for o in (0.5 * slack, -0.5 * slack, slack, -slack):
                     offsets.append((o, 0.0) if axis == 0 else (0.0, o))
-        c0, s0 = math.cos(slot.yaw), math.sin(slot.yaw)
-        goals = tuple((gcx + a * c0 - b * s0 - self.lr * math.cos(y_), gcy + a * s0 + b * c0 - self.lr * math.sin(y_),
-                       wrap_angle(y_)) for a, b in offsets[:cfg.max_goals] for y_ in goal_yaws)
-        obstacles = np.concatenate([g.walls, e.npv_polygons], axis=0)  # what the env's lidar and sim see
-        return Scene(g.width_m, g.height_m, obstacles, start, goals)
+        n = cfg.any_heading_goals
+        headings = win.headings if win.headings is not None else tuple(2 * math.pi * k / n for k in range(n))
+        c0, s0 = math.cos(win.yaw), math.sin(win.yaw)
+        gcx, gcy = win.cx - shift * c0, win.cy - shift * s0
+        goals = []
+        for a, b in offsets[:cfg.max_goals]:
+            for y_ in headings:
+                c, s = (math.cos(y_), math.sin(y_)) if win.round else (c0, s0)
+                cx, cy = gcx + a * c - b * s, gcy + a * s + b * c  # the car's centre
+                goals.append((cx - self.lr * math.cos(y_), cy - self.lr * math.sin(y_), wrap_angle(y_)))
+        return tuple(goals)
 
     # --------------------------------------------------------------------------------------------- search
     def plan(self, env: Any) -> PlannedPath:
@@ -495,7 +518,10 @@ class HybridAStarPlanner:
         return None
 
 
-_HOLD = np.array([-1.0, 0.0, 1.0, -1.0], dtype=np.float32)  # no throttle, full brake, forward gear
+def hold_action(env: Any) -> np.ndarray:
+    """No throttle, full brake, forward gear, in the env's action layout (``env.drive_action``)."""
+    e = env.unwrapped if hasattr(env, "unwrapped") else env
+    return e.drive_action(0.0, 0.0, 1.0, False)
 
 
 class PathFollower:
@@ -504,12 +530,16 @@ class PathFollower:
 
     Steering = the plan's own steering (feed-forward, recovered from the path's curvature) plus feedback on
     heading and cross-track error at the rear axle (position-only pure pursuit cannot execute the short
-    turning-on-the-spot segments parking paths end with).
+    turning-on-the-spot segments parking paths end with). With ``preview`` the feed-forward is the mean
+    curvature of the stretch the car covers in the coming decision rather than the curvature where it is: the
+    command is held for a whole decision (0.2 s, 5 Hz), so a change of curvature (straight to full lock) is
+    otherwise applied up to a decision late, and on a full-lock arc no steering is left to win the error back.
     """
 
     def __init__(self, env: Any, plan: PlannedPath, cruise_mps: float = 1.5, heading_gain: float = 2.0,
-                 cross_gain: float = 1.0) -> None:
+                 cross_gain: float = 1.0, preview: bool = True) -> None:
         self.e = env.unwrapped if hasattr(env, "unwrapped") else env
+        self.preview_s = self.e.config.sim.decision_dt if preview else 0.0
         v = self.e.config.vehicle
         self.lr, self.wheelbase = v.rear_axle_to_cg_m, v.wheelbase_m
         self.max_steer = math.radians(v.max_steer_deg)
@@ -563,7 +593,10 @@ class PathFollower:
                     continue
                 if abs(speed) < 0.05:
                     return None
-                return np.array([-1.0, 0.0, 1.0, 1.0 if rev else -1.0], dtype=np.float32)
+                return e.drive_action(0.0, 0.0, 1.0, rev)
+            if self.preview_s > 0.0:  # mean curvature over the coming decision's stretch of path
+                j = int(np.searchsorted(s_cum, s_cum[self.idx] + max(abs(speed), 0.3) * self.preview_s))
+                psteer = math.atan(float(np.tan(path[self.idx: max(j, self.idx + 1), 3]).mean()))
             d = -(rx - px) * math.sin(pyaw) + (ry - py) * math.cos(pyaw)  # left of the path > 0
             v_eff = sign * max(abs(speed), 0.3)
             yaw_des = pyaw - sign * math.atan(self.cross_gain * d / (abs(speed) + 0.5))
@@ -575,8 +608,7 @@ class PathFollower:
             brk = min(max(-err * 1.0, 0.0), 1.0)
             if (speed > 0.05 and rev) or (speed < -0.05 and not rev):
                 thr, brk = 0.0, 1.0
-            return np.array([thr if thr > 0 else -1.0, max(-1.0, min(1.0, delta / self.max_steer)),
-                             brk if brk > 0 else -1.0, 1.0 if rev else -1.0], dtype=np.float32)
+            return e.drive_action(thr, max(-1.0, min(1.0, delta / self.max_steer)), brk, rev)
 
 
 def follow_plan(env: Any, plan: PlannedPath, cruise_mps: float = 1.5, heading_gain: float = 2.0,
@@ -587,6 +619,7 @@ def follow_plan(env: Any, plan: PlannedPath, cruise_mps: float = 1.5, heading_ga
     there until the env ends the episode)."""
     e = env.unwrapped if hasattr(env, "unwrapped") else env
     follower = PathFollower(env, plan, cruise_mps, heading_gain, cross_gain)
+    hold = hold_action(env)
     info: dict[str, Any] = {}
     limit = max_steps or e.config.sim.max_episode_steps
     for _ in range(limit):
@@ -594,7 +627,7 @@ def follow_plan(env: Any, plan: PlannedPath, cruise_mps: float = 1.5, heading_ga
         if action is None:
             if stop_when_done:
                 return info
-            action = _HOLD
+            action = hold
         _, _, terminated, truncated, info = env.step(action)
         if terminated or truncated:
             return info
@@ -607,24 +640,36 @@ class PlannerPolicy:
     Plans at an episode's first decision, follows the plan, and re-plans from where the car stopped if it is not
     parked yet, up to ``max_replans`` times; without a plan it holds still until the env ends the episode.
     ``stats`` holds the episode's planning statistics for :class:`toolkit.experiments.plan`'s rows.
+
+    The follower cruises at ``cruise_mps``, or, with ``time_share``, faster where a plan would take more than
+    that share of the episode's time left (up to the car's top speed): the obstacle field's 30-90 m paths at
+    1.5 m/s need most of its 48 s (240 decisions at 5 Hz), the lots' paths far less. ``preview``: see
+    :class:`PathFollower`.
     """
 
     def __init__(self, env: Any, planner: HybridAStarPlanner | None = None, max_replans: int = 2,
-                 cruise_mps: float = 1.5) -> None:
-        self.env, self.planner = env, planner or HybridAStarPlanner()
-        self.max_replans, self.cruise = max_replans, cruise_mps
+                 cruise_mps: float = 1.5, preview: bool = True, time_share: float | None = 0.5) -> None:
+        e = env.unwrapped if hasattr(env, "unwrapped") else env
+        self.env, self.planner = env, planner or HybridAStarPlanner(vehicle=e.config.vehicle)
+        self._hold = hold_action(env)
+        self.max_replans, self.cruise, self.preview, self.time_share = max_replans, cruise_mps, preview, time_share
+        sim = e.config.sim
+        self._episode_s, self._decision_s = sim.max_episode_steps * sim.decision_dt, sim.decision_dt
+        self._top_speed = min(e.config.vehicle.max_speed_mps, e.config.vehicle.max_reverse_speed_mps)
         self.reset()
 
     def reset(self, seed: int | None = None) -> None:
         """Forget the last episode (the recorder calls it before each reset)."""
         self.follower: PathFollower | None = None
         self.done = False
+        self.decisions = 0
         self.stats: dict[str, Any] = {"plans": 0, "planning_time_s": 0.0, "plan_found": False,
                                       "first_plan_time_s": math.nan, "planned_length_m": math.nan,
                                       "planned_gear_changes": -1, "expansions": 0, "no_plan_reason": ""}
 
     def __call__(self, obs: Any) -> np.ndarray:
         """The next action."""
+        self.decisions += 1
         while not self.done:
             if self.follower is None:
                 plan = self.planner.plan(self.env)
@@ -640,25 +685,32 @@ class PlannerPolicy:
                     st["no_plan_reason"] = plan.reason
                     self.done = True
                     break
-                self.follower = PathFollower(self.env, plan, self.cruise)
+                self.follower = PathFollower(self.env, plan, self.cruise_for(plan), preview=self.preview)
             action = self.follower.action()
             if action is not None:
                 return action
             self.follower = None  # stopped at the path's end, not parked: re-plan from here, if allowed
             if self.stats["plans"] > self.max_replans:
                 self.done = True
-        return _HOLD
+        return self._hold
+
+    def cruise_for(self, plan: PlannedPath) -> float:
+        """The cruise speed [m/s] to follow ``plan`` at (class docstring), from this decision on."""
+        left_s = self._episode_s - (self.decisions - 1) * self._decision_s
+        if not self.time_share or left_s <= 0.0:
+            return self.cruise
+        return min(max(self.cruise, plan.length_m / (self.time_share * left_s)), self._top_speed)
 
 
 def plan_and_park(env: Any, planner: HybridAStarPlanner | None = None, max_replans: int = 2,
-                  cruise_mps: float = 1.5) -> dict[str, Any]:
+                  cruise_mps: float = 1.5, preview: bool = True, time_share: float | None = 0.5) -> dict[str, Any]:
     """Plan, follow, and re-plan from where the car stopped if it is not parked yet (up to ``max_replans``).
 
     Returns the env's final info plus ``plans`` (planning calls), ``plan_time_s`` (total) and
     ``plan_found`` (whether the first plan was found). ``max_replans=0`` is the thesis's open-loop setting
-    (plan once, follow once).
+    (plan once, follow once); the follower's settings as :class:`PlannerPolicy`'s.
     """
-    policy = PlannerPolicy(env, planner, max_replans, cruise_mps)
+    policy = PlannerPolicy(env, planner, max_replans, cruise_mps, preview, time_share)
     info: dict[str, Any] = {}
     while True:
         _, _, terminated, truncated, info = env.step(policy(None))

@@ -1,9 +1,11 @@
-"""``toolkit plan``: the Hybrid A* baseline (thesis §4.1, Table 4.4) on the learned agent's evaluation episodes.
+"""``toolkit plan``: the Hybrid A* baseline (thesis §4.1, Tables 4.4 and 4.6) on the learned agent's evaluation
+episodes, on every layout: the CARLA lots, the garage and the obstacle levels (``--layout obstacles --level N``).
 
 Each episode is reset with the seed the learned agent's evaluation uses for it (``EVAL_BASE_SEED + i`` by
-default, as ``toolkit parking``), planned at its first decision, followed, and re-planned from where the car
-stopped up to ``max_replans`` times (``parking.planning.PlannerPolicy``); the env's own rules judge it. Run
-folder, as the other experiments::
+default, as ``toolkit parking``), in the env the learned agent is tested in (a scene's final stage, the same
+level), planned at its first decision, followed, and re-planned from where the car stopped up to
+``max_replans`` times (``parking.planning.PlannerPolicy``); the env's own rules judge it. Run folder, as the
+other experiments::
 
     <out>/run.json, aggregated.csv, table.md
     <out>/<eval name>/<layout>/chunk<j>/episodes.csv     one row per episode, resumable
@@ -26,17 +28,25 @@ if TYPE_CHECKING:  # the CLI imports this module to build its parser: numpy, pan
 
     from parking.planning import HybridAStarConfig, PlannerPolicy
 
-# Table 4.4 (thesis): its Unity Hybrid A* found a plan in 100% of the episodes and parked in 85% when followed.
-THESIS_TABLE_4_4 = {"plan_found_pct": 100.0, "success_pct": 85.0}
+# Table 4.4 (thesis, the garage): its Unity Hybrid A* (25 cm cells) found a plan in 100% of the episodes, parked in
+# 85% when followed, with 4.48 gear inversions and 0.857 s per plan. The lots have no planner row of their own in
+# the thesis: they are shown beside it too.
+THESIS_TABLE_4_4 = {"plan_found_pct": 100.0, "success_pct": 85.0, "mean_gear_changes": 4.48, "plan_time_s": 0.857,
+                    "cell_m": 0.25}
+# Table 4.6 (thesis): Hybrid A* at the final obstacle level (6 obstacles), per cell size: success [%], time per
+# plan [s].
+THESIS_TABLE_4_6 = {0.5: {"success_pct": 99.0, "plan_time_s": 0.561}, 1.2: {"success_pct": 69.0, "plan_time_s": 0.17}}
 PLAN_COLUMNS = ("plan_found", "plans", "planning_time_s", "first_plan_time_s", "planned_length_m",
                 "planned_gear_changes", "expansions", "no_plan_reason")
 
 
 def layouts() -> tuple[str, ...]:
-    """The layouts the parking package knows now (``parking.layouts.LAYOUTS``: new ones join by themselves)."""
+    """The layouts the parking package knows now: the lots of ``parking.layouts.LAYOUTS`` (new ones join by
+    themselves) and §4.1's scenes (``parking.scenes.SCENE_NAMES``)."""
     from parking.layouts import LAYOUT_NAMES
+    from parking.scenes import SCENE_NAMES
 
-    return LAYOUT_NAMES
+    return LAYOUT_NAMES + SCENE_NAMES
 
 
 @dataclass(frozen=True)
@@ -44,17 +54,33 @@ class PlanRun:
     """What ``toolkit plan`` does; fields are the CLI options of the same name."""
 
     layout: str = "perpendicular"
+    level: int | None = None  # obstacles: Table 4.5's level by its number of obstacles (None: the final, 6)
     cell: float = 0.5  # closed-set / heuristic cell [m] (HybridAStarConfig.xy_resolution_m)
     episodes: int = EVAL_EPISODES
     eval_seed: int = EVAL_BASE_SEED
     max_replans: int = 2
+    cruise: float = 1.5  # the follower's cruise speed [m/s] (PlannerPolicy.cruise_mps)
+    preview: bool = True  # the follower's curvature preview (PathFollower)
+    fit_time: bool = True  # faster than ``cruise`` where a plan would not fit half the time left (PlannerPolicy)
     out: Path | None = None
     force: bool = False
     progress: bool = True
 
     def __post_init__(self) -> None:
+        from parking.config import VehicleConfig
+        from parking.obstacles import OBSTACLE_LEVELS
+
         if self.layout not in layouts():
             raise ToolkitError(f"unknown layout {self.layout!r}; choose one of {', '.join(layouts())}")
+        if self.level is not None and self.layout != "obstacles":  # the words of toolkit parking's checks
+            raise ToolkitError("--level picks the obstacles scene's difficulty (Table 4.5): it needs "
+                               "--layout obstacles")
+        if self.level is not None and self.level not in OBSTACLE_LEVELS:
+            raise ToolkitError(f"unknown obstacle level {self.level} (its number of obstacles, Table 4.5); "
+                               f"choose one of {', '.join(str(k) for k in OBSTACLE_LEVELS)}")
+        top = VehicleConfig().max_speed_mps
+        if not (isinstance(self.cruise, (int, float)) and math.isfinite(self.cruise) and 0 < self.cruise <= top):
+            raise ToolkitError(f"--cruise must be a speed in (0, {top:g}] m/s (the car's top speed), got {self.cruise}")
         if not (isinstance(self.cell, (int, float)) and math.isfinite(self.cell) and self.cell > 0):
             raise ToolkitError(f"--cell must be a positive number of metres, got {self.cell}")
         if self.episodes < 1:
@@ -70,8 +96,37 @@ class PlanRun:
         return replace(HybridAStarConfig(), xy_resolution_m=float(self.cell))
 
     @property
+    def effective_level(self) -> int | None:
+        """The obstacle level the episodes are played at (the final one unless ``level`` says), else None."""
+        from parking.obstacles import FINAL_LEVEL
+
+        return (FINAL_LEVEL if self.level is None else self.level) if self.layout == "obstacles" else None
+
+    @property
+    def name(self) -> str:
+        """The layout, with its level for the obstacles (``obstacles6``), as ``toolkit parking`` names its runs."""
+        return f"{self.layout}{'' if self.effective_level is None else self.effective_level}"
+
+    @property
     def out_dir(self) -> Path:
-        return self.out if self.out is not None else Path("runs") / "plan" / f"{self.layout}-cell{self.cell:g}"
+        return self.out if self.out is not None else Path("runs") / "plan" / f"{self.name}-cell{self.cell:g}"
+
+    def env_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments of the env (a scene's level, as the learned agent's evaluation makes it)."""
+        return {} if self.effective_level is None else {"level": self.effective_level}
+
+    def env_config(self) -> Any:
+        """The env's config: a lot's ``ParkingEnvConfig`` or a scene's ``SceneEnvConfig`` (its test stage)."""
+        from parking.config import ParkingEnvConfig
+        from parking.scenes import SCENE_NAMES, scene_config
+
+        if self.layout in SCENE_NAMES:
+            return scene_config(self.layout, self.effective_level)
+        return ParkingEnvConfig(layout=self.layout)
+
+    def follower(self) -> dict[str, Any]:
+        """``PlannerPolicy``'s follower settings."""
+        return {"cruise_mps": float(self.cruise), "preview": self.preview, "time_share": 0.5 if self.fit_time else None}
 
     @property
     def eval_name(self) -> str:
@@ -81,15 +136,15 @@ class PlanRun:
 
     def settings(self) -> dict[str, Any]:
         """What the run folder is: the planner, its re-plan budget and the env it is judged in."""
-        from parking.config import ParkingEnvConfig
         from toolkit.experiments.rundir import resolved
 
         return {"experiment": "plan", "layout": self.layout, "planner": resolved(self.planner_config()),
-                "max_replans": self.max_replans, "env": resolved(ParkingEnvConfig(layout=self.layout))}
+                "max_replans": self.max_replans, "follower": self.follower(), "env": resolved(self.env_config())}
 
 
-def plan_metrics(policy: PlannerPolicy) -> Any:
-    """The parking episode row plus the planner's statistics (``PlannerPolicy.stats``), for the recorder."""
+def plan_metrics(policy: PlannerPolicy, reward_components: tuple[str, ...] | None = None) -> Any:
+    """The parking episode row (with the env's reward terms: a scene's are Eq. (4.4)'s) plus the planner's
+    statistics (``PlannerPolicy.stats``), for the recorder."""
     from parking.metrics import ParkingEpisodeMetrics
 
     class PlanEpisodeMetrics(ParkingEpisodeMetrics):
@@ -100,13 +155,22 @@ def plan_metrics(policy: PlannerPolicy) -> Any:
         def finish(self) -> dict[str, Any]:
             return {**super().finish(), **{c: policy.stats[c] for c in PLAN_COLUMNS}}
 
-    return PlanEpisodeMetrics()
+    return PlanEpisodeMetrics() if reward_components is None else PlanEpisodeMetrics(reward_components)
 
 
-def _make_env(layout: str) -> Any:
+def _make_env(run: PlanRun) -> Any:
+    import gymnasium as gym
+
     import parking
 
-    return parking.make_env(layout)  # every lot of the registry has its env id
+    return gym.make(parking.env_id_of(run.layout), **run.env_kwargs())  # every lot and scene has its env id
+
+
+def _reward_components(layout: str) -> tuple[str, ...]:
+    from parking.env import REWARD_COMPONENTS
+    from parking.scenes import SCENE_NAMES, SCENE_REWARD_COMPONENTS
+
+    return SCENE_REWARD_COMPONENTS if layout in SCENE_NAMES else REWARD_COMPONENTS
 
 
 def run_plan(run: PlanRun) -> pd.DataFrame:
@@ -123,23 +187,25 @@ def run_plan(run: PlanRun) -> pd.DataFrame:
     with locked(out):
         settings = claim(out, run.settings(), force=run.force)
         t0 = time.perf_counter()
-        planner = HybridAStarPlanner(run.planner_config())
+        env = _make_env(run)
+        planner = HybridAStarPlanner(run.planner_config(), vehicle=env.unwrapped.config.vehicle)  # the env's car
         t_table = time.perf_counter()
         planner.rs_table()
         table_s = time.perf_counter() - t_table
-        env = _make_env(run.layout)
-        policy = PlannerPolicy(env, planner, run.max_replans)
+        policy = PlannerPolicy(env, planner, run.max_replans, **run.follower())
         eval_dir = out / run.eval_name / run.layout
+        constants: dict[str, Any] = {"layout_eval": run.layout, "planner": "hybrid_astar", "cell_m": float(run.cell)}
+        if run.effective_level is not None:
+            constants["level"] = run.effective_level
         try:
             for start in chunk_starts(run.episodes):
                 n = min(EVAL_CHUNK, run.episodes - start)
-                rows = record_episodes(env, policy, plan_metrics(policy), n, base_seed=run.eval_seed + start,
-                                       run_dir=chunk_dir(eval_dir, start), first_episode=start,
-                                       constants={"layout_eval": run.layout, "planner": "hybrid_astar",
-                                                  "cell_m": float(run.cell)})
+                rows = record_episodes(env, policy, plan_metrics(policy, _reward_components(run.layout)), n,
+                                       base_seed=run.eval_seed + start, run_dir=chunk_dir(eval_dir, start),
+                                       first_episode=start, constants=constants)
                 for row in rows:
                     if run.progress and (row["episode"] + 1) % 50 == 0:
-                        print(f"toolkit: plan {run.layout}: {row['episode'] + 1}/{run.episodes} episodes", flush=True)
+                        print(f"toolkit: plan {run.name}: {row['episode'] + 1}/{run.episodes} episodes", flush=True)
         finally:
             env.close()
         episodes = collect_evaluation([eval_dir], run.eval_seed, run.episodes)
@@ -150,15 +216,16 @@ def run_plan(run: PlanRun) -> pd.DataFrame:
         summary = summarize(episodes)
         (out / "table.md").write_text(render_table(summary, run) + "\n")
         write_metadata(out / "run.json", git_commit=commit, experiment="plan", settings=settings,
-                       layout=run.layout, cell_m=run.cell, max_replans=run.max_replans,
+                       layout=run.layout, level=run.effective_level, cell_m=run.cell, max_replans=run.max_replans,
                        eval_seeds=[run.eval_seed, run.eval_seed + run.episodes - 1], eval_episodes=run.episodes,
                        rs_table_build_s=round(table_s, 2), summary=summary,
                        total_wall_time_s=round(time.perf_counter() - t0, 1))
     return table
 
 
-def summarize(episodes: pd.DataFrame) -> dict[str, float]:
-    """Rates [%] and first-plan time percentiles [s] of one layout's episodes (the issue's targets)."""
+def summarize(episodes: pd.DataFrame) -> dict[str, Any]:
+    """Rates [%], first-plan time percentiles [s] and means of one layout's episodes (the issue's targets), and
+    how often each no-path reason ended the first plan."""
     import numpy as np
 
     t = episodes["first_plan_time_s"].to_numpy(dtype=float)
@@ -170,40 +237,68 @@ def summarize(episodes: pd.DataFrame) -> dict[str, float]:
     def q(p: float) -> float:
         return round(float(np.percentile(t, p)), 4) if t.size else math.nan
 
+    reasons = episodes["no_plan_reason"].astype("string").fillna("")  # read back from csv: NaN where none
     return {"episodes": int(len(episodes)), "success_pct": pct("success"), "collision_pct": pct("collision"),
             "timeout_pct": pct("timeout"), "plan_found_pct": pct("plan_found"),
             "plan_time_median_s": q(50), "plan_time_p90_s": q(90), "plan_time_p99_s": q(99),
             "plan_time_max_s": round(float(t.max()), 4) if t.size else math.nan,
             "mean_gear_changes": round(float(episodes["gear_changes"].mean()), 3),
-            "mean_replans": round(float(episodes["plans"].mean()) - 1.0, 3)}
+            "mean_planned_length_m": round(float(episodes["planned_length_m"].mean()), 2),
+            "mean_replans": round(float(episodes["plans"].mean()) - 1.0, 3),
+            "no_plan_reasons": {str(k): int(v) for k, v in reasons[reasons != ""].value_counts().items()}}
 
 
-def render_table(summary: Mapping[str, float], run: PlanRun) -> str:
-    """Our plan-and-follow numbers beside Table 4.4's."""
-    return "\n".join([
-        f"Hybrid A* plan-and-follow on {run.layout} ({summary['episodes']} evaluation episodes from seed "
-        f"{run.eval_seed}, {run.cell:g} m cells, <= {run.max_replans} re-plans) beside Table 4.4 (thesis).",
+def thesis_row(run: PlanRun) -> tuple[str, dict[str, float]]:
+    """The thesis's Hybrid A* numbers to show beside a run: Table 4.6's for the obstacles at the final level
+    (the row of the run's cell size where the thesis has one), Table 4.4's (the garage) for the rest; the
+    source's name with it."""
+    from parking.obstacles import FINAL_LEVEL
+
+    if run.layout == "obstacles":
+        if run.effective_level != FINAL_LEVEL:
+            return f"Table 4.6 reports the final level ({FINAL_LEVEL} obstacles) only", {}
+        cell = min(THESIS_TABLE_4_6, key=lambda c: abs(c - run.cell))
+        return f"Table 4.6, {cell:g} m cells", THESIS_TABLE_4_6[cell]
+    return f"Table 4.4, garage, {THESIS_TABLE_4_4['cell_m']:g} m cells", THESIS_TABLE_4_4
+
+
+def render_table(summary: Mapping[str, Any], run: PlanRun) -> str:
+    """Our plan-and-follow numbers beside the thesis's (:func:`thesis_row`)."""
+    source, thesis = thesis_row(run)
+
+    def shown(key: str, fmt: str) -> str:
+        return format(thesis[key], fmt) if key in thesis else "—"
+
+    lines = [
+        f"Hybrid A* plan-and-follow on {run.name} ({summary['episodes']} evaluation episodes from seed "
+        f"{run.eval_seed}, {run.cell:g} m cells, <= {run.max_replans} re-plans)"
+        + (f" beside the thesis ({source})." if thesis else f"; {source}."),
         "",
-        "| | plan found [%] | success [%] | collision [%] | timeout [%] | first plan: median / p99 / max [s] |",
-        "|---|---|---|---|---|---|",
+        "| | plan found [%] | success [%] | collision [%] | timeout [%] | gear inversions | "
+        "first plan: median / p99 / max [s] |",
+        "|---|---|---|---|---|---|---|",
         f"| ours | {summary['plan_found_pct']:.1f} | {summary['success_pct']:.1f} | {summary['collision_pct']:.1f} | "
-        f"{summary['timeout_pct']:.1f} | {summary['plan_time_median_s']:.3f} / {summary['plan_time_p99_s']:.3f} / "
-        f"{summary['plan_time_max_s']:.3f} |",
-        f"| thesis (Unity) | {THESIS_TABLE_4_4['plan_found_pct']:.0f} | {THESIS_TABLE_4_4['success_pct']:.0f} | — | — "
-        "| > 0.8 |",
-    ])
+        f"{summary['timeout_pct']:.1f} | {summary['mean_gear_changes']:.2f} | {summary['plan_time_median_s']:.3f} / "
+        f"{summary['plan_time_p99_s']:.3f} / {summary['plan_time_max_s']:.3f} |",
+    ]
+    if thesis:
+        lines.append(f"| thesis (Unity) | {shown('plan_found_pct', '.0f')} | {shown('success_pct', '.0f')} | — | — | "
+                     f"{shown('mean_gear_changes', '.2f')} | {shown('plan_time_s', '.3f')} per plan |")
+    return "\n".join(lines)
 
 
 def add_plan_parser(sub: Any, formatter: type) -> None:
     """The ``toolkit plan`` subcommand (registered by ``toolkit.cli``)."""
     p = sub.add_parser(
         "plan", formatter_class=formatter, help="Hybrid A* plan-and-follow baseline on a parking layout (thesis §4.1)",
-        description="Plan with Hybrid A* and follow the plan on the learned agent's seeded evaluation episodes; "
-        "per-episode rows and the tables go to the run folder.",
+        description="Plan with Hybrid A* and follow the plan on the learned agent's seeded evaluation episodes "
+        "(a scene's test stage, as toolkit parking tests it); per-episode rows and the tables go to the run folder.",
     )
     p.add_argument("--layout", default="perpendicular",
-                   help="parking layout: perpendicular, skewed, parallel or any other in parking.layouts.LAYOUTS "
-                   "(default perpendicular)")
+                   help="parking layout: perpendicular, skewed, parallel (or any other in parking.layouts.LAYOUTS), "
+                   "or a §4.1 scene: garage, obstacles (default perpendicular)")
+    p.add_argument("--level", type=int, metavar="N",
+                   help="obstacles: Table 4.5's level by its number of obstacles, 0, 1, 3, 4, 5 or 6 (default 6)")
     p.add_argument("--cell", type=float, default=0.5, metavar="M",
                    help="closed-set and heuristic grid cell [m] (the thesis's Unity planner: 0.25)")
     p.add_argument("--episodes", type=int, default=EVAL_EPISODES, metavar="N", help="evaluation episodes")
@@ -211,15 +306,24 @@ def add_plan_parser(sub: Any, formatter: type) -> None:
                    help="seed of the first episode; episode i uses N+i (the learned agent's evaluation episodes)")
     p.add_argument("--max-replans", type=int, default=2, metavar="K",
                    help="re-plans from where the car stopped when it is not parked (0: plan once, follow once)")
-    p.add_argument("--out", type=Path, metavar="DIR", help="run folder (default: runs/plan/<layout>-cell<M>)")
+    p.add_argument("--cruise", type=float, default=1.5, metavar="M/S", help="the path follower's cruise speed")
+    p.add_argument("--fixed-speed", action="store_true",
+                   help="follow at --cruise throughout (default: faster where a plan would take more than half the "
+                   "episode's time left)")
+    p.add_argument("--no-preview", action="store_true",
+                   help="steer by the path's curvature where the car is, not over the coming decision's stretch")
+    p.add_argument("--out", type=Path, metavar="DIR",
+                   help="run folder (default: runs/plan/<layout>-cell<M>, obstacles: runs/plan/obstacles<N>-cell<M>)")
     p.add_argument("--force", action="store_true", help="discard what --out holds when its settings differ")
     p.add_argument("--no-progress", action="store_true", help="no progress lines")
 
 
 def main_plan(args: Any) -> int:
     """Run ``toolkit plan`` from parsed arguments; prints the run folder and its table."""
-    run = PlanRun(layout=args.layout, cell=args.cell, episodes=args.episodes, eval_seed=args.eval_seed,
-                  max_replans=args.max_replans, out=args.out, force=args.force, progress=not args.no_progress)
+    run = PlanRun(layout=args.layout, level=args.level, cell=args.cell, episodes=args.episodes,
+                  eval_seed=args.eval_seed, max_replans=args.max_replans, cruise=args.cruise,
+                  preview=not args.no_preview, fit_time=not args.fixed_speed, out=args.out, force=args.force,
+                  progress=not args.no_progress)
     run_plan(run)
     print(f"run folder: {run.out_dir}")
     print((run.out_dir / "table.md").read_text())
