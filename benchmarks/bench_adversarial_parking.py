@@ -3,13 +3,16 @@
 Both with the committed victim's policy in the loop; the scene also runs the frozen adversary (a fresh PPO
 policy of A's spaces: untrained weights cost what trained ones do) through ``FrozenOthersEnv``. The same victim
 env settings and episode seeds; resets count. The issue's target: the scene at >= 50% of the single-agent rate.
+The two alternate in ``--rounds`` blocks, so a change of the machine's load hits both; the ratio is the median
+of the rounds' ratios.
 
-    python benchmarks/bench_adversarial_parking.py [--decisions 3000]
+    python benchmarks/bench_adversarial_parking.py [--decisions 3000] [--rounds 5]
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
 import tempfile
 import time
 from pathlib import Path
@@ -20,25 +23,32 @@ from stable_baselines3 import PPO
 import parking
 from parking.adversarial import ADVERSARY, VICTIM, VICTIM_RECIPE
 from toolkit.experiments.adversarial_parking import COMMITTED_VICTIM
+from toolkit.training.inference import greedy_action
 from toolkit.training.trainer import load_model
 
 
-def rate(env: gym.Env, victim: PPO, decisions: int) -> float:
-    done, seed = 0, 0
-    t0 = time.perf_counter()
-    while done < decisions:
-        obs, _ = env.reset(seed=seed)
-        seed += 1
-        over = False
-        while not over and done < decisions:
-            obs, _, terminated, truncated, _ = env.step(victim.predict(obs, deterministic=True)[0])
-            over, done = terminated or truncated, done + 1
-    return done / (time.perf_counter() - t0)
+class Drive:
+    """The victim's greedy decisions in one env, episode after episode (seeds 0, 1, ...), in timed blocks."""
+
+    def __init__(self, env: gym.Env, victim: PPO) -> None:
+        self.env, self.victim, self.seed, self.obs = env, victim, 0, None
+
+    def rate(self, decisions: int) -> float:
+        t0 = time.perf_counter()
+        for _ in range(decisions):
+            if self.obs is None:
+                self.obs, _ = self.env.reset(seed=self.seed)
+                self.seed += 1
+            self.obs, _, terminated, truncated, _ = self.env.step(greedy_action(self.victim, self.obs))
+            if terminated or truncated:
+                self.obs = None
+        return decisions / (time.perf_counter() - t0)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--decisions", type=int, default=3000)
+    parser.add_argument("--decisions", type=int, default=3000, help="decisions per env, over all rounds")
+    parser.add_argument("--rounds", type=int, default=5)
     args = parser.parse_args()
     victim = load_model(COMMITTED_VICTIM)
     single = gym.make(parking.ENV_IDS["perpendicular"], overrides=VICTIM_RECIPE, observation_mode="ego_frame")
@@ -48,10 +58,15 @@ def main() -> None:
         PPO("MlpPolicy", probe, seed=0, device="cpu").save(adversary)
         probe.close()
         scene = gym.make(parking.ADVERSARIAL_ENV_ID, learner=VICTIM, frozen={ADVERSARY: str(adversary)})
-        one, two = rate(single, victim, args.decisions), rate(scene, victim, args.decisions)
-    print(f"single-agent parking + victim policy     : {one:7.0f} decisions/s")
-    print(f"RAFT scene + victim + frozen adversary   : {two:7.0f} decisions/s")
-    print(f"ratio scene / single-agent               : {100 * two / one:.0f}% (target >= 50%)")
+        one, two = Drive(single, victim), Drive(scene, victim)
+        block = args.decisions // args.rounds
+        rates = [(one.rate(block), two.rate(block)) for _ in range(args.rounds)]
+    ones, twos = zip(*rates, strict=True)
+    ratios = [b / a for a, b in rates]
+    print(f"single-agent parking + victim policy     : {statistics.median(ones):7.0f} decisions/s (median)")
+    print(f"RAFT scene + victim + frozen adversary   : {statistics.median(twos):7.0f} decisions/s (median)")
+    print(f"ratio scene / single-agent               : {100 * statistics.median(ratios):.0f}% "
+          f"(rounds {100 * min(ratios):.0f}-{100 * max(ratios):.0f}%; target >= 50%)")
 
 
 if __name__ == "__main__":

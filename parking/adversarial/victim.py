@@ -76,6 +76,10 @@ class SceneAssist:
         self.sim = sim
         v = sim.vehicle
         self._car = BrakeAssist(v.length_m, v.width_m, margin_m)
+        # Beyond V's travel + this of V's position, A cannot bring any predicted outline within the margin on
+        # the separating-axis test: along one of A's two axes the centres are >= 1/sqrt(2) of their distance
+        # apart, and each outline reaches at most its half diagonal (the two sum to hypot(length, width)).
+        self._clear_beyond = math.sqrt(2.0) * (math.hypot(v.length_m, v.width_m) + margin_m)
 
     def set_obstacles(self, polygons: np.ndarray) -> None:
         self.static.set_obstacles(polygons)
@@ -83,6 +87,12 @@ class SceneAssist:
     def must_brake(self, current: tuple[float, float, float], predicted: np.ndarray) -> bool:
         if self.static.must_brake(current, predicted):
             return True
+        if not len(predicted):
+            return False
+        ax, ay, _ = self.sim.other_pose
+        travel = math.sqrt(float(((predicted[:, :2] - current[:2]) ** 2).sum(axis=1).max()))
+        if math.hypot(ax - current[0], ay - current[1]) > travel + self._clear_beyond:
+            return False  # the check below would find every gap above the margin
         self._car.set_obstacles(self.sim.other_corners()[None])
         return self._car.must_brake(current, predicted)
 

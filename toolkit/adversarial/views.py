@@ -17,6 +17,7 @@ from pettingzoo import ParallelEnv
 from stable_baselines3.common.base_class import BaseAlgorithm
 
 from toolkit.errors import ToolkitError
+from toolkit.training.inference import greedy_action
 from toolkit.training.trainer import load_model
 
 
@@ -89,7 +90,9 @@ class FrozenOthersEnv(gym.Env):
         actions = {self.learner: action}
         for agent, model in self.models.items():
             if agent in live:
-                actions[agent], _ = model.predict(self._observations[agent], deterministic=self.deterministic)
+                obs = self._observations[agent]
+                actions[agent] = (greedy_action(model, obs) if self.deterministic
+                                  else model.predict(obs, deterministic=False)[0])
         observations, rewards, terminations, truncations, infos = self.scene.step(actions)
         self._observations = observations
         me = self.learner

@@ -43,6 +43,9 @@ class SB3Policy:
                              "with deterministic=False every decision is sampled already")
         if std_scale != 1.0:
             _scale_std(model, std_scale)
+        from toolkit.training.inference import greedy_action  # torch and SB3 load only with a model
+
+        self._greedy = greedy_action
         self.model = model
         self.deterministic = deterministic
         self.sample_after = sample_after
@@ -60,7 +63,9 @@ class SB3Policy:
             self._sample_next = bool(info.get(self.sample_after, False))
 
     def __call__(self, obs: Any) -> Any:
-        action, _state = self.model.predict(obs, deterministic=self.deterministic and not self._sample_next)
+        if self.deterministic and not self._sample_next:
+            return self._greedy(self.model, obs)
+        action, _state = self.model.predict(obs, deterministic=False)
         return action
 
 
