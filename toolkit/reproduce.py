@@ -192,6 +192,19 @@ def _raft(reward: str, omega: str = "1", *, seeds: tuple[int, ...] = RAFT_SEEDS,
                seeds=seeds, per_seed=per_seed)
 
 
+def _raft_guard(guard: bool) -> Run:
+    """V re-trained a fixed 200k steps against the 1M-step -R_V adversary of raft-1m, without or with the forgetting
+    guard (the guarded run re-attacks): docs/findings.md, "A guarded phase 2 and a re-attack"."""
+    options: dict[str, str | bool] = {
+        "victim": str(COMMITTED_VICTIM), "reward": "baseline",
+        "adversary": f"{ROOT_TOKEN}/adversarial/raft-1m/baseline/seed0/cycle1/adversary/model.zip",
+        "adversary_timesteps": str(RAFT_STEPS), "victim_timesteps": str(RAFT_STEPS), "victim_stop": "-1",
+        "eval_episodes": str(RAFT_EPISODES), "static_episodes": str(RAFT_EPISODES),
+        **({"reattack": True} if guard else {"guard_episodes": "0"})}
+    return Run("adversarial parking", f"{ROOT_TOKEN}/adversarial/raft-guard/{'guarded' if guard else 'unguarded'}",
+               options, seeds=(0,))
+
+
 def _raft_report(folder: str) -> Run:
     """``toolkit report raft`` over the folder's runs: Tables 5.2-5.5 pooled over every run and seed."""
     return Run("report raft", f"{ROOT_TOKEN}/adversarial/{folder}/report",
@@ -233,6 +246,10 @@ def experiments() -> dict[str, Experiment]:
                    "the pre-registered variant: -R_V and RAFT adversaries at 1M steps, seed 0, attack only",
                    (*(_raft(r, seeds=(0,), steps=RAFT_LONG_STEPS, folder="raft-1m", retrain=False)
                       for r in ("baseline", "raft")), _raft_report("raft-1m"))),
+        Experiment("raft-guard", "Tables 5.2-5.3",
+                   "beyond the thesis: V re-trained 200k steps against raft-1m's -R_V adversary without and with "
+                   "the forgetting guard, then re-attacked (needs raft-1m's adversary)",
+                   (_raft_guard(False), _raft_guard(True))),
     )
     return {e.name: e for e in listed}
 
