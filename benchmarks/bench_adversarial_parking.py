@@ -7,6 +7,11 @@ The two alternate in ``--rounds`` blocks, so a change of the machine's load hits
 of the rounds' ratios.
 
     python benchmarks/bench_adversarial_parking.py [--decisions 3000] [--rounds 5]
+    python benchmarks/bench_adversarial_parking.py --training [--rounds 2]   # phase 2's PPO in each env
+
+``--training`` times what phase 2 runs instead: PPO fine-tuning the victim (its RAFT settings: 8 in-process envs,
+rollouts of 8192 steps), 16,384 steps per round and env; rollout steps/s (env steps + batched policy inference)
+and total steps/s (with the updates, which cost the same in both).
 """
 
 from __future__ import annotations
@@ -45,10 +50,21 @@ class Drive:
         return decisions / (time.perf_counter() - t0)
 
 
+def training_rates(env_id: str, kwargs: dict, tmp: Path, name: str) -> tuple[float, float]:
+    """Rollout and total steps/s of 16,384 steps of the victim's phase-2 PPO, from the committed victim."""
+    from toolkit.experiments.adversarial_parking import VICTIM_PPO
+    from toolkit.training import train
+
+    result = train(env_id, kwargs, tmp / name, 16_384, n_envs=8, ppo=VICTIM_PPO, from_model=COMMITTED_VICTIM,
+                   in_process=True, progress_bar=False, checkpoint_every=10**9)
+    return result.timesteps / result.rollout_time_s, result.timesteps / result.wall_time_s
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--decisions", type=int, default=3000, help="decisions per env, over all rounds")
     parser.add_argument("--rounds", type=int, default=5)
+    parser.add_argument("--training", action="store_true", help="time phase 2's PPO training in each env instead")
     args = parser.parse_args()
     victim = load_model(COMMITTED_VICTIM)
     single = gym.make(parking.ENV_IDS["perpendicular"], overrides=VICTIM_RECIPE, observation_mode="ego_frame")
@@ -58,6 +74,20 @@ def main() -> None:
         PPO("MlpPolicy", probe, seed=0, device="cpu").save(adversary)
         probe.close()
         scene = gym.make(parking.ADVERSARIAL_ENV_ID, learner=VICTIM, frozen={ADVERSARY: str(adversary)})
+        if args.training:
+            single_id, single_kwargs = parking.ENV_IDS["perpendicular"], {"overrides": VICTIM_RECIPE,
+                                                                            "observation_mode": "ego_frame"}
+            scene_kwargs = {"learner": VICTIM, "frozen": {ADVERSARY: str(adversary)}}
+            runs = [(training_rates(single_id, single_kwargs, Path(tmp), f"single{r}"),
+                     training_rates(parking.ADVERSARIAL_ENV_ID, scene_kwargs, Path(tmp), f"scene{r}"))
+                    for r in range(args.rounds)]
+            for i, what in enumerate(("rollout", "total")):
+                a, b = [statistics.median(x[k][i] for x in runs) for k in (0, 1)]
+                ratios = [x[1][i] / x[0][i] for x in runs]
+                print(f"{what:7s} steps/s: single-agent {a:6.0f}, RAFT scene {b:6.0f}: "
+                      f"{100 * statistics.median(ratios):.0f}% (rounds {100 * min(ratios):.0f}-"
+                      f"{100 * max(ratios):.0f}%)")
+            return
         one, two = Drive(single, victim), Drive(scene, victim)
         block = args.decisions // args.rounds
         rates = [(one.rate(block), two.rate(block)) for _ in range(args.rounds)]

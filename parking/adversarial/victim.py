@@ -80,6 +80,7 @@ class SceneAssist:
         # the separating-axis test: along one of A's two axes the centres are >= 1/sqrt(2) of their distance
         # apart, and each outline reaches at most its half diagonal (the two sum to hypot(length, width)).
         self._clear_beyond = math.sqrt(2.0) * (math.hypot(v.length_m, v.width_m) + margin_m)
+        self._car_at: tuple[float, float, float] | None = None  # A's pose its outline was last set at
 
     def set_obstacles(self, polygons: np.ndarray) -> None:
         self.static.set_obstacles(polygons)
@@ -89,11 +90,13 @@ class SceneAssist:
             return True
         if not len(predicted):
             return False
-        ax, ay, _ = self.sim.other_pose
+        other = self.sim.other_pose
         travel = math.sqrt(float(((predicted[:, :2] - current[:2]) ** 2).sum(axis=1).max()))
-        if math.hypot(ax - current[0], ay - current[1]) > travel + self._clear_beyond:
+        if math.hypot(other[0] - current[0], other[1] - current[1]) > travel + self._clear_beyond:
             return False  # the check below would find every gap above the margin
-        self._car.set_obstacles(self.sim.other_corners()[None])
+        if other != self._car_at:  # A stands still while one decision's command and fallbacks are checked
+            self._car.set_obstacles(self.sim.other_corners()[None])
+            self._car_at = other
         return self._car.must_brake(current, predicted)
 
 
