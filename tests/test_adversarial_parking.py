@@ -486,6 +486,12 @@ def test_a_given_adversary_stands_in_for_phase_1_and_stays_frozen(tmp_path, caps
     settings = json.loads((out / "run.json").read_text())["settings"]
     assert settings["adversary_sha256"] == {"0": hashlib.sha256(before).hexdigest()}
     assert set(pd.read_csv(out / "aggregated.csv")["column"]) == {"Pre-trained vs A", "Re-trained vs A"}
+    # both runs evaluated V0 against this A on the same lots: the pooled report counts those episodes once
+    assert main(["report", "raft", "--results", str(tmp_path), "--out", str(tmp_path / "report")]) == 0
+    pooled = pd.read_csv(tmp_path / "report" / "aggregated.csv")
+    cell = pooled[(pooled["table"] == 5.4) & (pooled["metric"] == "adversary_hit_victim_pct")
+                  & (pooled["level"] == "episodes")]
+    assert len(cell) == 2 and (cell["n"] == 2).all()  # 2 episodes per assist mode, not 4
     # a model of the other side (V's policy as the adversary) is refused before any work, in one line
     assert main([*tiny, "--adversary", str(COMMITTED_VICTIM), "--out", str(tmp_path / "wrong")]) == 2
     err = capsys.readouterr().err.strip()

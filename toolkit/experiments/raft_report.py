@@ -45,12 +45,26 @@ def _experiment(folder: Path) -> str | None:
 
 
 def gather(runs: list[Path]) -> pd.DataFrame:
-    """Every evaluated episode of ``runs``, with the run's folder name in ``run``."""
+    """Every evaluated episode of ``runs``, with the run's folder name in ``run`` and the sha256 of its seed's
+    victim V0 and first adversary in ``pair_id``."""
     frames = []
     for run in runs:
         episodes = collect_episodes(run, "seed*/eval/*/chunk*")
-        frames.append(episodes.assign(run=run.name))
+        victims = json.loads((run / "run.json").read_text()).get("settings", {}).get("victim_sha256") or {}
+        ids = {seed: f"{victims.get(str(seed), run.name)}/{_adversary_id(run, int(seed))}"
+               for seed in episodes["training_seed"].unique()}
+        frames.append(episodes.assign(run=run.name, pair_id=episodes["training_seed"].map(ids)))
     return pd.concat(frames, ignore_index=True)
+
+
+def _adversary_id(run: Path, seed: int) -> str:
+    """The sha256 of the seed's cycle-1 adversary: given (``--adversary``, in the settings) or trained in the run;
+    the run and seed where its file is gone."""
+    given = json.loads((run / "run.json").read_text()).get("settings", {}).get("adversary_sha256")
+    if given:
+        return given[str(seed)]
+    model = run / f"seed{seed}" / "cycle1" / "adversary" / "model.zip"
+    return file_sha256(model) if model.is_file() else f"{run.name}/seed{seed}"
 
 
 def label_rows(episodes: pd.DataFrame) -> dict[str, pd.DataFrame]:
@@ -68,7 +82,10 @@ def label_rows(episodes: pd.DataFrame) -> dict[str, pd.DataFrame]:
         static_pre.assign(row=PRE_TRAINED_ROW[TABLE_5_2.number]),
         retrained.assign(row=retrained["reward"].map(RETRAINED_ROWS)),
     ])
-    against = episodes[(episodes["column"] == "Pre-trained vs A") & variant]
+    # V0 against one adversary on the same lots is one set of episodes, however many runs evaluated the pair
+    # (--adversary gives several runs the same A): counted once.
+    pre = episodes[episodes["column"] == "Pre-trained vs A"].drop_duplicates(["pair_id", "assist", "seed"])
+    against = pre[variant.loc[pre.index]]
     again = episodes[(episodes["column"] == "Re-trained vs A") & variant]
     tables[TABLE_5_3.number] = pd.concat([
         static_pre.assign(row=PRE_TRAINED_ROW[TABLE_5_3.number]),
@@ -76,7 +93,7 @@ def label_rows(episodes: pd.DataFrame) -> dict[str, pd.DataFrame]:
         again.assign(row=again["reward"].map(lambda r: f"Re-trained vs its {ADVERSARY_ROWS[r]} A (ours only)")),
     ])
     tables[TABLE_5_4.number] = against.assign(row=against["reward"].map(ADVERSARY_ROWS))
-    sweep = episodes[(episodes["column"] == "Pre-trained vs A") & (episodes["reward"] == "raft")]
+    sweep = pre[pre["reward"] == "raft"]
     tables[TABLE_5_5.number] = sweep.assign(row=sweep["omega"].astype(float).map(lambda w: f"{w:g}"))
     return tables
 
