@@ -80,6 +80,11 @@ class Eq44RewardConfig:
     # is not given. Design choice: c1 per decision below the speed threshold (the dense terms' weight).
     low_speed_penalty: float = 0.0
     low_speed_threshold_mps: float = 0.5  # design choice: at 0.5 m/s the last 5 m would take 10 s
+    # Not in the thesis (as ``reward.charge_dense_after_failure`` for the lots): a terminal collision also carries
+    # the crash decision's dense reward for every decision left to the timeout, so a crash never costs less than
+    # waiting there. Taken literally, Eq. (4.4) with d in metres charges ~-0.36 a decision 60 m out in the 80 m
+    # field, ~-86 over an episode against -1 for a wall (docs/findings.md, "Garage and obstacle layouts").
+    charge_dense_after_crash: bool = False
 
     def validate(self) -> None:
         """Refuse penalties of the wrong sign (Eq. (4.4)'s c2, c3 are negative)."""
@@ -347,6 +352,8 @@ class SceneEnv(EgoCarEnv):
             k = rw.dense_min / dense
             r_distance, r_heading = r_distance * k, r_heading * k
         r_collision = -self._collision_penalty if contact and self._collision_penalty else 0.0
+        if reason == "collision" and rw.charge_dense_after_crash:
+            r_collision += (r_distance + r_heading) * (cfg.sim.max_episode_steps - self._steps)
         cos_align = abs(math.cos(yaw - self._tyaw))  # |car axis . lot axis|
         r_goal = rw.goal_reward if reason == "success" else 0.0
         r_align = rw.alignment_bonus * cos_align if reason == "success" and self._garage else 0.0

@@ -71,6 +71,23 @@ def test_driving_into_a_closed_lot_hits_its_door_and_into_the_open_lot_parks() -
     assert info["reward_components"]["goal"] == 1.0 and info["reward_components"]["alignment"] > 0.99
 
 
+def test_a_crash_can_carry_the_dense_reward_left_to_the_timeout() -> None:
+    """reward.charge_dense_after_crash: the terminal collision also charges the crash decision's dense reward for
+    every decision left, so crashing early is never cheaper than waiting (off: Eq. (4.4) as printed)."""
+    literal = SceneEnv("garage")
+    charged = SceneEnv("garage", overrides={"reward.charge_dense_after_crash": True})
+    north = literal.geometry.slots[7]
+    corridor_y = 0.5 * (literal.geometry.drivable[0][1] + literal.geometry.drivable[0][3])
+    for env in (literal, charged):
+        env.reset(seed=0, options={"target_index": 2, "ego_pose": (north.cx, corridor_y, 0.5 * math.pi)})
+    (_, _, a), (_, _, b) = _drive(literal, 1.0, 30), _drive(charged, 1.0, 30)
+    assert a["termination_reason"] == b["termination_reason"] == "collision"
+    ra, rb = a["reward_components"], b["reward_components"]
+    assert ra["distance"] == rb["distance"] < 0 and ra["collision"] == -10.0  # the same crash, the same decision
+    left = charged.config.sim.max_episode_steps - charged._steps
+    assert left > 0 and rb["collision"] == pytest.approx(-10.0 + (rb["distance"] + rb["heading"]) * left)
+
+
 def test_stage_one_always_opens_the_training_lot() -> None:
     env = SceneEnv("garage", phase=1)
     assert {env.reset(seed=s)[1]["target_index"] for s in range(8)} == {GarageConfig().training_lot}
