@@ -16,7 +16,8 @@ semi-structured environments", IJRR 29(5):
   obstacle field's target disc on any heading), collision-checked as one numpy batch;
 * collisions: the car outline (sampled every ``outline_spacing_m``, inflated by ``safety_margin_m``)
   looked up in a 10 cm clearance field of walls and parked cars (``DistanceField``), all poses of an
-  expansion's six primitives in one lookup.
+  expansion's six primitives in one lookup (their outline points precomputed in the node's frame), a goal
+  shot's candidates in one batch (every 4th outline point first, the whole outline for the survivors).
 
 A plan that cannot exist ends at once with ``found=False`` and a ``reason``: the start's cell cut off from
 the goal's on the holonomic grid (``unreachable``), the goal pose itself blocked (``goal_blocked``); any other
@@ -46,7 +47,7 @@ from parking.distance_field import DistanceField
 from parking.geometry import wrap_angle
 from parking.goal_window import GoalWindow
 from parking.guidance import grid_distances
-from parking.planning.reeds_shepp import RSPath, candidates, sample, scalar_candidates
+from parking.planning.reeds_shepp import RSPath, candidates, sample, sample_batch, scalar_candidates
 
 
 @dataclass(frozen=True)
@@ -199,6 +200,31 @@ def clearance_field(obstacles: np.ndarray, width: float, height: float, resoluti
     return f
 
 
+class FlatField:
+    """A :class:`DistanceField`'s grid padded with one ring of zero cells and flattened, for the search's
+    lookups: one floor, clip and ``take`` per call where ``DistanceField.lookup`` masks out-of-grid points (the
+    same values: 0 outside the grid)."""
+
+    def __init__(self, field_: DistanceField) -> None:
+        self.res, self.nx, self.ny = field_.res, field_.nx, field_.ny
+        grid = np.zeros((field_.nx + 2, field_.ny + 2))
+        grid[1:-1, 1:-1] = field_.grid
+        self.flat = grid.ravel()
+        self.stride = field_.ny + 2
+
+    def lookup(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Distance at the cells holding points (x, y) (arrays of one shape); 0 outside the grid."""
+        ix = np.floor(x / self.res)
+        iy = np.floor(y / self.res)
+        np.clip(ix, -1.0, self.nx, out=ix)
+        np.clip(iy, -1.0, self.ny, out=iy)
+        ix += 1.0
+        ix *= self.stride
+        ix += iy
+        ix += 1.0
+        return self.flat.take(ix.astype(np.intp))
+
+
 class HybridAStarPlanner:
     """Plans from the ego's pose into the success window of a parking env's episode (a CARLA lot's
     :class:`parking.env.ParkingEnv` or a §4.1 :class:`parking.scenes.SceneEnv`; ``vehicle``: the env's car)."""
@@ -235,6 +261,13 @@ class HybridAStarPlanner:
                 self._prims.append((steer, direction))
                 rels.append(rel)
         self._rel = np.stack(rels)  # (P, S, 3)
+        # The same samples' outline points in the node's frame, (P, S * outline): an expansion's collision check is
+        # then one rotation, one translation and one lookup of all its primitives (``_prims_free``).
+        rc, rs_ = np.cos(self._rel[..., 2:3]), np.sin(self._rel[..., 2:3])
+        ox, oy = self._outline[:, 0], self._outline[:, 1]
+        n_prims = len(self._prims)
+        self._prim_ox = (self._rel[..., 0:1] + rc * ox - rs_ * oy).reshape(n_prims, -1)
+        self._prim_oy = (self._rel[..., 1:2] + rs_ * ox + rc * oy).reshape(n_prims, -1)
         self._rs_table: np.ndarray | None = None
 
     def rs_table(self) -> np.ndarray:
@@ -251,6 +284,24 @@ class HybridAStarPlanner:
         ox, oy = self._outline[:, 0][None, :], self._outline[:, 1][None, :]
         pts = np.stack([poses[:, 0:1] + c * ox - s * oy, poses[:, 1:2] + s * ox + c * oy], axis=2)
         return field_.lookup(pts).min(axis=1) > (self._clearance if clearance is None else clearance)
+
+    def _prims_free(self, flat: FlatField, x: float, y: float, yaw: float, clearance: float) -> np.ndarray:
+        """Collision-free mask (P,) of the primitives from rear-axle pose (x, y, yaw): ``_free`` of each one's
+        sampled poses, all in one lookup (the outline points precomputed in the node's frame; the same test as
+        ``_free`` to round-off, ``tests/test_planning_batched.py``)."""
+        c, s = math.cos(yaw), math.sin(yaw)
+        px, py = self._prim_ox, self._prim_oy
+        d = flat.lookup(x + c * px - s * py, y + s * px + c * py)
+        return d.min(axis=1) > clearance
+
+    def _poses_clearance(self, flat: FlatField, poses: np.ndarray, outline: np.ndarray | None = None) -> np.ndarray:
+        """The outline's clearance (M,) at rear-axle poses (M, 3): ``_free``'s distance before its threshold (over
+        ``outline``'s points, a subset of the car's, if given)."""
+        c, s = np.cos(poses[:, 2:3]), np.sin(poses[:, 2:3])
+        outline = self._outline if outline is None else outline
+        ox, oy = outline[:, 0], outline[:, 1]
+        d = flat.lookup(poses[:, 0:1] + c * ox - s * oy, poses[:, 1:2] + s * ox + c * oy)
+        return d.min(axis=1)
 
     def _clearance_at(self, field_: DistanceField, pose: tuple[float, float, float]) -> float:
         c, s = math.cos(pose[2]), math.sin(pose[2])
@@ -335,6 +386,7 @@ class HybridAStarPlanner:
         t0 = time.perf_counter() if t0 is None else t0
         table = self.rs_table()
         field_ = clearance_field(scene.obstacles, scene.width_m, scene.height_m, cfg.field_resolution_m)
+        flat = FlatField(field_)
         start, goals = scene.start, list(scene.goals)
 
         def done(reason: str, expansions: int = 0, **extra: Any) -> PlannedPath:
@@ -393,7 +445,7 @@ class HybridAStarPlanner:
         shot: np.ndarray | None = None
         end_node = -1
         reason = "exhausted"
-        rel = self._rel
+        end_x, end_y, end_yaw = self._rel[:, -1, 0], self._rel[:, -1, 1], self._rel[:, -1, 2]
         while heap:
             if expansions >= cfg.max_expansions:
                 reason = "expansion_limit"
@@ -412,21 +464,21 @@ class HybridAStarPlanner:
                 near += 1
                 if rs_left < cfg.step_m * cfg.shot_every or near % cfg.shot_every == 1 or cfg.shot_every == 1:
                     shots += 1
-                    shot = self._goal_shot(field_, (nx_, ny_, nyaw), goals, clearance)
+                    shot = self._goal_shot(field_, (nx_, ny_, nyaw), goals, clearance, flat)
                     if shot is not None:
                         end_node = ni
                         break
             c, s = math.cos(nyaw), math.sin(nyaw)
-            poses = np.empty_like(rel)
-            poses[..., 0] = nx_ + c * rel[..., 0] - s * rel[..., 1]
-            poses[..., 1] = ny_ + s * rel[..., 0] + c * rel[..., 1]
-            poses[..., 2] = nyaw + rel[..., 2]
-            ok = self._free(field_, poses.reshape(-1, 3), clearance).reshape(rel.shape[:2]).all(axis=1)
-            ends = poses[:, -1].tolist()
-            for (steer, direction), free, end in zip(self._prims, ok.tolist(), ends, strict=True):
+            ok = self._prims_free(flat, nx_, ny_, nyaw, clearance)
+            if not ok.any():
+                continue
+            ex = nx_ + c * end_x - s * end_y  # the primitives' end poses
+            ey = ny_ + s * end_x + c * end_y
+            eyaw = nyaw + end_yaw
+            for (steer, direction), free, cx, cy, cyaw in zip(self._prims, ok.tolist(), ex.tolist(), ey.tolist(),
+                                                              eyaw.tolist(), strict=True):
                 if not free:
                     continue
-                cx, cy, cyaw = end
                 k = key(cx, cy, cyaw)
                 if k in closed:
                     continue
@@ -482,32 +534,56 @@ class HybridAStarPlanner:
         return math.hypot(dx, dy)
 
     def _goal_shot(self, field_: DistanceField, pose: tuple[float, float, float],
-                   goals: list[tuple[float, float, float]], clearance: float) -> np.ndarray | None:
+                   goals: list[tuple[float, float, float]], clearance: float,
+                   flat: FlatField | None = None) -> np.ndarray | None:
         """The cheapest collision-free Reeds-Shepp path from ``pose`` to one of ``goals`` (poses (n, 4)), or None.
 
         Candidates are ranked by the search's own cost (reverse metres, gear changes); the ``shot_candidates``
-        best are checked at 0.5 m, then at 0.1 m.
+        best are checked at 0.5 m (all in one batch: most fail there), the first that passes then at 0.1 m.
         """
         cfg = self.cfg
         r = self.radius
-        cands: list[tuple[float, RSPath]] = []
+        flat = FlatField(field_) if flat is None else flat
+        cands: list[tuple[float, str, tuple[float, ...]]] = []
         if len(goals) > cfg.shot_goals:  # the goals nearest by Reeds-Shepp length (table) only: each costs ~0.1 ms
             goals = sorted(goals, key=lambda g: self._rs_lookup(pose, g))[:cfg.shot_goals]
+        rev_extra, gear = cfg.reverse_cost - 1.0, cfg.gear_change_cost
+        c, s = math.cos(pose[2]), math.sin(pose[2])
         for gx_, gy_, gyaw in goals:
             dx, dy = gx_ - pose[0], gy_ - pose[1]
-            c, s = math.cos(pose[2]), math.sin(pose[2])
             x, y, phi = (c * dx + s * dy) / r, (-s * dx + c * dy) / r, wrap_angle(gyaw - pose[2])
             for kinds, lens in scalar_candidates(x, y, phi):
-                segs = tuple((k, r * v) for k, v in zip(kinds, lens, strict=False) if abs(v) > 1e-9)
-                if not segs:
-                    continue
-                p = RSPath(segs)
-                rev = sum(abs(v) for _, v in segs if v < 0)
-                cost = p.length + (cfg.reverse_cost - 1.0) * rev + cfg.gear_change_cost * p.cusps
-                cands.append((cost, p))
+                # RSPath's length, reverse metres and cusps over the segments longer than 1e-9 radii, in one loop
+                # (the same sums in the same order as RSPath's: the ranking is the one-by-one code's)
+                length = rev = 0.0
+                cusps = 0
+                last: bool | None = None
+                for v in lens:
+                    if abs(v) > 1e-9:
+                        a = abs(r * v)
+                        length += a
+                        neg = v < 0
+                        if neg:
+                            rev += a
+                        if last is not None and neg != last:
+                            cusps += 1
+                        last = neg
+                if last is not None:
+                    cands.append((length + rev_extra * rev + gear * cusps, kinds, lens))
         cands.sort(key=lambda t: t[0])
-        for _, path in cands[:cfg.shot_candidates]:
-            if not self._free(field_, sample(pose, path, r, 0.5)[:, :3], clearance).all():
+        paths = [RSPath(tuple((k, r * v) for k, v in zip(kinds, lens, strict=False) if abs(v) > 1e-9))
+                 for _, kinds, lens in cands[:cfg.shot_candidates]]
+        if not paths:
+            return None
+        coarse, firsts = sample_batch(pose, paths, r, 0.5)
+        # Every 4th outline point first: a blocked candidate nearly always shows there, and only the survivors
+        # need the whole outline and the start pose (the verdict of checking all at once, with fewer lookups).
+        ok = np.minimum.reduceat(self._poses_clearance(flat, coarse, self._outline[::4]), firsts) > clearance
+        if ok.any():
+            ok &= np.minimum.reduceat(self._poses_clearance(flat, coarse), firsts) > clearance
+            ok &= bool(self._poses_clearance(flat, np.array([pose]))[0] > clearance)
+        for path, free in zip(paths, ok.tolist(), strict=True):
+            if not free:
                 continue  # a coarse pass first: most blocked candidates fail there
             pts = sample(pose, path, r, 0.1)
             end = pts[-1]

@@ -386,6 +386,61 @@ def sample(start: tuple[float, float, float], path: RSPath, radius: float, step:
     return np.concatenate(rows)
 
 
+def sample_batch(start: tuple[float, float, float], paths: list[RSPath], radius: float,
+                 step: float) -> tuple[_Arr, _Arr]:
+    """The poses (x, y, yaw) of several paths from one ``start``, as ``sample(start, path, radius, step)`` gives
+    them less the start row, in one numpy pass (the goal shot checks four candidates at once; per path,
+    ``sample`` costs ~10 numpy calls a segment). Returns the poses (M, 3) and each path's first row in them.
+
+    Segment ends are chained in scalar ``math`` where ``sample`` takes them from its numpy arrays, so the poses
+    agree with ``sample``'s to round-off (1e-12 m, ``tests/test_planning_reeds_shepp.py``), not bit for bit.
+    """
+    x0s: list[float] = []
+    y0s: list[float] = []
+    yaw0s: list[float] = []
+    ks: list[float] = []
+    steps: list[float] = []
+    ns: list[int] = []
+    firsts = []
+    total = 0
+    for path in paths:
+        firsts.append(total)
+        x, y, yaw = start
+        for kind, length in path.segments:
+            if length == 0.0:
+                continue
+            n = max(1, math.ceil(abs(length) / step))
+            k = 0.0 if kind == "S" else (1.0 if kind == "L" else -1.0)
+            d = length / n
+            x0s.append(x)
+            y0s.append(y)
+            yaw0s.append(yaw)
+            ks.append(k)
+            steps.append(d)
+            ns.append(n)
+            total += n
+            end = n * d  # sample's last ds
+            if k == 0.0:
+                x, y = x + end * math.cos(yaw), y + end * math.sin(yaw)
+            else:
+                th = yaw + k * end / radius
+                x, y, yaw = (x + radius * k * (math.sin(th) - math.sin(yaw)),
+                             y - radius * k * (math.cos(th) - math.cos(yaw)), th)
+    if not total:
+        return np.empty((0, 3)), np.array(firsts, dtype=np.intp)
+    n_arr = np.array(ns)
+    seg = np.repeat(np.arange(len(ns)), n_arr)
+    local = np.arange(1, total + 1) - np.repeat(np.cumsum(n_arr) - n_arr, n_arr)
+    ds = local * np.array(steps)[seg]
+    x0, y0, yaw0, k = np.array(x0s)[seg], np.array(y0s)[seg], np.array(yaw0s)[seg], np.array(ks)[seg]
+    arc = k != 0.0
+    th = np.where(arc, yaw0 + k * ds / radius, yaw0)
+    rk = radius * k
+    xs = np.where(arc, x0 + rk * (np.sin(th) - np.sin(yaw0)), x0 + ds * np.cos(yaw0))
+    ys = np.where(arc, y0 - rk * (np.cos(th) - np.cos(yaw0)), y0 + ds * np.sin(yaw0))
+    return np.stack([xs, ys, th], axis=1), np.array(firsts, dtype=np.intp)
+
+
 def integrate(start: tuple[float, float, float], path: RSPath, radius: float,
               step: float | None = None) -> list[tuple[float, float, float, bool]]:
     """Poses (x, y, yaw, reverse) along ``path`` every ``step`` metres (and at segment ends), as tuples."""
