@@ -181,15 +181,15 @@ def _tau_omega_s(u: float, v: float, xi: float, eta: float, phi: float) -> tuple
 _T3 = tuple[float, float, float] | None
 
 
-def _s_lsl(x: float, y: float, phi: float) -> _T3:
-    xi, eta = x - math.sin(phi), y - 1.0 + math.cos(phi)
+def _s_lsl(x: float, y: float, phi: float, sp: float, cp: float) -> _T3:
+    xi, eta = x - sp, y - 1.0 + cp
     u, t = math.hypot(xi, eta), math.atan2(eta, xi)
     v = _m2p(phi - t)
     return (t, u, v) if t >= -_ZERO and v >= -_ZERO else None
 
 
-def _s_lsr(x: float, y: float, phi: float) -> _T3:
-    xi, eta = x + math.sin(phi), y - 1.0 - math.cos(phi)
+def _s_lsr(x: float, y: float, phi: float, sp: float, cp: float) -> _T3:
+    xi, eta = x + sp, y - 1.0 - cp
     u1 = xi * xi + eta * eta
     if u1 < 4.0:
         return None
@@ -199,8 +199,8 @@ def _s_lsr(x: float, y: float, phi: float) -> _T3:
     return (t, u, v) if t >= -_ZERO and v >= -_ZERO else None
 
 
-def _s_lrl(x: float, y: float, phi: float) -> _T3:
-    xi, eta = x - math.sin(phi), y - 1.0 + math.cos(phi)
+def _s_lrl(x: float, y: float, phi: float, sp: float, cp: float) -> _T3:
+    xi, eta = x - sp, y - 1.0 + cp
     u1 = math.hypot(xi, eta)
     if u1 > 4.0:
         return None
@@ -210,8 +210,8 @@ def _s_lrl(x: float, y: float, phi: float) -> _T3:
     return (t, u, v) if t >= -_ZERO and u <= _ZERO else None
 
 
-def _s_lrlr_a(x: float, y: float, phi: float) -> _T3:
-    xi, eta = x + math.sin(phi), y - 1.0 - math.cos(phi)
+def _s_lrlr_a(x: float, y: float, phi: float, sp: float, cp: float) -> _T3:
+    xi, eta = x + sp, y - 1.0 - cp
     rho = 0.25 * (2.0 + math.hypot(xi, eta))
     if rho > 1.0:
         return None
@@ -220,8 +220,8 @@ def _s_lrlr_a(x: float, y: float, phi: float) -> _T3:
     return (t, u, v) if t >= -_ZERO and v <= _ZERO else None
 
 
-def _s_lrlr_b(x: float, y: float, phi: float) -> _T3:
-    xi, eta = x + math.sin(phi), y - 1.0 - math.cos(phi)
+def _s_lrlr_b(x: float, y: float, phi: float, sp: float, cp: float) -> _T3:
+    xi, eta = x + sp, y - 1.0 - cp
     rho = (20.0 - xi * xi - eta * eta) / 16.0
     if not 0.0 <= rho <= 1.0:
         return None
@@ -232,8 +232,8 @@ def _s_lrlr_b(x: float, y: float, phi: float) -> _T3:
     return (t, u, v) if t >= -_ZERO and v >= -_ZERO else None
 
 
-def _s_lrsl(x: float, y: float, phi: float) -> _T3:
-    xi, eta = x - math.sin(phi), y - 1.0 + math.cos(phi)
+def _s_lrsl(x: float, y: float, phi: float, sp: float, cp: float) -> _T3:
+    xi, eta = x - sp, y - 1.0 + cp
     rho = math.hypot(xi, eta)
     if rho < 2.0:
         return None
@@ -244,8 +244,8 @@ def _s_lrsl(x: float, y: float, phi: float) -> _T3:
     return (t, u, v) if t >= -_ZERO and u <= _ZERO and v <= _ZERO else None
 
 
-def _s_lrsr(x: float, y: float, phi: float) -> _T3:
-    xi, eta = x + math.sin(phi), y - 1.0 - math.cos(phi)
+def _s_lrsr(x: float, y: float, phi: float, sp: float, cp: float) -> _T3:
+    xi, eta = x + sp, y - 1.0 - cp
     rho = math.hypot(xi, eta)
     if rho < 2.0:
         return None
@@ -254,8 +254,8 @@ def _s_lrsr(x: float, y: float, phi: float) -> _T3:
     return (t, u, v) if t >= -_ZERO and u <= _ZERO and v <= _ZERO else None
 
 
-def _s_lrslr(x: float, y: float, phi: float) -> _T3:
-    xi, eta = x + math.sin(phi), y - 1.0 - math.cos(phi)
+def _s_lrslr(x: float, y: float, phi: float, sp: float, cp: float) -> _T3:
+    xi, eta = x + sp, y - 1.0 - cp
     rho = math.hypot(xi, eta)
     if rho < 2.0:
         return None
@@ -272,14 +272,17 @@ _SCALAR = (_s_lsl, _s_lsr, _s_lrl, _s_lrl, _s_lrlr_a, _s_lrlr_b, _s_lrsl, _s_lrs
 
 def scalar_candidates(x: float, y: float, phi: float) -> list[tuple[str, tuple[float, ...]]]:
     """The words of ``candidates`` for one normalised goal pose: (kinds, signed normalised lengths)."""
-    xb = x * math.cos(phi) + y * math.sin(phi)
-    yb = x * math.sin(phi) - y * math.cos(phi)
+    cp, sp = math.cos(phi), math.sin(phi)
+    xb = x * cp + y * sp
+    yb = x * sp - y * cp
+    # the four transforms' headings are +-phi exactly: their sines and cosines once, not in each of 44 formulas
+    plus, minus = (phi, sp, cp), (-phi, math.sin(-phi), math.cos(-phi))
     out = []
     row = 0
     for formula, (_, backwards, _, lens) in zip(_SCALAR, _BASE, strict=True):
         px, py = (xb, yb) if backwards else (x, y)
-        for tf, rf in ((1.0, 1.0), (-1.0, 1.0), (1.0, -1.0), (-1.0, -1.0)):
-            res = formula(tf * px, rf * py, tf * rf * phi)
+        for tf, rf, (ph, s_, c_) in ((1.0, 1.0, plus), (-1.0, 1.0, minus), (1.0, -1.0, minus), (-1.0, -1.0, plus)):
+            res = formula(tf * px, rf * py, ph, s_, c_)
             if res is not None:
                 out.append((WORDS[row], tuple(tf * float(p) for p in lens(*res))))
             row += 1
@@ -395,11 +398,7 @@ def sample_batch(start: tuple[float, float, float], paths: list[RSPath], radius:
     Segment ends are chained in scalar ``math`` where ``sample`` takes them from its numpy arrays, so the poses
     agree with ``sample``'s to round-off (1e-12 m, ``tests/test_planning_reeds_shepp.py``), not bit for bit.
     """
-    x0s: list[float] = []
-    y0s: list[float] = []
-    yaw0s: list[float] = []
-    ks: list[float] = []
-    steps: list[float] = []
+    rows: list[tuple[float, float, float, float, float]] = []  # per segment: start x, y, yaw, turn sign, step
     ns: list[int] = []
     firsts = []
     total = 0
@@ -412,11 +411,7 @@ def sample_batch(start: tuple[float, float, float], paths: list[RSPath], radius:
             n = max(1, math.ceil(abs(length) / step))
             k = 0.0 if kind == "S" else (1.0 if kind == "L" else -1.0)
             d = length / n
-            x0s.append(x)
-            y0s.append(y)
-            yaw0s.append(yaw)
-            ks.append(k)
-            steps.append(d)
+            rows.append((x, y, yaw, k, d))
             ns.append(n)
             total += n
             end = n * d  # sample's last ds
@@ -429,10 +424,10 @@ def sample_batch(start: tuple[float, float, float], paths: list[RSPath], radius:
     if not total:
         return np.empty((0, 3)), np.array(firsts, dtype=np.intp)
     n_arr = np.array(ns)
-    seg = np.repeat(np.arange(len(ns)), n_arr)
+    per = np.repeat(np.array(rows), n_arr, axis=0)  # (total, 5): each sample's segment
+    x0, y0, yaw0, k, d = per.T
     local = np.arange(1, total + 1) - np.repeat(np.cumsum(n_arr) - n_arr, n_arr)
-    ds = local * np.array(steps)[seg]
-    x0, y0, yaw0, k = np.array(x0s)[seg], np.array(y0s)[seg], np.array(yaw0s)[seg], np.array(ks)[seg]
+    ds = local * d
     arc = k != 0.0
     th = np.where(arc, yaw0 + k * ds / radius, yaw0)
     rk = radius * k
