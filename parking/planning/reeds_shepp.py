@@ -284,7 +284,8 @@ def scalar_candidates(x: float, y: float, phi: float) -> list[tuple[str, tuple[f
         for tf, rf, (ph, s_, c_) in ((1.0, 1.0, plus), (-1.0, 1.0, minus), (1.0, -1.0, minus), (-1.0, -1.0, plus)):
             res = formula(tf * px, rf * py, ph, s_, c_)
             if res is not None:
-                out.append((WORDS[row], tuple(tf * float(p) for p in lens(*res))))
+                parts = lens(*res)  # Python floats; times tf = +-1 is exactly them or their negatives
+                out.append((WORDS[row], parts if tf > 0.0 else tuple(-p for p in parts)))
             row += 1
     return out
 
