@@ -66,7 +66,11 @@ class HybridAStarConfig:
     steer_cost: float = 0.2  # per primitive with non-zero steering
     steer_change_cost: float = 0.2  # per change of steering between primitives
     shot_distance_m: float = 20.0  # try analytic Reeds-Shepp expansions from nodes this close (RS length) ...
-    shot_every: int = 3  # ... on every n-th such expansion, every one within ``step_m`` * shot_every of the goal
+    # ... on every n-th such expansion, every one within ``shot_radius_m`` of the goal. 6 (so every expansion within
+    # 6 m) rather than 3: on 1,000 parallel seeds not among the evaluation's (2,000,000 + i), first plans took 32%
+    # fewer expansions and 37% fewer shots (p99 0.67 -> 0.38 s, paths as long); docs/findings.md, "Hybrid A* speed".
+    shot_every: int = 6
+    shot_radius_m: float | None = None  # None: ``step_m`` * shot_every
     shot_candidates: int = 4  # Reeds-Shepp words checked per try, cheapest first ...
     shot_goals: int = 2  # ... towards this many goal poses, the nearest by Reeds-Shepp length
     # Weighted A*: paths at most this factor above optimal; 3 rather than 2 halved the median and the worst of 20
@@ -89,9 +93,10 @@ class HybridAStarConfig:
     # choice, every 45°; the search can arrive on any, the analytic expansions aim at the 2 nearest.
     any_heading_goals: int = 8
     # Bounds: a plan that finds nothing stops at the first of these and says so (``PlannedPath.info["reason"]``).
-    # 20k expansions: ~6x the most (3,145) any plan of 200 evaluation episodes per layout needed at the defaults
-    # (docs/findings.md, "Hybrid A* speed"); 5 s: 10x issue 35's 99th-percentile target (a wall-clock bound, so
-    # on a loaded machine not reproducible: time_limit_s=inf bounds by expansions only).
+    # 20k expansions: above the most (16,483) any first plan of 1,000 parallel evaluation episodes needed at the
+    # defaults, ~5x the 99th percentile (docs/findings.md, "Hybrid A* speed"); 5 s: 10x issue 35's 99th-percentile
+    # target (a wall-clock bound, so on a loaded machine not reproducible: time_limit_s=inf bounds by expansions
+    # only).
     max_expansions: int = 20_000
     time_limit_s: float = 5.0
     # Reeds-Shepp heuristic table: goal-frame poses within this half-width, at this cell (yaw: ``yaw_bins``).
@@ -450,6 +455,7 @@ class HybridAStarPlanner:
         end_node = -1
         reason = "exhausted"
         end_x, end_y, end_yaw = self._rel[:, -1, 0], self._rel[:, -1, 1], self._rel[:, -1, 2]
+        shot_radius = cfg.step_m * cfg.shot_every if cfg.shot_radius_m is None else cfg.shot_radius_m
         while heap:
             if expansions >= cfg.max_expansions:
                 reason = "expansion_limit"
@@ -466,7 +472,7 @@ class HybridAStarPlanner:
             expansions += 1
             if rs_left < cfg.shot_distance_m:
                 near += 1
-                if rs_left < cfg.step_m * cfg.shot_every or near % cfg.shot_every == 1 or cfg.shot_every == 1:
+                if rs_left < shot_radius or near % cfg.shot_every == 1 or cfg.shot_every == 1:
                     shots += 1
                     shot = self._goal_shot(field_, (nx_, ny_, nyaw), goals, clearance, flat)
                     if shot is not None:
