@@ -42,6 +42,7 @@ RAFT_SEEDS = (0, 1, 2)
 RAFT_OMEGAS = ("0.5", "1.5", "2", "3")  # Table 5.5's rows besides omega 1
 RAFT_LONG_STEPS = 1_000_000  # the pre-registered variant: 5x the budget, -R_V and RAFT, seed 0, attack only
 RAFT_RETRAINED = ("baseline", "raft")  # the rewards whose re-trained V Table 5.2 reads
+STATIC_EPISODES = 10_000  # Table 5.2 at the thesis's size (adversarial_parking.STATIC_EPISODES): raft-guard's victims
 # The pre-registered V0, toolkit.experiments.adversarial_parking.COMMITTED_VICTIM (not imported: that module
 # loads the trainer, and `toolkit reproduce --list` should not wait for it; tests/test_reproduce.py checks both agree).
 COMMITTED_VICTIM = Path("results/parking/table_4_13/headline-seed2/seed2/model.zip")
@@ -205,6 +206,17 @@ def _raft_guard(guard: bool) -> Run:
                options, seeds=(0,))
 
 
+def _raft_static_10k(name: str, victim: str) -> Run:
+    """A victim of raft-guard alone in its static ODD over Table 5.2's 10,000 episodes (the adversary is named, as
+    --adversary needs one, and not used)."""
+    options: dict[str, str | bool] = {
+        "victim": victim, "reward": "baseline",
+        "adversary": f"{ROOT_TOKEN}/adversarial/raft-1m/baseline/seed0/cycle1/adversary/model.zip",
+        "adversary_timesteps": str(RAFT_LONG_STEPS), "victim_timesteps": "0", "eval_episodes": "0",
+        "static_episodes": str(STATIC_EPISODES)}
+    return Run("adversarial parking", f"{ROOT_TOKEN}/adversarial/raft-guard/static-10k/{name}", options, seeds=(0,))
+
+
 def _raft_report(folder: str) -> Run:
     """``toolkit report raft`` over the folder's runs: Tables 5.2-5.5 pooled over every run and seed."""
     return Run("report raft", f"{ROOT_TOKEN}/adversarial/{folder}/report",
@@ -248,8 +260,12 @@ def experiments() -> dict[str, Experiment]:
                       for r in ("baseline", "raft")), _raft_report("raft-1m"))),
         Experiment("raft-guard", "Tables 5.2-5.3",
                    "beyond the thesis: V re-trained 200k steps against raft-1m's -R_V adversary without and with "
-                   "the forgetting guard, then re-attacked (needs raft-1m's adversary)",
-                   (_raft_guard(False), _raft_guard(True))),
+                   "the forgetting guard, then re-attacked, and each victim alone over 10,000 episodes (needs "
+                   "raft-1m's adversary)",
+                   (_raft_guard(False), _raft_guard(True),
+                    _raft_static_10k("v0", str(COMMITTED_VICTIM)),
+                    *(_raft_static_10k(n, f"{ROOT_TOKEN}/adversarial/raft-guard/{n}/seed0/cycle1/victim/model.zip")
+                      for n in ("unguarded", "guarded")))),
     )
     return {e.name: e for e in listed}
 

@@ -117,13 +117,27 @@ _RAFT_1M_SETTING = "RAFT for parking, adversaries trained 1M steps (the pre-regi
 _V0 = "(one V0: the same episodes in every seed, so no spread)"
 # Beyond the thesis: V re-trained a fixed 200k steps against the committed 1M-step -R_V adversary (seed 0), without
 # and with the forgetting guard; the guarded run re-attacks the hardened V (docs/findings.md, "A guarded phase 2").
+# Table 5.2's rows: the same victims alone over the thesis's 10,000 episodes (raft-guard/static-10k/).
 RAFT_GUARD = "adversarial/raft-guard"
 _RAFT_GUARD_SETTING = ("RAFT for parking, V re-trained 200k steps against the 1M-step −R_V adversary (seed 0), "
-                       "without and with the forgetting guard, V without its brake assist")
+                       "without and with the forgetting guard, V {assist} its brake assist")
 
 
-def _guarded(row: str | None, run: str, column: str, label: str) -> Ours:
-    return Ours(row, f"{RAFT_GUARD}/{run}", {"column": column, "assist": "off"}, label, level="episodes")
+def _guarded(row: str | None, run: str, column: str, label: str, assist: str = "off") -> Ours:
+    return Ours(row, f"{RAFT_GUARD}/{run}", {"column": column, "assist": assist}, label, level="episodes")
+
+
+def _guarded_5_2(assist: str) -> Section:
+    """Table 5.2 for V0 and the two re-trained victims, each alone over 10,000 episodes."""
+    return Section(
+        TABLE_5_2, _RAFT_GUARD_SETTING.format(assist="with" if assist == "on" else "without"),
+        (_guarded("Unity Baseline Ch. 4.1", "static-10k/v0", "Pre-trained", "V0", assist),
+         _guarded("Baseline", "static-10k/unguarded", "Pre-trained", "re-trained without the guard", assist),
+         _guarded(None, "static-10k/guarded", "Pre-trained", "re-trained with the forgetting guard", assist)),
+        note="10,000 episodes per victim, as the thesis; the fine-tunes ran their full budget (the 70% stop rule "
+             "off: V0 is above it against this adversary)." + (" V is trained and guarded with its assist on."
+                                                                if assist == "on" else ""),
+    )
 
 
 def _raft(table: ThesisTable, row: str, label: str = "", folder: str = RAFT) -> Ours:
@@ -222,15 +236,10 @@ SECTIONS: tuple[Section, ...] = (
         TABLE_5_5, _RAFT_SETTING, tuple(_raft(TABLE_5_5, w) for w in TABLE_5_5.rows),
         claims=("From ω = 2 on the adversary hardly hits V (CR_V 1.03%, 0.52%).",),
     ),
+    _guarded_5_2("off"),
+    _guarded_5_2("on"),
     Section(
-        TABLE_5_2, _RAFT_GUARD_SETTING,
-        (_guarded("Unity Baseline Ch. 4.1", "unguarded", "Pre-trained", "V0"),
-         _guarded("Baseline", "unguarded", "Re-trained", "re-trained without the guard"),
-         _guarded(None, "guarded", "Re-trained", "re-trained with the forgetting guard")),
-        note="The fine-tune ran its full budget (the 70% stop rule off: V0 is above it against this adversary).",
-    ),
-    Section(
-        TABLE_5_3, _RAFT_GUARD_SETTING,
+        TABLE_5_3, _RAFT_GUARD_SETTING.format(assist="without"),
         (_guarded("Baseline Adversarial", "unguarded", "Pre-trained vs A", "V0 vs the 1M-step −R_V adversary"),
          _guarded(None, "unguarded", "Re-trained vs A", "re-trained without the guard, vs the same adversary"),
          _guarded(None, "guarded", "Re-trained vs A", "re-trained with the guard, vs the same adversary"),
