@@ -94,9 +94,8 @@ class HybridAStarConfig:
     any_heading_goals: int = 8
     # Bounds: a plan that finds nothing stops at the first of these and says so (``PlannedPath.info["reason"]``).
     # 20k expansions: above the most (16,483) any first plan of 1,000 parallel evaluation episodes needed at the
-    # defaults, ~5x the 99th percentile (docs/findings.md, "Hybrid A* speed"); 5 s: 10x issue 35's 99th-percentile
-    # target (a wall-clock bound, so on a loaded machine not reproducible: time_limit_s=inf bounds by expansions
-    # only).
+    # defaults (docs/findings.md, "Hybrid A* speed"); 5 s: 10x issue 35's 99th-percentile target (a wall-clock
+    # bound, so on a loaded machine not reproducible: time_limit_s=inf bounds by expansions only).
     max_expansions: int = 20_000
     time_limit_s: float = 5.0
     # Reeds-Shepp heuristic table: goal-frame poses within this half-width, at this cell (yaw: ``yaw_bins``).
