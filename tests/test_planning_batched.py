@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import parking
-from parking.planning import HybridAStarPlanner
+from parking.planning import HybridAStarConfig, HybridAStarPlanner
 from parking.planning.hybrid_astar import FlatField, clearance_field
 from parking.planning.reeds_shepp import RSPath, sample, sample_batch, scalar_candidates
 
@@ -77,3 +77,18 @@ def test_sample_batch_gives_samples_poses_path_by_path() -> None:
             ref = sample(start, p, r, 0.5)[1:, :3]
             assert poses[a:b].shape == ref.shape
             assert np.abs(poses[a:b] - ref).max() < 1e-9
+
+
+def test_shot_radius_defaults_to_the_shot_interval_in_metres() -> None:
+    env = gym.make(parking.ENV_IDS["parallel"])
+    env.reset(seed=1_000_092)
+    vehicle = env.unwrapped.config.vehicle
+    plans = {}
+    for radius in (None, 6.0, 3.0):
+        cfg = HybridAStarConfig(shot_every=6, shot_radius_m=radius, time_limit_s=math.inf)
+        plans[radius] = HybridAStarPlanner(cfg, vehicle=vehicle).plan(env)
+    env.close()
+    same, other = plans[None], plans[6.0]
+    assert same.found and (same.expansions, same.info["shots"], same.poses) == (
+        other.expansions, other.info["shots"], other.poses)
+    assert plans[3.0].info["shots"] != same.info["shots"]  # the radius is what ties the shots near the goal
