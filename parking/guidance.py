@@ -63,7 +63,6 @@ def grid_dijkstra(free: np.ndarray, source: tuple[int, int], res: float,
     return dijkstra(graph, directed=True, indices=source[0] * ny + source[1], return_predecessors=True)
 
 
-
 def grid_distances(free: np.ndarray, sources: list[tuple[int, int]], res: float) -> np.ndarray:
     """8-connected path length [m] from each cell of an (nx, ny) grid to the nearest of ``sources`` through the
     ``free`` cells (flat, inf where unreachable): one multi-source Dijkstra, the minimum of :func:`grid_dijkstra`
@@ -78,6 +77,7 @@ def grid_distances(free: np.ndarray, sources: list[tuple[int, int]], res: float)
     indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=nx * ny))])
     graph = csr_matrix((weights, cols, indptr), shape=(nx * ny, nx * ny))
     return dijkstra(graph, directed=True, indices=idx, min_only=True)
+
 
 def _tree_lengths(pred: np.ndarray, nx: int, ny: int, res: float) -> np.ndarray:
     """Each cell's length [m] along its predecessor chain to the root (pointer doubling, no Python loop)."""

@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 
 import parking
-from parking.geometry import polygons_overlap, rect_corners
-from parking.planning import HybridAStarConfig, HybridAStarPlanner, plan_and_park
+from parking.planning import HybridAStarConfig, HybridAStarPlanner
 from parking.planning.reeds_shepp import integrate, shortest_paths
 
 
@@ -31,18 +30,10 @@ def test_reeds_shepp_paths_end_exactly_at_the_goal() -> None:
 
 
 @pytest.mark.parametrize("layout,seed", [("perpendicular", 3), ("skewed", 0), ("parallel", 0)])
-def test_plan_is_collision_free_and_parks_the_car(layout: str, seed: int) -> None:
+def test_plan_is_collision_free_and_parks_the_car(layout: str, seed: int, assert_plan_parks) -> None:
     env = gym.make(parking.ENV_IDS[layout])
     env.reset(seed=seed)
-    u = env.unwrapped
     planner = HybridAStarPlanner(HybridAStarConfig(time_limit_s=math.inf))  # bounded by expansions: no flakes
     plan = planner.plan(env)
     assert plan.found and plan.plan_time_s < 10.0
-    v = u.config.vehicle
-    obstacles = np.concatenate([u.geometry.walls, u.npv_polygons])
-    for x, y, yaw, _ in plan.poses[::3]:  # rear-axle poses -> car footprint
-        cx, cy = x + v.rear_axle_to_cg_m * math.cos(yaw), y + v.rear_axle_to_cg_m * math.sin(yaw)
-        assert not polygons_overlap(rect_corners(cx, cy, yaw, v.length_m, v.width_m), obstacles).any()
-    env.reset(seed=seed)
-    info = plan_and_park(env, planner, max_replans=2)
-    assert info["success"] and not info["collision"], info["termination_reason"]
+    assert_plan_parks(env, planner, plan, seed)

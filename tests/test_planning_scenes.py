@@ -11,9 +11,8 @@ import numpy as np
 import pytest
 
 import parking
-from parking.geometry import polygons_overlap, rect_corners
 from parking.layouts import ego_in_slot
-from parking.planning import HybridAStarConfig, HybridAStarPlanner, Scene, plan_and_park
+from parking.planning import HybridAStarConfig, HybridAStarPlanner, Scene
 
 EVAL_SEED = 1_000_000  # toolkit.experiments.options.EVAL_BASE_SEED: the learned agent's first test episode
 NO_PATH = {"unreachable", "goal_blocked", "start_blocked", "exhausted", "expansion_limit", "time_limit"}
@@ -31,22 +30,15 @@ def _planner(env: gym.Env, **cfg: float) -> HybridAStarPlanner:
 # Pinned: evaluation episodes that park (the first of the garage and of level 6; level 3's second).
 @pytest.mark.parametrize("scene,level,seed", [("garage", None, EVAL_SEED), ("obstacles", 6, EVAL_SEED),
                                               ("obstacles", 3, EVAL_SEED + 1)])
-def test_plan_is_collision_free_and_the_follower_parks(scene: str, level: int | None, seed: int) -> None:
+def test_plan_is_collision_free_and_the_follower_parks(scene: str, level: int | None, seed: int,
+                                                        assert_plan_parks) -> None:
     env = _env(scene, level)
     env.reset(seed=seed)
-    u = env.unwrapped
     planner = _planner(env)
     plan = planner.plan(env)
     assert plan.found, plan.reason
-    v = u.config.vehicle
-    obstacles = np.concatenate([u.geometry.walls, u.npv_polygons])
-    assert len(u.npv_polygons) == (9 if scene == "garage" else level)  # the closed lots' doors, or the boxes
-    for x, y, yaw, _ in plan.poses[::3]:  # rear-axle poses -> car footprint
-        cx, cy = x + v.rear_axle_to_cg_m * math.cos(yaw), y + v.rear_axle_to_cg_m * math.sin(yaw)
-        assert not polygons_overlap(rect_corners(cx, cy, yaw, v.length_m, v.width_m), obstacles).any()
-    env.reset(seed=seed)
-    info = plan_and_park(env, planner, max_replans=2)
-    assert info["success"] and not info["collision"], info["termination_reason"]
+    assert len(env.unwrapped.npv_polygons) == (9 if scene == "garage" else level)  # closed lots' doors, or boxes
+    assert_plan_parks(env, planner, plan, seed)
 
 
 @pytest.mark.parametrize("scene,level", [("garage", None), ("obstacles", 6)])
