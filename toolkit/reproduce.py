@@ -217,6 +217,17 @@ def _raft_static_10k(name: str, victim: str) -> Run:
     return Run("adversarial parking", f"{ROOT_TOKEN}/adversarial/raft-guard/static-10k/{name}", options, seeds=(0,))
 
 
+def _raft_1m_2000(reward: str) -> Run:
+    """V0 against raft-1m's ``reward`` adversary on 2,000 episodes per assist mode (the committed 1,000 and 1,000
+    more; the pooled report counts the shared ones once)."""
+    options: dict[str, str | bool] = {
+        "victim": str(COMMITTED_VICTIM), "reward": reward,
+        "adversary": f"{ROOT_TOKEN}/adversarial/raft-1m/{reward}/seed0/cycle1/adversary/model.zip",
+        "adversary_timesteps": str(RAFT_LONG_STEPS), "victim_timesteps": "0", "eval_episodes": "2000",
+        "static_episodes": "0"}
+    return Run("adversarial parking", f"{ROOT_TOKEN}/adversarial/raft-1m/{reward}-2000", options, seeds=(0,))
+
+
 def _raft_report(folder: str) -> Run:
     """``toolkit report raft`` over the folder's runs: Tables 5.2-5.5 pooled over every run and seed."""
     return Run("report raft", f"{ROOT_TOKEN}/adversarial/{folder}/report",
@@ -255,9 +266,11 @@ def experiments() -> dict[str, Experiment]:
                     *(_raft(r, per_seed=True) for r in ("region", "collision")),
                     *(_raft("raft", w, per_seed=True) for w in RAFT_OMEGAS), _raft_report("raft"))),
         Experiment("raft-1m", "Tables 5.3-5.4",
-                   "the pre-registered variant: -R_V and RAFT adversaries at 1M steps, seed 0, attack only",
+                   "the pre-registered variant: -R_V and RAFT adversaries at 1M steps, seed 0, attack only, "
+                   "V0 against them on 2,000 episodes",
                    (*(_raft(r, seeds=(0,), steps=RAFT_LONG_STEPS, folder="raft-1m", retrain=False)
-                      for r in ("baseline", "raft")), _raft_report("raft-1m"))),
+                      for r in ("baseline", "raft")),
+                    *(_raft_1m_2000(r) for r in ("baseline", "raft")), _raft_report("raft-1m"))),
         Experiment("raft-guard", "Tables 5.2-5.3",
                    "beyond the thesis: V re-trained 200k steps against raft-1m's -R_V adversary without and with "
                    "the forgetting guard, then re-attacked, and each victim alone over 10,000 episodes (needs "
