@@ -17,6 +17,7 @@ from toolkit.errors import ToolkitError
 from toolkit.evaluation import aggregate, record_episodes
 from toolkit.evaluation.compact import EPISODES_PARQUET, compact_run, compacted_chunks
 from toolkit.evaluation.curves import read_training_log
+from toolkit.evaluation.episode_log import read_episodes
 from toolkit.experiments.common import collect_episodes
 from toolkit.experiments.highway import steps_to_collision_free
 from toolkit.experiments.highway_report import seed_means, style_ordering, training_curves
@@ -225,3 +226,16 @@ def test_cli_compacts_each_run_and_reports_bad_input(tmp_path: Path, capsys: pyt
     (tmp_path / "c").mkdir()
     assert main(["compact", str(tmp_path / "c")]) == 2
     assert "nothing to compact" in capsys.readouterr().err
+
+
+def test_a_planner_run_compacts_to_the_same_episodes(tmp_path: Path) -> None:
+    """``toolkit plan`` records eval/<layout>/chunk* without a seed folder; compacted, its rows are the same."""
+    out = tmp_path / "plan"
+    assert main(["plan", "--layout", "perpendicular", "--episodes", "2", "--out", str(out), "--no-progress"]) == 0
+    chunks = sorted(out.glob("eval/*/chunk*"))
+    assert chunks
+    before = pd.concat([read_episodes(c) for c in chunks], ignore_index=True)
+    done = compact_run(out)
+    assert done.chunks == len(chunks) and done.episodes == 2 and not list(out.glob("eval/*/chunk*"))
+    after = pd.read_parquet(out / EPISODES_PARQUET)
+    pd.testing.assert_frame_equal(after[before.columns].reset_index(drop=True), before, check_dtype=False)

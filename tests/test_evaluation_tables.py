@@ -9,7 +9,7 @@ import pytest
 
 from toolkit.errors import ToolkitError
 from toolkit.evaluation import TABLE_3_1, TABLE_3_4, TABLE_3_5, render_comparison
-from toolkit.evaluation.thesis import TABLE_5_1
+from toolkit.evaluation.thesis import TABLE_4_4, TABLE_4_6, TABLE_5_1
 
 # the thesis beside the repository (../shared/thesis/), where the project keeps it
 THESIS_TEXT = Path(__file__).resolve().parents[2] / "shared" / "thesis" / "000_bc7cb98a9fa4dddc.txt"
@@ -30,6 +30,19 @@ def test_thesis_numbers_match_the_thesis_text(table):
     assert list(published) == list(table.rows)
     for row, values in published.items():
         assert [table.rows[row][m] for m in table.metrics] == values, row
+
+
+@pytest.mark.skipif(not THESIS_TEXT.exists(), reason=NO_THESIS)
+@pytest.mark.parametrize("table", [TABLE_4_4, TABLE_4_6], ids=lambda t: t.number)
+def test_planner_tables_match_the_thesis_text(table):
+    """Tables 4.4 and 4.6 print "94%", "0.857s" and "-" (the DRL agent plans no path): no value there."""
+    lines = THESIS_TEXT.read_text(encoding="utf-8").splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith(f"Table {table.number} Comparison"))
+    rows = [line.split("\t") for line in lines[start + 1:] if "\t" in line][1:3]  # the header, then two rows
+    for cells in rows:
+        values = [c.strip().rstrip("%s ").strip() for c in cells[1:]]
+        expected = {m: float(v) for m, v in zip(table.metrics, values, strict=True) if v != "-"}
+        assert table.rows[cells[0].strip()] == expected, cells[0]
 
 
 @pytest.mark.skipif(not THESIS_TEXT.exists(), reason=NO_THESIS)

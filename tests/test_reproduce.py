@@ -35,7 +35,9 @@ def test_dry_run_prints_commands_the_parser_accepts(name: str, capsys: pytest.Ca
             if args.command == "report":  # a table pooled from the runs before it, into their folder
                 assert args.experiment == "raft" and args.out.parent == args.results
                 continue
-            assert args.command in ("highway", "parking", "adversarial") and args.out is not None
+            assert args.command in ("highway", "parking", "adversarial", "plan") and args.out is not None
+            if args.command == "plan":  # the planner takes no presets and no training seed
+                continue
             command = args.command if args.command != "adversarial" else f"adversarial {args.scene}"
             presets.resolve_command(command, args.config, args.ppo, args.set)  # every preset name is known
             if seeds:
@@ -80,10 +82,11 @@ class _Captured:
         import toolkit.experiments.adversarial_parking as ap
         import toolkit.experiments.highway as hw
         import toolkit.experiments.parking as pk
+        import toolkit.experiments.plan as pl
 
         self.runs: list[Any] = []
         for module, name in ((hw, "run_highway"), (pk, "run_parking"), (ah, "run_adversarial_highway"),
-                             (ap, "run_adversarial_parking")):
+                             (ap, "run_adversarial_parking"), (pl, "run_plan")):
             monkeypatch.setattr(module, name, self.runs.append)
 
 

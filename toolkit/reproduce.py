@@ -177,6 +177,14 @@ def _table_4_13() -> tuple[Run, ...]:
     )
 
 
+def _plan(layout: str, cell: str, level: str | None = None) -> Run:
+    """``toolkit plan`` on a §4.1 scene's 1000 test episodes (Tables 4.4 and 4.6's Hybrid A* rows)."""
+    name = f"{layout}{level or ''}-cell{cell}"
+    options: dict[str, str | bool] = {"layout": layout, **({"level": level} if level else {}), "cell": cell,
+                                      "episodes": "1000"}
+    return Run("plan", f"{ROOT_TOKEN}/parking/hybrid_astar/{name}", options, seed_flag=False)
+
+
 def _raft(reward: str, omega: str = "1", *, seeds: tuple[int, ...] = RAFT_SEEDS, steps: int = RAFT_STEPS,
           folder: str = "raft", retrain: bool | None = None, per_seed: bool = False) -> Run:
     """One ``toolkit adversarial parking`` run against the committed victim (the pre-registered V0); ``per_seed``:
@@ -253,6 +261,11 @@ def experiments() -> dict[str, Experiment]:
         Experiment("table-4.13", "Table 4.13",
                    "the perpendicular headline agents (seeds 1-3: route stage, dense-lot fine-tune), evaluated on "
                    "every layout not retrained, and seed 2 fine-tuned on skewed and parallel (§4.3)", _table_4_13()),
+        Experiment("tables-4.4-4.6", "Tables 4.4, 4.6",
+                   "Hybrid A* plan-and-follow in the garage (25 cm, 0.5 m, 1.2 m cells) and at the final obstacle "
+                   "level (0.5 m, 1.2 m) on the learned agent's 1000 test episodes (§4.1.1)",
+                   (*(_plan("garage", c) for c in ("0.25", "0.5", "1.2")),
+                    *(_plan("obstacles", c, "6") for c in ("0.5", "1.2")))),
         Experiment("table-5.1", "Table 5.1",
                    "the overtake-unchecked standard victim (seeds 0, 1) attacked, hardened and re-attacked (§5.1)",
                    (rightmost, Run("adversarial highway", f"{ROOT_TOKEN}/adversarial/table_5_1",

@@ -1,9 +1,10 @@
 """Compact a finished run folder into the form ``results/`` commits.
 
-A run records its evaluation in resumable 100-episode chunks (``seed*/eval/chunk*/episodes.csv``, or
-``seed*/eval/<layout>/chunk*/episodes.csv`` for parking) and its training episodes in
-``seed*/training_episodes.csv`` (an adversarial cycle's phases: ``seed*/cycle*/<side>/``): working formats,
-right for a run in progress. :func:`compact_run` turns a finished run into what is committed:
+A run records its evaluation in resumable 100-episode chunks (``seed*/eval/chunk*/episodes.csv``,
+``seed*/eval/<layout>/chunk*/episodes.csv`` for parking, ``eval/<layout>/chunk*/episodes.csv`` for a planner)
+and its training episodes in ``seed*/training_episodes.csv`` (an adversarial cycle's phases:
+``seed*/cycle*/<side>/``): working formats, right for a run in progress. :func:`compact_run` turns a finished
+run into what is committed:
 
 * every chunk of every seed merged into one ``<run>/episodes.parquet`` (zstd), in the order
   :func:`toolkit.experiments.common.collect_episodes` reads them, so every table built from it is the same;
@@ -33,7 +34,8 @@ from toolkit.evaluation.curves import TRAINING_LOG_CSV, TRAINING_LOG_PARQUET
 from toolkit.evaluation.episode_log import concat_episodes, read_episodes
 
 EPISODES_PARQUET = "episodes.parquet"
-CHUNK_PATTERNS = ("seed*/eval/chunk*", "seed*/eval/*/chunk*")  # highway; parking (one folder per layout)
+# highway; parking (one folder per layout); toolkit plan (a planner has no training seed)
+CHUNK_PATTERNS = ("seed*/eval/chunk*", "seed*/eval/*/chunk*", "eval/*/chunk*")
 DROPPED_DIRS = ("checkpoints", "tb")  # in each seed folder: intermediate models, TensorBoard events
 COMPRESSION = "zstd"
 CHUNKS_METADATA = b"toolkit.chunks"
@@ -80,10 +82,10 @@ def evaluation_chunks(run: Path) -> list[Path]:
     if other:
         raise ToolkitError(f"{run} holds evaluation folders compact does not merge yet: {', '.join(other[:3])}")
     found = [sorted(p for p in run.glob(pattern) if p.is_dir()) for pattern in CHUNK_PATTERNS]
-    if all(found):
-        raise ToolkitError(f"{run} holds chunks of both layouts ({' and '.join(CHUNK_PATTERNS)}); "
-                           "it is not one run")
-    return found[0] or found[1]
+    layouts = [pattern for pattern, chunks in zip(CHUNK_PATTERNS, found, strict=True) if chunks]
+    if len(layouts) > 1:
+        raise ToolkitError(f"{run} holds chunks of several layouts ({' and '.join(layouts)}); it is not one run")
+    return next((chunks for chunks in found if chunks), [])
 
 
 def read_compacted_episodes(run: str | os.PathLike[str]) -> pd.DataFrame:

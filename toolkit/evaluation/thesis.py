@@ -2,11 +2,11 @@
 
 The values live in one data file beside this module, ``thesis_tables.csv`` (table, row, column = our metric
 name, value, a note on any unit conversion), copied from the thesis text: Table 3.1 (high- vs low-level agent),
-3.4 (driving styles from scratch), 3.5 (curriculum), 4.13 (parking layouts), 5.1 (adversarial highway) and
-5.2-5.5 (RAFT for parking). Captions, column headers and decimals stay here, next to the metric names they
-describe. Keys are our metric names as produced by :func:`aggregate` (so ``collided_pct`` is the thesis's
-"Collision rate" in %); row keys are the thesis's row labels, looked up case-insensitively with
-:meth:`ThesisTable.row` (``"standard"`` finds ``"Standard"``).
+3.4 (driving styles from scratch), 3.5 (curriculum), 4.4 and 4.6 (Hybrid A* beside the DRL agent), 4.13 (parking
+layouts), 5.1 (adversarial highway) and 5.2-5.5 (RAFT for parking). Captions, column headers and decimals stay
+here, next to the metric names they describe. Keys are our metric names as produced by :func:`aggregate` (so
+``collided_pct`` is the thesis's "Collision rate" in %); row keys are the thesis's row labels, looked up
+case-insensitively with :meth:`ThesisTable.row` (``"standard"`` finds ``"Standard"``).
 """
 
 from __future__ import annotations
@@ -138,6 +138,21 @@ TABLE_3_1 = _table(
     "3.1", "Performance over 60-second episodes (totals; the thesis does not say over how many episodes).",
     "Model", (Column("collided_total", "Collisions", 0), Column("km_travelled_total", "Km travelled", 1)),
 )
+# §4.1.1's planner comparisons (Hybrid A*, cells 25 cm in the garage, 0.5 m in the obstacle field): "Time for path
+# planning" is the time of a plan, our first plan's mean.
+PLANNER_COLUMNS: tuple[Column, ...] = (
+    Column("success_pct", "Success rate [%]", 1),
+    Column("gear_changes", "Gear inversions per episode", 2),
+    Column("first_plan_time_s", "Time for path planning [s]", 3),
+)
+TABLE_4_4 = _table(
+    "4.4", "Comparison of 100 episodes of Hybrid A* PPO and DRL PPO in the Garage environment.",
+    "Path planning algorithm", PLANNER_COLUMNS,
+)
+TABLE_4_6 = _table(
+    "4.6", "Comparison of 100 episodes between Hybrid A* and DRL PPO in the Random Obstacles environment at the final "
+    "difficulty level.", "Path planning algorithm", (PLANNER_COLUMNS[0], PLANNER_COLUMNS[2]),
+)
 # Table 4.13 (§4.3.2), "Success rate of the proposed models over 1,000 evaluation episodes".
 TABLE_4_13 = _table(
     "4.13", "Success rate of the proposed models over 1,000 evaluation episodes.", "Environment",
@@ -172,5 +187,6 @@ THESIS_TABLES: dict[str, ThesisTable] = {
 }
 # Every table of the data file, in the thesis's order.
 ALL_THESIS_TABLES: tuple[ThesisTable, ...] = (
-    TABLE_3_1, TABLE_3_4, TABLE_3_5, TABLE_4_13, TABLE_5_1, TABLE_5_2, TABLE_5_3, TABLE_5_4, TABLE_5_5,
+    TABLE_3_1, TABLE_3_4, TABLE_3_5, TABLE_4_4, TABLE_4_6, TABLE_4_13, TABLE_5_1, TABLE_5_2, TABLE_5_3, TABLE_5_4,
+    TABLE_5_5,
 )

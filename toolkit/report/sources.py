@@ -14,6 +14,8 @@ from toolkit.evaluation.thesis import (
     TABLE_3_1,
     TABLE_3_4,
     TABLE_3_5,
+    TABLE_4_4,
+    TABLE_4_6,
     TABLE_4_13,
     TABLE_5_1,
     TABLE_5_2,
@@ -105,6 +107,15 @@ TABLE_4_13_OURS: tuple[Ours, ...] = (
       for layout in ("skewed", "parallel")),
 )
 
+# §4.1.1's planner tables: Hybrid A* (`toolkit plan`) on the learned agent's test episodes of the garage and the final
+# obstacle level, 1000 episodes each; the DRL rows need §4.1's trainings (not run at the thesis's budgets).
+HYBRID_ASTAR = "parking/hybrid_astar"
+
+
+def _planner(row: str | None, run: str, layout: str, label: str) -> Ours:
+    return Ours(row, f"{HYBRID_ASTAR}/{run}", {"layout_eval": layout}, label, level="episodes")
+
+
 # RAFT for parking (§5.2): the run folders of every adversary reward (and ω, and seed) under adversarial/raft/ are
 # pooled by `toolkit report raft` into adversarial/raft/report/aggregated.csv (a row per table, assist mode and
 # table row, named as the thesis's rows; CIs over all the seeds' episodes); V as the thesis's, without its assist.
@@ -194,6 +205,27 @@ SECTIONS: tuple[Section, ...] = (
                              "fine-tune (its last 4M of 10M steps)") for s in PARKING_SEEDS),
         note="One training seed per run folder, so the CI is over its 1000 episodes (Wilson), not over seeds. "
              "See docs/findings.md for the recipe, none of which is in the thesis.",
+    ),
+    Section(
+        TABLE_4_4, "Hybrid A* in the garage (toolkit plan, 1000 test episodes); the DRL agent not trained yet",
+        (_planner("Hybrid A*", "garage-cell0.25", "garage", "25 cm cells, as the thesis"),
+         _planner(None, "garage-cell0.5", "garage", "0.5 m cells"),
+         _planner(None, "garage-cell1.2", "garage", "1.2 m cells")),
+        claims=("The DRL agent reaches the target more often than Hybrid A* (94 vs 85%) with 25% fewer gear "
+                "inversions.",
+                "With 1.2 m cells Hybrid A* plans in almost 0.2 s but reaches the target in 21% (§4.1.1's text)."),
+        note="1000 episodes (the thesis: 100); planning times on this 2-core machine, the thesis's on a Xeon W2223. "
+             "Our garage is a reconstruction of the Unity scene (docs/parking.md).",
+    ),
+    Section(
+        TABLE_4_6, "Hybrid A* at the final obstacle level, 6 obstacles (toolkit plan, 1000 test episodes); the DRL "
+        "agent not trained yet",
+        (_planner("Hybrid A*", "obstacles6-cell0.5", "obstacles", "0.5 m cells, as the thesis"),
+         _planner(None, "obstacles6-cell1.2", "obstacles", "1.2 m cells")),
+        claims=("Hybrid A* slightly outperforms the DRL agent (99 vs 98%).",
+                "Cutting Hybrid A*'s time from 0.56 to 0.17 s with 1.2 m cells drops its success to 69% (§4.1.1's "
+                "text)."),
+        note="1000 episodes (the thesis: 100); our obstacle field is a reconstruction (docs/parking.md).",
     ),
     Section(
         TABLE_5_1, "victim: the overtake-unchecked standard agent, 2 training seeds",
