@@ -201,39 +201,36 @@ def _raft(reward: str, omega: str = "1", *, seeds: tuple[int, ...] = RAFT_SEEDS,
                seeds=seeds, per_seed=per_seed)
 
 
+def _given_adversary(out: str, reward: str, victim: str = str(COMMITTED_VICTIM), **options: str | bool) -> Run:
+    """A seed-0 ``toolkit adversarial parking`` run into ``adversarial/<out>`` with raft-1m's committed ``reward``
+    adversary as its phase 1 (``--adversary``), no new one trained."""
+    given = {"victim": victim, "reward": reward,
+             "adversary": f"{ROOT_TOKEN}/adversarial/raft-1m/{reward}/seed0/cycle1/adversary/model.zip"}
+    return Run("adversarial parking", f"{ROOT_TOKEN}/adversarial/{out}", {**given, **options}, seeds=(0,))
+
+
 def _raft_guard(guard: bool) -> Run:
     """V re-trained a fixed 200k steps against the 1M-step -R_V adversary of raft-1m, without or with the forgetting
     guard (the guarded run re-attacks): docs/findings.md, "A guarded phase 2 and a re-attack"."""
-    options: dict[str, str | bool] = {
-        "victim": str(COMMITTED_VICTIM), "reward": "baseline",
-        "adversary": f"{ROOT_TOKEN}/adversarial/raft-1m/baseline/seed0/cycle1/adversary/model.zip",
-        "adversary_timesteps": str(RAFT_STEPS), "victim_timesteps": str(RAFT_STEPS), "victim_stop": "-1",
-        "eval_episodes": str(RAFT_EPISODES), "static_episodes": str(RAFT_EPISODES),
-        **({"reattack": True} if guard else {"guard_episodes": "0"})}
-    return Run("adversarial parking", f"{ROOT_TOKEN}/adversarial/raft-guard/{'guarded' if guard else 'unguarded'}",
-               options, seeds=(0,))
+    return _given_adversary(
+        f"raft-guard/{'guarded' if guard else 'unguarded'}", "baseline", adversary_timesteps=str(RAFT_STEPS),
+        victim_timesteps=str(RAFT_STEPS), victim_stop="-1", eval_episodes=str(RAFT_EPISODES),
+        static_episodes=str(RAFT_EPISODES), **({"reattack": True} if guard else {"guard_episodes": "0"}))
 
 
 def _raft_static_10k(name: str, victim: str) -> Run:
     """A victim of raft-guard alone in its static ODD over Table 5.2's 10,000 episodes (the adversary is named, as
     --adversary needs one, and not used)."""
-    options: dict[str, str | bool] = {
-        "victim": victim, "reward": "baseline",
-        "adversary": f"{ROOT_TOKEN}/adversarial/raft-1m/baseline/seed0/cycle1/adversary/model.zip",
-        "adversary_timesteps": str(RAFT_LONG_STEPS), "victim_timesteps": "0", "eval_episodes": "0",
-        "static_episodes": str(STATIC_EPISODES)}
-    return Run("adversarial parking", f"{ROOT_TOKEN}/adversarial/raft-guard/static-10k/{name}", options, seeds=(0,))
+    return _given_adversary(f"raft-guard/static-10k/{name}", "baseline", victim,
+                            adversary_timesteps=str(RAFT_LONG_STEPS), victim_timesteps="0", eval_episodes="0",
+                            static_episodes=str(STATIC_EPISODES))
 
 
 def _raft_1m_2000(reward: str) -> Run:
     """V0 against raft-1m's ``reward`` adversary on 2,000 episodes per assist mode (the committed 1,000 and 1,000
     more; the pooled report counts the shared ones once)."""
-    options: dict[str, str | bool] = {
-        "victim": str(COMMITTED_VICTIM), "reward": reward,
-        "adversary": f"{ROOT_TOKEN}/adversarial/raft-1m/{reward}/seed0/cycle1/adversary/model.zip",
-        "adversary_timesteps": str(RAFT_LONG_STEPS), "victim_timesteps": "0", "eval_episodes": "2000",
-        "static_episodes": "0"}
-    return Run("adversarial parking", f"{ROOT_TOKEN}/adversarial/raft-1m/{reward}-2000", options, seeds=(0,))
+    return _given_adversary(f"raft-1m/{reward}-2000", reward, adversary_timesteps=str(RAFT_LONG_STEPS),
+                            victim_timesteps="0", eval_episodes="2000", static_episodes="0")
 
 
 def _raft_report(folder: str) -> Run:

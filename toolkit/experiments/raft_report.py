@@ -50,17 +50,18 @@ def gather(runs: list[Path]) -> pd.DataFrame:
     frames = []
     for run in runs:
         episodes = collect_episodes(run, "seed*/eval/*/chunk*")
-        victims = json.loads((run / "run.json").read_text()).get("settings", {}).get("victim_sha256") or {}
-        ids = {seed: f"{victims.get(str(seed), run.name)}/{_adversary_id(run, int(seed))}"
+        settings = json.loads((run / "run.json").read_text()).get("settings", {})
+        victims = settings.get("victim_sha256") or {}
+        ids = {seed: f"{victims.get(str(seed), run.name)}/{_adversary_id(run, int(seed), settings)}"
                for seed in episodes["training_seed"].unique()}
         frames.append(episodes.assign(run=run.name, pair_id=episodes["training_seed"].map(ids)))
     return pd.concat(frames, ignore_index=True)
 
 
-def _adversary_id(run: Path, seed: int) -> str:
-    """The sha256 of the seed's cycle-1 adversary: given (``--adversary``, in the settings) or trained in the run;
-    the run and seed where its file is gone."""
-    given = json.loads((run / "run.json").read_text()).get("settings", {}).get("adversary_sha256")
+def _adversary_id(run: Path, seed: int, settings: dict) -> str:
+    """The sha256 of the seed's cycle-1 adversary: given (``--adversary``, in the run's ``settings``) or trained in
+    the run; the run and seed where its file is gone."""
+    given = settings.get("adversary_sha256")
     if given:
         return given[str(seed)]
     model = run / f"seed{seed}" / "cycle1" / "adversary" / "model.zip"
