@@ -28,14 +28,13 @@ if TYPE_CHECKING:  # the CLI imports this module to build its parser: numpy, pan
 
     from parking.planning import HybridAStarConfig, PlannerPolicy
 
-# Table 4.4 (thesis, the garage): its Unity Hybrid A* (25 cm cells) found a plan in 100% of the episodes, parked in
-# 85% when followed, with 4.48 gear inversions and 0.857 s per plan. The lots have no planner row of their own in
-# the thesis: they are shown beside it too.
-THESIS_TABLE_4_4 = {"plan_found_pct": 100.0, "success_pct": 85.0, "mean_gear_changes": 4.48, "plan_time_s": 0.857,
-                    "cell_m": 0.25}
-# Table 4.6 (thesis): Hybrid A* at the final obstacle level (6 obstacles), per cell size: success [%], time per
-# plan [s].
-THESIS_TABLE_4_6 = {0.5: {"success_pct": 99.0, "plan_time_s": 0.561}, 1.2: {"success_pct": 69.0, "plan_time_s": 0.17}}
+# What §4.1.1's text adds to the Hybrid A* rows of Tables 4.4 and 4.6 (the rows themselves come from the thesis data
+# file, toolkit.evaluation.thesis): the garage's planner (25 cm cells) found a plan in 100% of the episodes; at the
+# final obstacle level, 1.2 m cells (not in the table) parked in 69% at 0.17 s per plan. The lots have no planner
+# row of their own in the thesis: they are shown beside Table 4.4's.
+GARAGE_CELL_M = 0.25
+GARAGE_PLAN_FOUND_PCT = 100.0
+OBSTACLES_COARSE = {1.2: {"success_pct": 69.0, "plan_time_s": 0.17}}
 PLAN_COLUMNS = ("plan_found", "plans", "planning_time_s", "first_plan_time_s", "planned_length_m",
                 "planned_gear_changes", "expansions", "no_plan_reason")
 
@@ -253,13 +252,21 @@ def thesis_row(run: PlanRun) -> tuple[str, dict[str, float]]:
     (the row of the run's cell size where the thesis has one), Table 4.4's (the garage) for the rest; the
     source's name with it."""
     from parking.obstacles import FINAL_LEVEL
+    from toolkit.evaluation.thesis import TABLE_4_4, TABLE_4_6
+
+    def planner_row(table: Any) -> dict[str, float]:
+        row = table.rows["Hybrid A*"]
+        return {"success_pct": row["success_pct"], "plan_time_s": row["first_plan_time_s"],
+                **({"mean_gear_changes": row["gear_changes"]} if "gear_changes" in row else {})}
 
     if run.layout == "obstacles":
         if run.effective_level != FINAL_LEVEL:
             return f"Table 4.6 reports the final level ({FINAL_LEVEL} obstacles) only", {}
-        cell = min(THESIS_TABLE_4_6, key=lambda c: abs(c - run.cell))
-        return f"Table 4.6, {cell:g} m cells", THESIS_TABLE_4_6[cell]
-    return f"Table 4.4, garage, {THESIS_TABLE_4_4['cell_m']:g} m cells", THESIS_TABLE_4_4
+        by_cell = {0.5: planner_row(TABLE_4_6), **OBSTACLES_COARSE}  # Table 4.6's planner used 0.5 m cells
+        cell = min(by_cell, key=lambda c: abs(c - run.cell))
+        return f"Table 4.6, {cell:g} m cells", by_cell[cell]
+    return (f"Table 4.4, garage, {GARAGE_CELL_M:g} m cells",
+            {"plan_found_pct": GARAGE_PLAN_FOUND_PCT, **planner_row(TABLE_4_4)})
 
 
 def render_table(summary: Mapping[str, Any], run: PlanRun) -> str:
