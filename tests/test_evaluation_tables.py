@@ -9,7 +9,7 @@ import pytest
 
 from toolkit.errors import ToolkitError
 from toolkit.evaluation import TABLE_3_1, TABLE_3_4, TABLE_3_5, render_comparison
-from toolkit.evaluation.thesis import TABLE_4_4, TABLE_4_6, TABLE_5_1
+from toolkit.evaluation.thesis import OBSTACLE_TABLES, TABLE_4_3, TABLE_4_4, TABLE_4_6, TABLE_5_1
 
 # the thesis beside the repository (../shared/thesis/), where the project keeps it
 THESIS_TEXT = Path(__file__).resolve().parents[2] / "shared" / "thesis" / "000_bc7cb98a9fa4dddc.txt"
@@ -43,6 +43,24 @@ def test_planner_tables_match_the_thesis_text(table):
         values = [c.strip().rstrip("%s ").strip() for c in cells[1:]]
         expected = {m: float(v) for m, v in zip(table.metrics, values, strict=True) if v != "-"}
         assert table.rows[cells[0].strip()] == expected, cells[0]
+
+
+@pytest.mark.skipif(not THESIS_TEXT.exists(), reason=NO_THESIS)
+def test_garage_and_obstacle_tables_match_the_thesis_text():
+    """Table 4.3 prints "No. / sensor / lots / 50%"; Tables 4.7-4.10 "3 obstacles / 99.3% / 0.7% / 0%"."""
+    lines = THESIS_TEXT.read_text(encoding="utf-8").splitlines()
+
+    def rows(number: str, count: int) -> list[list[str]]:
+        start = next(i for i, line in enumerate(lines) if line.startswith(f"Table {number} Testing results"))
+        return [line.split("\t") for line in lines[start + 1:] if "\t" in line][1 : count + 1]  # after the header
+
+    garage = {f"{no}: {sensor.lower()}, {lots} lot{'s' if lots != '1' else ''}": {"success_pct": float(rate[:-1])}
+              for no, sensor, lots, rate in rows("4.3", 3)}
+    assert garage == TABLE_4_3.rows
+    for n, table in OBSTACLE_TABLES.items():
+        published = {cells[0]: dict(zip(table.metrics, (float(c.rstrip("%")) for c in cells[1:]), strict=True))
+                     for cells in rows(table.number, 4)}
+        assert published == table.rows, f"Table {table.number} ({n} obstacles in training)"
 
 
 @pytest.mark.skipif(not THESIS_TEXT.exists(), reason=NO_THESIS)

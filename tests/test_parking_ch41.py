@@ -6,6 +6,7 @@ import math
 
 import gymnasium as gym
 import numpy as np
+import pandas as pd
 import pytest
 from gymnasium.utils.env_checker import check_env
 
@@ -16,7 +17,7 @@ from parking.geometry import points_in_rect, polygons_overlap, rect_corners
 from parking.obstacles import OBSTACLE_LEVELS, ObstacleFieldConfig, target_zone
 from parking.scenes import SCENE_REWARD_COMPONENTS, SceneEnv, scene_config
 from toolkit.cli import main
-from toolkit.experiments.parking import ParkingRun
+from toolkit.experiments.parking import ParkingRun, render_scene_table
 
 
 def test_garage_has_ten_walled_lots_of_the_stated_size_and_one_open_per_episode() -> None:
@@ -192,3 +193,17 @@ def test_cli_bad_input_is_one_line_and_exit_2(args: list[str], message: str, cap
     assert main(["parking", *args, "--no-progress"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and message in err
+
+
+@pytest.mark.parametrize(("options", "thesis"), [
+    ({"layout": "garage", "one_lot": True}, "| 50.0 |"),  # Table 4.3, subexperiment 1
+    ({"layout": "garage"}, "| 94.0 |"),  # Table 4.3, subexperiment 3: ten lots through the curriculum
+    ({"layout": "obstacles", "level": 4}, "| 98.2 |"),  # Table 4.8: trained and tested with 4 obstacles
+    ({"layout": "obstacles"}, "| 97.8 |"),  # Table 4.10: the final level
+    ({"layout": "obstacles", "level": 1}, "| — |"),  # the thesis tests no agent below 3 obstacles
+])
+def test_a_scene_agents_test_table_stands_beside_the_thesiss_number(options, thesis) -> None:
+    run = ParkingRun(**options, eval_episodes=100)
+    table = pd.DataFrame([{"metric": "success_pct", "level": "episodes", "layout_eval": run.layout, "mean": 12.0,
+                           "ci_low": 7.0, "ci_high": 19.8}])
+    assert render_scene_table(table, run).splitlines()[-1] == f"| {run.layout} | 12.0 [7.0, 19.8] {thesis}"

@@ -27,11 +27,11 @@ RUNNERS = ((highway, "run_highway"), (parking, "run_parking"),
 FOLDERS = (
     "results/highway/standard-maneuver",  # from scratch
     "results/highway/aggressive-maneuver-curriculum",  # --from-model, five seeds
-    "results/highway/stochastic/standard-maneuver",  # --model --stochastic
     "results/highway/rightmost_assist/standard-maneuver",  # --config
     "results/highway/standard-low-level",  # --actions low-level
     "results/parking/table_4_13/route-seed1",  # from scratch, --config, --seed 1
     "results/parking/table_4_13/headline-seed2",  # the RAFT victim's fine-tune: --config, --ppo, --from-model, --resume
+    "results/parking/table_4_13/headline-seed1-stochastic-eval",  # --model --stochastic
     "results/adversarial/table_5_1",  # --config --reattack, two seeds
     "results/adversarial/table_5_1_default_executor",
 )
@@ -39,7 +39,9 @@ FOLDERS = (
 
 # The committed parking runs' folders before they were renamed (their recorded commands name the old paths).
 RENAMED = {"results/parking/perpendicular-egoframe-64x64-10kmh-terminal-lidar10-path-seed2-6M":
-           "results/parking/table_4_13/route-seed2"}
+           "results/parking/table_4_13/route-seed2",
+           "runs/steer/perpendicular-finetuned-egoframe-64x64-10kmh-terminal-lidar10-path-assist-steer-penalty-ent02-std1"
+           "-6M-dense-anneal-seed1/": "results/parking/table_4_13/headline-seed1/"}
 
 
 def replayable(argv: list[str]) -> list[str]:

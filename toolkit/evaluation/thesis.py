@@ -2,11 +2,12 @@
 
 The values live in one data file beside this module, ``thesis_tables.csv`` (table, row, column = our metric
 name, value, a note on any unit conversion), copied from the thesis text: Table 3.1 (high- vs low-level agent),
-3.4 (driving styles from scratch), 3.5 (curriculum), 4.4 and 4.6 (Hybrid A* beside the DRL agent), 4.13 (parking
-layouts), 5.1 (adversarial highway) and 5.2-5.5 (RAFT for parking). Captions, column headers and decimals stay
-here, next to the metric names they describe. Keys are our metric names as produced by :func:`aggregate` (so
-``collided_pct`` is the thesis's "Collision rate" in %); row keys are the thesis's row labels, looked up
-case-insensitively with :meth:`ThesisTable.row` (``"standard"`` finds ``"Standard"``).
+3.4 (driving styles from scratch), 3.5 (curriculum), 4.3 (the garage), 4.4 and 4.6 (Hybrid A* beside the DRL
+agent), 4.7-4.10 (the obstacle levels), 4.13 (parking layouts), 5.1 (adversarial highway) and 5.2-5.5 (RAFT for
+parking). Captions, column headers and decimals stay here, next to the metric names they describe. Keys are our
+metric names as produced by :func:`aggregate` (so ``collided_pct`` is the thesis's "Collision rate" in %); row keys
+are the thesis's row labels, looked up case-insensitively with :meth:`ThesisTable.row` (``"standard"`` finds
+``"Standard"``).
 """
 
 from __future__ import annotations
@@ -138,6 +139,21 @@ TABLE_3_1 = _table(
     "3.1", "Performance over 60-second episodes (totals; the thesis does not say over how many episodes).",
     "Model", (Column("collided_total", "Collisions", 0), Column("km_travelled_total", "Km travelled", 1)),
 )
+# §4.1.1's garage, Table 4.3 (100 test episodes, any of the 10 lots): one row per subexperiment, "<No.>: <sensor>,
+# <lots in training>".
+TABLE_4_3 = _table("4.3", "Testing results of each experiment.", "Subexperiment",
+                   (Column("success_pct", "Success rate in test [%]", 0),))
+# §4.1.1's random obstacles, Tables 4.7-4.10: the agent trained up to N obstacles tested on 3-6 (1,000 episodes).
+OBSTACLE_COLUMNS: tuple[Column, ...] = (
+    Column("success_pct", "Goal ratio [%]", 1),
+    Column("collision_pct", "Collision ratio [%]", 1),
+    Column("timeout_pct", "Timeout ratio [%]", 1),
+)
+OBSTACLE_TABLES: dict[int, ThesisTable] = {  # obstacles in training -> its table
+    n: _table(number, "Testing results obtained using different environmental complexities with the agent trained "
+              f"with {n} obstacles.", "Env.", OBSTACLE_COLUMNS)
+    for n, number in ((3, "4.7"), (4, "4.8"), (5, "4.9"), (6, "4.10"))
+}
 # §4.1.1's planner comparisons (Hybrid A*, cells 25 cm in the garage, 0.5 m in the obstacle field): "Time for path
 # planning" is the time of a plan, our first plan's mean.
 PLANNER_COLUMNS: tuple[Column, ...] = (
@@ -158,6 +174,8 @@ TABLE_4_13 = _table(
     "4.13", "Success rate of the proposed models over 1,000 evaluation episodes.", "Environment",
     TABLE_4_13_COLUMNS,
 )
+TABLE_4_13_ROWS = {"perpendicular": "90° Perpendicular Parking", "skewed": "60° Skewed Parking",
+                   "parallel": "Parallel Parking"}  # our layout -> its row
 # Table 5.1 (§5.1.2), "Performance over 1000 episodes of the victim models", one row per column of the thesis's
 # table. Converted to our units (the data file's notes): its collision counts per 1000 episodes as a rate in %
 # (14 -> 1.4), its speeds from km/h to m/s (111 km/h -> 30.8).
@@ -187,6 +205,6 @@ THESIS_TABLES: dict[str, ThesisTable] = {
 }
 # Every table of the data file, in the thesis's order.
 ALL_THESIS_TABLES: tuple[ThesisTable, ...] = (
-    TABLE_3_1, TABLE_3_4, TABLE_3_5, TABLE_4_4, TABLE_4_6, TABLE_4_13, TABLE_5_1, TABLE_5_2, TABLE_5_3, TABLE_5_4,
-    TABLE_5_5,
+    TABLE_3_1, TABLE_3_4, TABLE_3_5, TABLE_4_3, TABLE_4_4, TABLE_4_6, *OBSTACLE_TABLES.values(), TABLE_4_13,
+    TABLE_5_1, TABLE_5_2, TABLE_5_3, TABLE_5_4, TABLE_5_5,
 )

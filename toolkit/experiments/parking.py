@@ -44,6 +44,7 @@ from parking.scenes import (
 )
 from toolkit.errors import ToolkitError
 from toolkit.evaluation import aggregate
+from toolkit.evaluation.thesis import OBSTACLE_TABLES, TABLE_4_3, TABLE_4_13, TABLE_4_13_ROWS
 from toolkit.experiments.common import (
     actions_note,
     check_models,
@@ -74,17 +75,22 @@ FINETUNE_TIMESTEPS = 10_000_000  # §4.3.2: ~10M steps for skewed (parallel need
 # §4.2.1: MLP 2×512. The rest are SB3's PPO defaults (the thesis gives none for parking), with a rollout of
 # 8192 steps = 1024 per env for the default 8 in-process envs.
 THESIS_PPO = PPOConfig(rollout_steps=8192, batch_size=256, gamma=0.99, ent_coef=0.0, net_arch=(512, 512))
-# Table 4.13 (thesis): success rate [%] of the perpendicular baseline on each layout, and of the
-# fine-tuned skewed and parallel agents.
-THESIS_TABLE_4_13 = {
-    "perpendicular": {"baseline": 97.0, "fine-tuned": None},
-    "skewed": {"baseline": 63.0, "fine-tuned": 99.0},
-    "parallel": {"baseline": 2.0, "fine-tuned": 95.0},
-}
-# §4.1.1's test success rates [%]: the garage (Table 4.3: 100 episodes, any of the 10 lots) per recipe, and the
-# obstacle agents trained up to N obstacles, tested at N (Tables 4.7-4.10: 1,000 episodes); None: not reported.
-THESIS_GARAGE = {"curriculum": 94.0, "one_lot": 50.0, "no_curriculum": None}  # the last: 0% in training (§4.1.1)
-THESIS_OBSTACLES = {0: None, 1: None, 3: 99.3, 4: 98.2, 5: 98.3, 6: 97.8}
+# §4.1.1's garage recipes -> their Table 4.3 row (the no-curriculum control has none: 0% in training, §4.1.1).
+GARAGE_ROWS = {"one_lot": "1: lidar, 1 lot", "curriculum": "3: lidar, 10 lots", "no_curriculum": None}
+
+
+def thesis_scene_success(recipe: str, obstacles: int | None) -> tuple[float | None, str]:
+    """The thesis's test success rate [%] for a §4.1 scene agent and where it is printed; None: not reported.
+
+    The garage's from Table 4.3; an obstacle agent trained and tested with N obstacles from Tables 4.7-4.10's
+    diagonal (the thesis reports no test for fewer than 3).
+    """
+    if obstacles is None:
+        row = GARAGE_ROWS[recipe]
+        return (None if row is None else TABLE_4_3.rows[row]["success_pct"]), f"Table 4.3 ({recipe.replace('_', ' ')})"
+    table = OBSTACLE_TABLES.get(obstacles)
+    source = f"Tables 4.7-4.10 (trained and tested with {obstacles} obstacles)"
+    return (None if table is None else table.rows[f"{obstacles} obstacles"]["success_pct"]), source
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -371,11 +377,11 @@ def render_scene_table(table: pd.DataFrame, run: ParkingRun) -> str:
     level = "seeds" if len(run.seeds) > 1 else "episodes"
     rows = table[(table["metric"] == "success_pct") & (table["level"] == level)]
     if run.layout == "garage":
-        thesis, source = THESIS_GARAGE[run.scene_recipe], f"Table 4.3 ({run.scene_recipe.replace('_', ' ')})"
+        thesis, source = thesis_scene_success(run.scene_recipe, None)
         where = "final stage: any of the 10 lots, collisions terminal"
     else:
         n = FINAL_LEVEL if run.level is None else run.level
-        thesis, source = THESIS_OBSTACLES[n], f"Tables 4.7-4.10 (trained and tested with {n} obstacles)"
+        thesis, source = thesis_scene_success(run.scene_recipe, n)
         where = f"{n} obstacles (Table 4.5 level {OBSTACLE_LEVELS[n].table_level}), collisions terminal"
     lines = [
         f"§4.1.1 (thesis) beside ours: {run.layout} agent ({run.scene_recipe.replace('_', ' ')}), "
@@ -406,8 +412,8 @@ def render_table_4_13(table: pd.DataFrame, run: ParkingRun) -> str:
         "|---|---|---|---|",
     ]
     for _, r in rows.iterrows():
-        thesis = THESIS_TABLE_4_13[r["layout_eval"]]
-        tuned = "—" if thesis["fine-tuned"] is None else f"{thesis['fine-tuned']:.0f}"
+        thesis = TABLE_4_13.rows[TABLE_4_13_ROWS[r["layout_eval"]]]
+        tuned = f"{thesis['finetuned_success_pct']:.0f}" if "finetuned_success_pct" in thesis else "—"
         lines.append(f"| {r['layout_eval']} | {r['mean']:.1f} [{r['ci_low']:.1f}, {r['ci_high']:.1f}] | "
-                     f"{thesis['baseline']:.0f} | {tuned} |")
+                     f"{thesis['baseline_success_pct']:.0f} | {tuned} |")
     return "\n".join(lines)

@@ -11,12 +11,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from toolkit.evaluation.thesis import (
+    OBSTACLE_TABLES,
     TABLE_3_1,
     TABLE_3_4,
     TABLE_3_5,
+    TABLE_4_3,
     TABLE_4_4,
     TABLE_4_6,
     TABLE_4_13,
+    TABLE_4_13_ROWS,
     TABLE_5_1,
     TABLE_5_2,
     TABLE_5_3,
@@ -92,8 +95,7 @@ _PARKING = TABLE_4_13_RUNS + "/headline-seed{seed}"
 _FINETUNED = TABLE_4_13_RUNS + "/{layout}-seed2"
 PARKING_SEEDS = (1, 2, 3)
 _BASELINE = {"baseline_success_pct": "success_pct"}
-_LAYOUT_ROWS = {"perpendicular": "90° Perpendicular Parking", "skewed": "60° Skewed Parking",
-                "parallel": "Parallel Parking"}
+_LAYOUT_ROWS = TABLE_4_13_ROWS
 
 TABLE_4_13_OURS: tuple[Ours, ...] = (
     *(Ours(_LAYOUT_ROWS["perpendicular"], _PARKING.format(seed=s) + "-stochastic-eval",
@@ -195,16 +197,12 @@ SECTIONS: tuple[Section, ...] = (
                 "from scratch (1.0 vs 0.5%, 6.22 vs 3.61)."),
     ),
     Section(
-        TABLE_4_13, "this toolkit's parking recipe (10 km/h, 10 m lidar, route input, steering brake assist)",
-        TABLE_4_13_OURS,
-        claims=("The baseline parks in 97% of perpendicular episodes.",
-                "The baseline falters on the other layouts (skewed 63%, parallel 2%).",
-                "Fine-tuning on a layout restores it (skewed 99%, parallel 95%)."),
-        figures=tuple(Figure(f"{TABLE_4_13_RUNS}/report/fig_4_14_headline-seed{s}_seed{s}.png",
-                             f"Fig. 4.14: success and collision rate over the seed-{s} agent's dense-lot "
-                             "fine-tune (its last 4M of 10M steps)") for s in PARKING_SEEDS),
-        note="One training seed per run folder, so the CI is over its 1000 episodes (Wilson), not over seeds. "
-             "See docs/findings.md for the recipe, none of which is in the thesis.",
+        TABLE_4_3, "the garage's DRL agents (toolkit parking --layout garage), not trained at the thesis's budgets",
+        (),
+        claims=("Ten training lots through the two-stage curriculum park better than one lot (94 vs 50%).",
+                "Without the curriculum the ten-lot agent does not learn (0% after 80M steps, §4.1.1's text)."),
+        note="The garage env, its curriculum and the test table run (docs/findings.md, \"Garage and obstacle "
+             "layouts\"); only 0.1M-step pilots were trained. The camera variant is not built.",
     ),
     Section(
         TABLE_4_4, "Hybrid A* in the garage (toolkit plan, 1000 test episodes); the DRL agent not trained yet",
@@ -226,6 +224,22 @@ SECTIONS: tuple[Section, ...] = (
                 "Cutting Hybrid A*'s time from 0.56 to 0.17 s with 1.2 m cells drops its success to 69% (§4.1.1's "
                 "text)."),
         note="1000 episodes (the thesis: 100); our obstacle field is a reconstruction (docs/parking.md).",
+    ),
+    *(Section(table, f"the agent trained up to {n} obstacles (toolkit parking --layout obstacles), not trained yet", (),
+              note="The levels, their curriculum and the test table run; only level-0 pilots of 1M steps were "
+                   "trained (docs/findings.md, \"Eq. (4.4)'s crash incentive\").")
+      for n, table in OBSTACLE_TABLES.items()),
+    Section(
+        TABLE_4_13, "this toolkit's parking recipe (10 km/h, 10 m lidar, route input, steering brake assist)",
+        TABLE_4_13_OURS,
+        claims=("The baseline parks in 97% of perpendicular episodes.",
+                "The baseline falters on the other layouts (skewed 63%, parallel 2%).",
+                "Fine-tuning on a layout restores it (skewed 99%, parallel 95%)."),
+        figures=tuple(Figure(f"{TABLE_4_13_RUNS}/report/fig_4_14_headline-seed{s}_seed{s}.png",
+                             f"Fig. 4.14: success and collision rate over the seed-{s} agent's dense-lot "
+                             "fine-tune (its last 4M of 10M steps)") for s in PARKING_SEEDS),
+        note="One training seed per run folder, so the CI is over its 1000 episodes (Wilson), not over seeds. "
+             "See docs/findings.md for the recipe, none of which is in the thesis.",
     ),
     Section(
         TABLE_5_1, "victim: the overtake-unchecked standard agent, 2 training seeds",
