@@ -26,6 +26,16 @@ def lot() -> tuple[HybridAStarPlanner, object, float, float]:
     return planner, field_, scene.width_m, scene.height_m
 
 
+def outline_clearance(planner: HybridAStarPlanner, field_, poses: np.ndarray) -> np.ndarray:
+    """The reference: each pose's car outline placed one pose at a time and looked up in the distance field."""
+    out = []
+    for x, y, yaw in poses:
+        c, s = math.cos(yaw), math.sin(yaw)
+        ox, oy = planner._outline[:, 0], planner._outline[:, 1]
+        out.append(field_.lookup(np.stack([x + c * ox - s * oy, y + s * ox + c * oy], axis=1)).min())
+    return np.array(out)
+
+
 def test_flat_lookup_is_the_fields_lookup_inside_and_outside_the_grid(lot) -> None:
     _, field_, w, h = lot
     rng = np.random.default_rng(0)
@@ -46,7 +56,8 @@ def test_batched_primitive_check_agrees_with_the_scalar_one_on_random_poses(lot)
         poses = np.stack([x + c * rel[..., 0] - s * rel[..., 1], y + s * rel[..., 0] + c * rel[..., 1],
                           yaw + rel[..., 2]], axis=-1)
         for clearance in (planner._clearance, 0.1):
-            scalar = planner._free(field_, poses.reshape(-1, 3), clearance).reshape(rel.shape[:2]).all(axis=1)
+            scalar = (outline_clearance(planner, field_, poses.reshape(-1, 3)) > clearance).reshape(
+                rel.shape[:2]).all(axis=1)
             batched = planner._prims_free(flat, x, y, yaw, clearance)
             assert np.array_equal(scalar, batched)
             free += int(batched.sum())
@@ -59,7 +70,7 @@ def test_batched_outline_clearance_is_the_scalar_one(lot) -> None:
     rng = np.random.default_rng(2)
     poses = np.c_[rng.uniform(-1.0, w + 1.0, 500), rng.uniform(-1.0, h + 1.0, 500), rng.uniform(-4, 4, 500)]
     d = planner._poses_clearance(FlatField(field_), poses)
-    assert np.array_equal(d, [planner._clearance_at(field_, tuple(p)) for p in poses])
+    assert np.array_equal(d, outline_clearance(planner, field_, poses))
 
 
 def test_sample_batch_gives_samples_poses_path_by_path() -> None:

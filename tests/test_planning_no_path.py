@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from parking.planning import HybridAStarConfig, HybridAStarPlanner, Scene
-from parking.planning.hybrid_astar import clearance_field
+from parking.planning.hybrid_astar import FlatField, clearance_field
 
 W = H = 30.0  # a small lot: each plan costs milliseconds
 # A smaller Reeds-Shepp table than the default (±16 m): start and goal are < 20 m apart, and it builds in ~0.5 s.
@@ -94,7 +94,7 @@ def test_random_maps_end_in_a_path_or_a_reason_and_paths_keep_the_margin(planner
             poses = np.array([p[:3] for p in plan.poses])
             assert np.hypot(*(poses[-1, :2] - goal[:2])) < 1e-6
             field_ = clearance_field(obstacles, W, H, CFG.field_resolution_m)
-            assert planner._free(field_, poses, planner._clearance).all()
+            assert (planner._poses_clearance(FlatField(field_), poses) > planner._clearance).all()
     assert found >= 20  # open maps: most connect
 
 

@@ -283,36 +283,23 @@ class HybridAStarPlanner:
         return self._rs_table
 
     # ------------------------------------------------------------------------------------------ collision
-    def _free(self, field_: DistanceField, poses: np.ndarray, clearance: float | None = None) -> np.ndarray:
-        """Collision-free mask for rear-axle poses (N, 3)."""
-        c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
-        ox, oy = self._outline[:, 0][None, :], self._outline[:, 1][None, :]
-        pts = np.stack([poses[:, 0:1] + c * ox - s * oy, poses[:, 1:2] + s * ox + c * oy], axis=2)
-        return field_.lookup(pts).min(axis=1) > (self._clearance if clearance is None else clearance)
-
     def _prims_free(self, flat: FlatField, x: float, y: float, yaw: float, clearance: float) -> np.ndarray:
-        """Collision-free mask (P,) of the primitives from rear-axle pose (x, y, yaw): ``_free`` of each one's
-        sampled poses, all in one lookup (the outline points precomputed in the node's frame; the same test as
-        ``_free`` to round-off, ``tests/test_planning_batched.py``)."""
+        """Collision-free mask (P,) of the primitives from rear-axle pose (x, y, yaw): each one's sampled poses
+        clear by more than ``clearance``, all in one lookup (the outline points precomputed in the node's frame;
+        ``_poses_clearance``'s test to round-off, ``tests/test_planning_batched.py``)."""
         c, s = math.cos(yaw), math.sin(yaw)
         px, py = self._prim_ox, self._prim_oy
         d = flat.lookup(x + c * px - s * py, y + s * px + c * py)
         return d.min(axis=1) > clearance
 
     def _poses_clearance(self, flat: FlatField, poses: np.ndarray, outline: np.ndarray | None = None) -> np.ndarray:
-        """The outline's clearance (M,) at rear-axle poses (M, 3): ``_free``'s distance before its threshold (over
-        ``outline``'s points, a subset of the car's, if given)."""
+        """The car outline's clearance (M,) at rear-axle poses (M, 3): the least distance to an obstacle over its
+        points (over ``outline``'s, a subset of the car's, if given). A pose is free when it exceeds the margin."""
         c, s = np.cos(poses[:, 2:3]), np.sin(poses[:, 2:3])
         outline = self._outline if outline is None else outline
         ox, oy = outline[:, 0], outline[:, 1]
         d = flat.lookup(poses[:, 0:1] + c * ox - s * oy, poses[:, 1:2] + s * ox + c * oy)
         return d.min(axis=1)
-
-    def _clearance_at(self, field_: DistanceField, pose: tuple[float, float, float]) -> float:
-        c, s = math.cos(pose[2]), math.sin(pose[2])
-        ox, oy = self._outline[:, 0], self._outline[:, 1]
-        pts = np.stack([pose[0] + c * ox - s * oy, pose[1] + s * ox + c * oy], axis=1)
-        return float(field_.lookup(pts).min())
 
     def _holonomic(self, field_: DistanceField, scene: Scene) -> tuple[np.ndarray, np.ndarray]:
         """Cost-to-go [m] of the rear axle from each closed-set cell to the nearest goal, through cells a
@@ -399,10 +386,11 @@ class HybridAStarPlanner:
 
         # A start inside the margin (the env spawns >= 0.3 m from obstacles, the margin asks 0.32 m) plans with
         # the start's own clearance, or the car could never leave.
-        clearance = min(self._clearance, self._clearance_at(field_, start) - 1e-6)
+        clearance = min(self._clearance, float(self._poses_clearance(flat, np.array([start]))[0]) - 1e-6)
         if clearance <= 0.0:
             return done("start_blocked")
-        goals = [gp for gp in goals if self._free(field_, np.array([gp]), clearance)[0]]
+        goals = [gp for gp, d in zip(goals, self._poses_clearance(flat, np.array(goals).reshape(-1, 3)), strict=True)
+                 if d > clearance]
         if not goals:
             return done("goal_blocked")
         hgrid, hfree = self._holonomic(field_, Scene(scene.width_m, scene.height_m, scene.obstacles, start,
@@ -473,7 +461,7 @@ class HybridAStarPlanner:
                 near += 1
                 if rs_left < shot_radius or near % cfg.shot_every == 1 or cfg.shot_every == 1:
                     shots += 1
-                    shot = self._goal_shot(field_, (nx_, ny_, nyaw), goals, clearance, flat)
+                    shot = self._goal_shot(flat, (nx_, ny_, nyaw), goals, clearance)
                     if shot is not None:
                         end_node = ni
                         break
@@ -548,9 +536,8 @@ class HybridAStarPlanner:
             self._rs_view = memoryview(np.ascontiguousarray(self.rs_table()).reshape(-1))
         return self._rs_view
 
-    def _goal_shot(self, field_: DistanceField, pose: tuple[float, float, float],
-                   goals: list[tuple[float, float, float]], clearance: float,
-                   flat: FlatField | None = None) -> np.ndarray | None:
+    def _goal_shot(self, flat: FlatField, pose: tuple[float, float, float],
+                   goals: list[tuple[float, float, float]], clearance: float) -> np.ndarray | None:
         """The cheapest collision-free Reeds-Shepp path from ``pose`` to one of ``goals`` (poses (n, 4)), or None.
 
         Candidates are ranked by the search's own cost (reverse metres, gear changes); the ``shot_candidates``
@@ -558,7 +545,6 @@ class HybridAStarPlanner:
         """
         cfg = self.cfg
         r = self.radius
-        flat = FlatField(field_) if flat is None else flat
         cands: list[tuple[float, str, tuple[float, ...]]] = []
         if len(goals) > cfg.shot_goals:  # the goals nearest by Reeds-Shepp length (table) only: each costs ~0.1 ms
             goals = sorted(goals, key=lambda g: self._rs_lookup(pose, g))[:cfg.shot_goals]
@@ -604,7 +590,7 @@ class HybridAStarPlanner:
             end = pts[-1]
             if min(math.hypot(end[0] - g[0], end[1] - g[1]) + abs(wrap_angle(end[2] - g[2])) for g in goals) > 1e-6:
                 continue  # cannot happen for a correct word; kept so a formula slip fails the shot, not the car
-            if self._free(field_, pts[:, :3], clearance).all():
+            if (self._poses_clearance(flat, pts[:, :3]) > clearance).all():
                 return pts
         return None
 
