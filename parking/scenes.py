@@ -33,6 +33,7 @@ from typing import Any, Literal
 import numpy as np
 from gymnasium import spaces
 
+from parking.camera import CameraConfig, TopDownCamera
 from parking.config import LidarConfig, ObservationConfig, SimConfig, VehicleConfig, check_phase
 from parking.env import EgoCarEnv
 from parking.errors import ParkingConfigError
@@ -52,6 +53,8 @@ from parking.obstacles import (
 from toolkit.spaces import EpisodeOverError, check_action
 
 SCENE_NAMES: tuple[str, ...] = ("garage", "obstacles")
+CAMERA = "camera"  # the observation mode of §4.1.1's subexperiment 2
+CAMERA_STATE = 8  # Table 4.1: "+ 8", the 2D distance to the goal, speed, heading and goal heading
 SCENE_REWARD_COMPONENTS: tuple[str, ...] = ("distance", "heading", "collision", "goal", "alignment", "low_speed")
 # §4.1.1: "When the goal is achieved with a rate greater than 99.5%, the second stage starts"; the obstacle levels
 # switch "once the agent masters a difficulty level", "as in the first experiment": the same criterion.
@@ -141,6 +144,9 @@ class SceneEnvConfig:
     reward: Eq44RewardConfig = field(default_factory=Eq44RewardConfig)
     garage: GarageConfig = field(default_factory=GarageConfig)
     obstacles: ObstacleFieldConfig = field(default_factory=ObstacleFieldConfig)
+    # §4.1.1 subexperiment 2: the camera replaces the lidar in the observation (parking.camera)
+    camera_observation: bool = False
+    camera: CameraConfig = field(default_factory=CameraConfig)
     phase: int | None = None  # 1-based stage; None = the last (the test conditions)
 
     def __post_init__(self) -> None:
@@ -159,7 +165,8 @@ class SceneEnvConfig:
         check_level(self.level)
         if self.scene != "obstacles" and self.level != FINAL_LEVEL:
             raise ParkingConfigError("level chooses the obstacles scene's difficulty: it needs scene 'obstacles'")
-        for section in (self.vehicle, self.sim, self.lidar, self.obs, self.reward, self.garage, self.obstacles):
+        for section in (self.vehicle, self.sim, self.lidar, self.obs, self.reward, self.garage, self.obstacles,
+                        self.camera):
             section.validate()
         if self.obs.path_ahead or self.obs.assist_hold:
             raise ParkingConfigError("obs.path_ahead and obs.assist_hold are not available in the §4.1 scenes")
@@ -227,6 +234,8 @@ class SceneEnv(EgoCarEnv):
         extra: dict[str, Any] = dict(overrides or {})
         if config is not None and level is not None:
             extra["level"] = level
+        if observation_mode == CAMERA:  # the lidar frames give way to the image and the state values
+            extra["camera_observation"], observation_mode = True, None
         self._configure(cfg, extra, phase, observation_mode, n_rays, render_mode)
         cfg = self.config
         self._garage = cfg.scene == "garage"
@@ -241,7 +250,16 @@ class SceneEnv(EgoCarEnv):
         # point has axis 0, so ego_frame's axis features give the heading); no route (obs.path_ahead refused).
         self.observer = ParkingObservation(cfg.obs, cfg.lidar, v, cfg.sim.decision_dt, self.geometry,
                                            symmetric_slot=True)
-        self.observation_space = self.observer.space
+        self.observation_space: spaces.Space[Any] = self.observer.space
+        self.camera: TopDownCamera | None = None
+        if cfg.camera_observation:
+            g = self.geometry
+            self.camera = TopDownCamera(g.width_m, g.height_m, cfg.camera)
+            self._state_scale = (max(g.width_m, g.height_m), max(v.max_speed_mps, v.max_reverse_speed_mps))
+            self.observation_space = spaces.Dict({
+                "image": spaces.Box(0, 255, self.camera.shape, dtype=np.uint8),
+                "state": spaces.Box(-1.0, 1.0, (CAMERA_STATE,), dtype=np.float32),
+            })
         self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)  # Table 4.1: 3 outputs
 
         self.scenario: Scenario | None = None
@@ -297,6 +315,10 @@ class SceneEnv(EgoCarEnv):
         lid = self._start_episode(x, y, yaw)
         self.observer.reset((self._tx, self._ty, self._tyaw), None, lid, x, y, yaw, self.sim.velocity,
                             self.sim.yaw_rate)
+        if self.camera is not None:
+            disc = None if self._garage else (target.cx, target.cy, cfg.obstacles.target_radius_m)
+            lot = rect_corners(target.cx, target.cy, target.yaw, target.length, target.width) if self._garage else None
+            self.camera.set_scene(np.concatenate([self.geometry.walls, polys]), lot, disc)
         self._scenario_info = {
             "n_npvs": len(polys),  # closed lots' doors (garage) or obstacles
             "start_distance_m": math.hypot(x - target.cx, y - target.cy),
@@ -304,7 +326,7 @@ class SceneEnv(EgoCarEnv):
         }
         info = {"phase": self._phase, "target_index": target.index, "target_xy": (target.cx, target.cy),
                 **self._scenario_info}
-        return self.observer.observe(0), info  # 0: no assist, so never a held decision
+        return self._observe(), info
 
     def _corridor_pose(self, rng: np.random.Generator, obstacles: np.ndarray, target: Slot,
                        clearance: float) -> tuple[float, float, float]:
@@ -392,7 +414,7 @@ class SceneEnv(EgoCarEnv):
             final = {**{f"final_{k}": v for k, v in align.items()}, "final_distance_m": math.hypot(dx, dy)}
             info.update(self._episode_summary(reason, final))  # no assist here: assist_brakes/steers stay 0
         self._episode_over = terminated or truncated
-        return self.observer.observe(0), reward, terminated, truncated, info
+        return self._observe(), reward, terminated, truncated, info
 
     # ------------------------------------------------------------------------------------------ planning
     def planning_goal(self) -> GoalWindow:
@@ -410,6 +432,19 @@ class SceneEnv(EgoCarEnv):
         return np.array([-throttle if reverse else throttle, steer, brake if brake > 0 else -1.0], dtype=np.float32)
 
     # --------------------------------------------------------------------------------------------- helpers
+    def _observe(self) -> Any:
+        """The lidar frames (0: no assist, so never a held decision), or with the camera Table 4.1's image and
+        Eq. (4.2)'s S_env in the camera's world frame: target - ego over the scene's size, the velocity over the
+        top speed, the heading's and the target axis's cos/sin (the obstacles' target point has axis 0)."""
+        if self.camera is None:
+            return self.observer.observe(0)
+        x, y, yaw = self.sim.pose
+        (vx, vy), (size, v_max) = self.sim.velocity, self._state_scale
+        state = np.array([(self._tx - x) / size, (self._ty - y) / size, vx / v_max, vy / v_max, math.cos(yaw),
+                          math.sin(yaw), self._tc, self._ts], dtype=np.float32)
+        v = self.config.vehicle
+        return {"image": self.camera.frame(x, y, yaw, v.length_m, v.width_m), "state": np.clip(state, -1.0, 1.0)}
+
     def _arrival(self, x: float, y: float, yaw: float) -> tuple[bool, str | None]:
         """Garage: the whole car inside the open lot; obstacles: the centre within the target radius. Arriving
         is success (any alignment)."""
@@ -426,6 +461,6 @@ class SceneEnv(EgoCarEnv):
         return "door" if self._garage else "obstacle"
 
 
-__all__ = ["GARAGE_STAGES", "SCENE_NAMES", "SCENE_REWARD_COMPONENTS", "SCENE_SUCCESS_THRESHOLD", "SCENE_WINDOW",
-           "Eq44RewardConfig", "SceneEnv", "SceneEnvConfig", "SceneStage", "check_scene_name", "obstacle_stages",
-           "scene_config"]
+__all__ = ["CAMERA", "CAMERA_STATE", "GARAGE_STAGES", "SCENE_NAMES", "SCENE_REWARD_COMPONENTS",
+           "SCENE_SUCCESS_THRESHOLD", "SCENE_WINDOW", "Eq44RewardConfig", "SceneEnv", "SceneEnvConfig", "SceneStage",
+           "check_scene_name", "obstacle_stages", "scene_config"]

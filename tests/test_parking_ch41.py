@@ -188,6 +188,7 @@ def test_bad_scene_settings_are_refused() -> None:
     (["--layout", "obstacles", "--level", "2"], "unknown obstacle level 2"),
     (["--layout", "carpark"], "unknown layout 'carpark'"),
     (["--layout", "obstacles", "--one-lot"], "--one-lot trains the garage"),
+    (["--layout", "perpendicular", "--observation", "camera"], "--observation camera is §4.1.1's subexperiment 2"),
 ])
 def test_cli_bad_input_is_one_line_and_exit_2(args: list[str], message: str, capsys: pytest.CaptureFixture) -> None:
     assert main(["parking", *args, "--no-progress"]) == 2
@@ -197,6 +198,8 @@ def test_cli_bad_input_is_one_line_and_exit_2(args: list[str], message: str, cap
 
 @pytest.mark.parametrize(("options", "thesis"), [
     ({"layout": "garage", "one_lot": True}, "| 50.0 |"),  # Table 4.3, subexperiment 1
+    ({"layout": "garage", "one_lot": True, "observation_mode": "camera"}, "| 80.0 |"),  # subexperiment 2
+    ({"layout": "garage", "observation_mode": "camera"}, "| — |"),  # the thesis's camera saw one lot only
     ({"layout": "garage"}, "| 94.0 |"),  # Table 4.3, subexperiment 3: ten lots through the curriculum
     ({"layout": "obstacles", "level": 4}, "| 98.2 |"),  # Table 4.8: trained and tested with 4 obstacles
     ({"layout": "obstacles"}, "| 97.8 |"),  # Table 4.10: the final level

@@ -135,8 +135,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="garage: train on one lot only (§4.1.1 subexperiment 1), test on all 10")
     pk.add_argument("--eval-layouts", nargs="+", metavar="LAYOUT",
                     help="layouts to evaluate on (default: the training layout; 'all' for Table 4.13's baseline row)")
-    pk.add_argument("--observation", default="thesis", choices=["thesis", "ego_frame"],
-                    help="Table 4.12's world-frame observation, or the target pose in the ego frame")
+    pk.add_argument("--observation", default="thesis", choices=["thesis", "ego_frame", "camera"],
+                    help="Table 4.12's world-frame observation, the target pose in the ego frame, or (garage and "
+                    "obstacles) §4.1.1's camera: an 84x84 top-down image and 8 state values, a CNN policy")
     pk.add_argument("--no-curriculum", action="store_true", help="train in the final phase from the start")
     pk.add_argument("--stochastic-when-held", action="store_true",
                     help="evaluate with the most likely action, but sample (seeded per episode) each decision "

@@ -35,6 +35,7 @@ from parking.env import ASSIST_HOLD_INPUTS, REWARD_COMPONENTS
 from parking.metrics import ParkingEpisodeMetrics
 from parking.obstacles import FINAL_LEVEL, OBSTACLE_LEVELS
 from parking.scenes import (
+    CAMERA,
     SCENE_NAMES,
     SCENE_REWARD_COMPONENTS,
     SCENE_SUCCESS_THRESHOLD,
@@ -75,20 +76,23 @@ FINETUNE_TIMESTEPS = 10_000_000  # §4.3.2: ~10M steps for skewed (parallel need
 # §4.2.1: MLP 2×512. The rest are SB3's PPO defaults (the thesis gives none for parking), with a rollout of
 # 8192 steps = 1024 per env for the default 8 in-process envs.
 THESIS_PPO = PPOConfig(rollout_steps=8192, batch_size=256, gamma=0.99, ent_coef=0.0, net_arch=(512, 512))
-# §4.1.1's garage recipes -> their Table 4.3 row (the no-curriculum control has none: 0% in training, §4.1.1).
-GARAGE_ROWS = {"one_lot": "1: lidar, 1 lot", "curriculum": "3: lidar, 10 lots", "no_curriculum": None}
+# §4.1.1's garage agents (recipe, sensor) -> their Table 4.3 row; the others have none (the no-curriculum control:
+# 0% in training, §4.1.1's text; the camera trained on one lot only).
+GARAGE_ROWS = {("one_lot", "lidar"): "1: lidar, 1 lot", ("one_lot", CAMERA): "2: camera, 1 lot",
+               ("curriculum", "lidar"): "3: lidar, 10 lots"}
 
 
-def thesis_scene_success(recipe: str, obstacles: int | None) -> tuple[float | None, str]:
+def thesis_scene_success(recipe: str, obstacles: int | None, camera: bool = False) -> tuple[float | None, str]:
     """The thesis's test success rate [%] for a §4.1 scene agent and where it is printed; None: not reported.
 
     The garage's from Table 4.3; an obstacle agent trained and tested with N obstacles from Tables 4.7-4.10's
-    diagonal (the thesis reports no test for fewer than 3).
+    diagonal (the thesis reports no test for fewer than 3, nor any camera agent there).
     """
     if obstacles is None:
-        row = GARAGE_ROWS[recipe]
-        return (None if row is None else TABLE_4_3.rows[row]["success_pct"]), f"Table 4.3 ({recipe.replace('_', ' ')})"
-    table = OBSTACLE_TABLES.get(obstacles)
+        row = GARAGE_ROWS.get((recipe, CAMERA if camera else "lidar"))
+        source = f"Table 4.3 ({recipe.replace('_', ' ')}{', camera' if camera else ''})"
+        return (None if row is None else TABLE_4_3.rows[row]["success_pct"]), source
+    table = None if camera else OBSTACLE_TABLES.get(obstacles)
     source = f"Tables 4.7-4.10 (trained and tested with {obstacles} obstacles)"
     return (None if table is None else table.rows[f"{obstacles} obstacles"]["success_pct"]), source
 
@@ -152,7 +156,13 @@ class ParkingRun(AgentOptions):
 
     def env_config(self) -> ParkingEnvConfig | SceneEnvConfig:
         """The training layout's env config with this run's overrides (validated)."""
-        overrides = {**self.env_overrides, "obs.mode": self.observation_mode}
+        if self.observation_mode == CAMERA:
+            if not self.is_scene:
+                raise ToolkitError("--observation camera is §4.1.1's subexperiment 2: it needs --layout garage or "
+                                   "obstacles")
+            overrides = {**self.env_overrides, "camera_observation": True}
+        else:
+            overrides = {**self.env_overrides, "obs.mode": self.observation_mode}
         if self.is_scene:
             return scene_config(self.layout, self.level).with_overrides(overrides)
         return ParkingEnvConfig(layout=self.layout).with_overrides(overrides)
@@ -377,11 +387,11 @@ def render_scene_table(table: pd.DataFrame, run: ParkingRun) -> str:
     level = "seeds" if len(run.seeds) > 1 else "episodes"
     rows = table[(table["metric"] == "success_pct") & (table["level"] == level)]
     if run.layout == "garage":
-        thesis, source = thesis_scene_success(run.scene_recipe, None)
+        thesis, source = thesis_scene_success(run.scene_recipe, None, run.observation_mode == CAMERA)
         where = "final stage: any of the 10 lots, collisions terminal"
     else:
         n = FINAL_LEVEL if run.level is None else run.level
-        thesis, source = thesis_scene_success(run.scene_recipe, n)
+        thesis, source = thesis_scene_success(run.scene_recipe, n, run.observation_mode == CAMERA)
         where = f"{n} obstacles (Table 4.5 level {OBSTACLE_LEVELS[n].table_level}), collisions terminal"
     lines = [
         f"§4.1.1 (thesis) beside ours: {run.layout} agent ({run.scene_recipe.replace('_', ' ')}), "

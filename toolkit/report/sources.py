@@ -202,7 +202,8 @@ SECTIONS: tuple[Section, ...] = (
         claims=("Ten training lots through the two-stage curriculum park better than one lot (94 vs 50%).",
                 "Without the curriculum the ten-lot agent does not learn (0% after 80M steps, §4.1.1's text)."),
         note="The garage env, its curriculum and the test table run (docs/findings.md, \"Garage and obstacle "
-             "layouts\"); only 0.1M-step pilots were trained. The camera variant is not built.",
+             "layouts\"); only 0.1M-step pilots were trained. The camera agent (--observation camera) is built, "
+             "not trained.",
     ),
     Section(
         TABLE_4_4, "Hybrid A* in the garage (toolkit plan, 1000 test episodes); the DRL agent not trained yet",

@@ -22,6 +22,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
 from toolkit.errors import ToolkitError
 from toolkit.training.callbacks import EpisodeStatsCallback, LogStdCap, ProgressLog, PrunedCheckpoints
+from toolkit.training.camera import policy_for
 from toolkit.training.config import PPOConfig
 from toolkit.training.guard import SimulatorErrorGuard
 from toolkit.training.widen import load_widened
@@ -199,7 +200,9 @@ def train(
                 model = load_model(from_model, env=venv, **settings)
             model.set_random_seed(seed)
         else:
-            model = PPO("MlpPolicy", venv, seed=seed, device="cpu", verbose=0, **ppo.sb3_kwargs(n_envs))
+            kwargs = ppo.sb3_kwargs(n_envs)
+            policy, kwargs["policy_kwargs"] = policy_for(venv.observation_space, kwargs["policy_kwargs"])
+            model = PPO(policy, venv, seed=seed, device="cpu", verbose=0, **kwargs)
         model.tensorboard_log = str(out_dir / "tb")
         remaining = target - resumed_from
         timer = _PhaseTimer()
