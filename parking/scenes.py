@@ -144,12 +144,15 @@ class SceneEnvConfig:
     reward: Eq44RewardConfig = field(default_factory=Eq44RewardConfig)
     garage: GarageConfig = field(default_factory=GarageConfig)
     obstacles: ObstacleFieldConfig = field(default_factory=ObstacleFieldConfig)
-    # §4.1.1 subexperiment 2: the camera replaces the lidar in the observation (parking.camera)
-    camera_observation: bool = False
-    camera: CameraConfig = field(default_factory=CameraConfig)
+    # §4.1.1 subexperiment 2: the camera replaces the lidar frames in the observation (parking.camera); None: off.
+    # An override may give True (the default camera) or its fields.
+    camera: CameraConfig | None = None
     phase: int | None = None  # 1-based stage; None = the last (the test conditions)
 
     def __post_init__(self) -> None:
+        if isinstance(self.camera, bool | dict):
+            camera = CameraConfig(**self.camera) if isinstance(self.camera, dict) else CameraConfig()
+            object.__setattr__(self, "camera", camera if self.camera else None)
         if self.phase is None:
             object.__setattr__(self, "phase", len(self.phases))
         self.validate()
@@ -167,7 +170,8 @@ class SceneEnvConfig:
             raise ParkingConfigError("level chooses the obstacles scene's difficulty: it needs scene 'obstacles'")
         for section in (self.vehicle, self.sim, self.lidar, self.obs, self.reward, self.garage, self.obstacles,
                         self.camera):
-            section.validate()
+            if section is not None:
+                section.validate()
         if self.obs.path_ahead or self.obs.assist_hold:
             raise ParkingConfigError("obs.path_ahead and obs.assist_hold are not available in the §4.1 scenes")
         assert self.phase is not None
@@ -185,6 +189,8 @@ class SceneEnvConfig:
                 top[sec] = value
                 continue
             obj = top.get(sec, getattr(self, sec))
+            if sec == "camera" and not dataclasses.is_dataclass(obj):  # a camera field switches the camera on
+                obj = CameraConfig()
             if not dataclasses.is_dataclass(obj):
                 raise ParkingConfigError(f"config key {sec!r} has no fields (got {key!r})")
             valid = {f.name for f in dataclasses.fields(obj)}
@@ -235,7 +241,7 @@ class SceneEnv(EgoCarEnv):
         if config is not None and level is not None:
             extra["level"] = level
         if observation_mode == CAMERA:  # the lidar frames give way to the image and the state values
-            extra["camera_observation"], observation_mode = True, None
+            extra, observation_mode = {"camera": True, **extra}, None
         self._configure(cfg, extra, phase, observation_mode, n_rays, render_mode)
         cfg = self.config
         self._garage = cfg.scene == "garage"
@@ -252,7 +258,7 @@ class SceneEnv(EgoCarEnv):
                                            symmetric_slot=True)
         self.observation_space: spaces.Space[Any] = self.observer.space
         self.camera: TopDownCamera | None = None
-        if cfg.camera_observation:
+        if cfg.camera is not None:
             g = self.geometry
             self.camera = TopDownCamera(g.width_m, g.height_m, cfg.camera)
             self._state_scale = (max(g.width_m, g.height_m), max(v.max_speed_mps, v.max_reverse_speed_mps))

@@ -36,7 +36,7 @@ def test_dry_run_prints_commands_the_parser_accepts(name: str, capsys: pytest.Ca
                 assert args.experiment == "raft" and args.out.parent == args.results
                 continue
             assert args.command in ("highway", "parking", "adversarial", "plan") and args.out is not None
-            if args.command == "plan":  # the planner takes no presets and no training seed
+            if args.command == "plan" or getattr(args, "scene", None) == "dynamic":  # no presets, no training seed
                 continue
             command = args.command if args.command != "adversarial" else f"adversarial {args.scene}"
             presets.resolve_command(command, args.config, args.ppo, args.set)  # every preset name is known
@@ -78,6 +78,7 @@ class _Captured:
     """The run objects the CLI builds, the experiment functions replaced (nothing trains or evaluates)."""
 
     def __init__(self, monkeypatch: pytest.MonkeyPatch) -> None:
+        import toolkit.experiments.adversarial_dynamic as ad
         import toolkit.experiments.adversarial_highway as ah
         import toolkit.experiments.adversarial_parking as ap
         import toolkit.experiments.highway as hw
@@ -86,7 +87,7 @@ class _Captured:
 
         self.runs: list[Any] = []
         for module, name in ((hw, "run_highway"), (pk, "run_parking"), (ah, "run_adversarial_highway"),
-                             (ap, "run_adversarial_parking"), (pl, "run_plan")):
+                             (ap, "run_adversarial_parking"), (pl, "run_plan"), (ad, "run_dynamic_test")):
             monkeypatch.setattr(module, name, self.runs.append)
 
 

@@ -66,7 +66,7 @@ class Run:
 
     command: str  # highway, parking, adversarial highway, adversarial parking
     out: str
-    options: Mapping[str, str | bool] = field(default_factory=dict)  # the command's other options
+    options: Mapping[str, str | bool | tuple[str, ...]] = field(default_factory=dict)  # the command's other options
     config: tuple[str, ...] = ()  # --config presets
     ppo: tuple[str, ...] = ()  # --ppo presets
     seeds: tuple[int, ...] = (0,)
@@ -93,6 +93,8 @@ class Run:
             flag = f"--{key.replace('_', '-')}"
             if value is True:
                 argv.append(flag)
+            elif isinstance(value, tuple):
+                argv += [flag, *map(path, value)]
             elif value is not False:
                 argv += [flag, path(str(value))]
         if self.config:
@@ -201,12 +203,15 @@ def _raft(reward: str, omega: str = "1", *, seeds: tuple[int, ...] = RAFT_SEEDS,
                seeds=seeds, per_seed=per_seed)
 
 
-def _given_adversary(out: str, reward: str, victim: str = str(COMMITTED_VICTIM), **options: str | bool) -> Run:
-    """A seed-0 ``toolkit adversarial parking`` run into ``adversarial/<out>`` with raft-1m's committed ``reward``
-    adversary as its phase 1 (``--adversary``), no new one trained."""
+def _given_adversary(out: str, reward: str, victim: str = str(COMMITTED_VICTIM), seeds: tuple[int, ...] = (0,),
+                     **options: str | bool) -> Run:
+    """A ``toolkit adversarial parking`` run into ``adversarial/<out>`` (seed 0, or one folder per seed of
+    ``seeds``) with raft-1m's committed seed-0 ``reward`` adversary as its phase 1 (``--adversary``), no new one
+    trained."""
     given = {"victim": victim, "reward": reward,
              "adversary": f"{ROOT_TOKEN}/adversarial/raft-1m/{reward}/seed0/cycle1/adversary/model.zip"}
-    return Run("adversarial parking", f"{ROOT_TOKEN}/adversarial/{out}", {**given, **options}, seeds=(0,))
+    return Run("adversarial parking", f"{ROOT_TOKEN}/adversarial/{out}", {**given, **options}, seeds=seeds,
+               per_seed=seeds != (0,))
 
 
 def _raft_guard(guard: bool) -> Run:
@@ -231,6 +236,30 @@ def _raft_1m_2000(reward: str) -> Run:
     more; the pooled report counts the shared ones once)."""
     return _given_adversary(f"raft-1m/{reward}-2000", reward, adversary_timesteps=str(RAFT_LONG_STEPS),
                             victim_timesteps="0", eval_episodes="2000", static_episodes="0")
+
+
+RETRAIN_SEEDS = {"baseline": (1, 2), "raft": (0, 1, 2)}  # -R_V's seed 0 is raft-guard/unguarded
+
+
+def _raft_retrain(reward: str) -> Run:
+    """V re-trained 200k steps against raft-1m's ``reward`` adversary (no guard, no stop rule), one folder per
+    phase-2 seed, V alone over Table 5.2's 10,000 episodes: docs/findings.md, "Table 5.2's comparison"."""
+    return _given_adversary(f"raft-retrain/{reward}-seed{SEED_TOKEN}", reward, seeds=RETRAIN_SEEDS[reward],
+                            adversary_timesteps=str(RAFT_STEPS), victim_timesteps=str(RAFT_STEPS), victim_stop="-1",
+                            guard_episodes="0", eval_episodes=str(RAFT_EPISODES),
+                            static_episodes=str(STATIC_EPISODES))
+
+
+def _dynamic_retrained() -> Run:
+    """§5.2.3's dynamic test of V0 and every re-trained victim of raft-retrain (and raft-guard's -R_V seed 0)."""
+    def retrained(folder: str, seed: int) -> str:
+        return f"{ROOT_TOKEN}/adversarial/{folder}/seed{seed}/cycle1/victim/model.zip"
+
+    victims = (f"pre-trained={COMMITTED_VICTIM}", f"rv-seed0={retrained('raft-guard/unguarded', 0)}",
+               *(f"{'rv' if r == 'baseline' else r}-seed{s}={retrained(f'raft-retrain/{r}-seed{s}', s)}"
+                 for r in ("baseline", "raft") for s in RETRAIN_SEEDS[r]))
+    return Run("adversarial dynamic", f"{ROOT_TOKEN}/adversarial/raft-retrain/dynamic",
+               {"victim": victims, "episodes": "1000"}, seed_flag=False)
 
 
 def _raft_report(folder: str) -> Run:
@@ -289,6 +318,11 @@ def experiments() -> dict[str, Experiment]:
                     _raft_static_10k("v0", str(COMMITTED_VICTIM)),
                     *(_raft_static_10k(n, f"{ROOT_TOKEN}/adversarial/raft-guard/{n}/seed0/cycle1/victim/model.zip")
                       for n in ("unguarded", "guarded")))),
+        Experiment("raft-retrain", "Tables 5.2-5.3",
+                   "V re-trained 200k steps against raft-1m's -R_V and RAFT adversaries on several phase-2 seeds, "
+                   "alone over 10,000 episodes, then the dynamic test (needs raft-1m and raft-guard/unguarded)",
+                   (_raft_retrain("raft"), _raft_retrain("baseline"), _raft_report("raft-retrain"),
+                    _dynamic_retrained())),
     )
     return {e.name: e for e in listed}
 

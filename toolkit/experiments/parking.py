@@ -160,7 +160,7 @@ class ParkingRun(AgentOptions):
             if not self.is_scene:
                 raise ToolkitError("--observation camera is §4.1.1's subexperiment 2: it needs --layout garage or "
                                    "obstacles")
-            overrides = {**self.env_overrides, "camera_observation": True}
+            overrides = {"camera": True, **self.env_overrides}
         else:
             overrides = {**self.env_overrides, "obs.mode": self.observation_mode}
         if self.is_scene:
