@@ -153,10 +153,35 @@ def _guarded_5_2(assist: str) -> Section:
     )
 
 
-def _raft(table: ThesisTable, row: str, label: str = "", folder: str = RAFT) -> Ours:
-    """A row of ``toolkit report raft``'s pooled estimates, V without its assist."""
-    return Ours(row, f"{folder}/report", {"table": table.number, "row": row, "assist": "off"}, label,
+def _raft(table: ThesisTable, row: str, label: str = "", folder: str = RAFT, assist: str = "off") -> Ours:
+    """A row of ``toolkit report raft``'s pooled estimates, V without its assist (or ``assist`` "on")."""
+    return Ours(row, f"{folder}/report", {"table": table.number, "row": row, "assist": assist}, label,
                 level="episodes")
+
+
+# Beyond the committed grid: V re-trained a fixed 200k steps against each 1M-step adversary of raft-1m, one folder
+# per phase-2 seed, alone over 10,000 episodes (docs/findings.md, "Table 5.2's comparison"); pooled by
+# `toolkit report raft` into raft-retrain/report/. -R_V's seed 0 is raft-guard/unguarded (above).
+RAFT_RETRAIN = "adversarial/raft-retrain"
+_RAFT_RETRAIN_SETTING = ("RAFT for parking, V re-trained 200k steps against each 1M-step adversary, phase-2 seeds "
+                         "0-2 (−R_V: 1-2), V {assist} its brake assist")
+
+
+def _retrained(table: ThesisTable, assist: str) -> Section:
+    """Table 5.2 (V alone) or 5.3 (V against the adversary it was re-trained against) from raft-retrain."""
+    first = {TABLE_5_2.number: "Unity Baseline Ch. 4.1", TABLE_5_3.number: "Base ODD"}[table.number]  # V0 alone
+    rows = (_raft(table, first, f"V0 {_V0}", RAFT_RETRAIN, assist),
+            *(_raft(table, r, "", RAFT_RETRAIN, assist) for r in table.rows if r != first))
+    again = tuple(_raft(table, f"Re-trained vs its {a} A (ours only)", "", RAFT_RETRAIN, assist)
+                  for a in _RAFT_1M_ADVERSARIES) if table is TABLE_5_3 else ()
+    return Section(
+        table, _RAFT_RETRAIN_SETTING.format(assist="with" if assist == "on" else "without"), (*rows, *again),
+        claims=(("Re-training against the regularized adversary gives a better victim than against the baseline "
+                 "adversary (97.15 vs 93.36% success).",) if table is TABLE_5_2 else ()),
+        note="Static ODD: 10,000 episodes per victim and seed, as the thesis; the fine-tunes ran their full budget "
+             "(the 70% stop rule off). −R_V's phase-2 seed 0 is the raft-guard run without the guard."
+        if table is TABLE_5_2 else "1,000 episodes per seed against the seed-0 1M-step adversary.",
+    )
 
 
 _TABLE_3_1 = {"collided_total": "collisions", "km_travelled_total": "km travelled"}  # highway_report's headers
@@ -293,4 +318,5 @@ SECTIONS: tuple[Section, ...] = (
          _guarded(None, "guarded", "Re-trained vs re-attack",
                   "re-trained with the guard, vs a fresh −R_V adversary (200k steps)")),
     ),
+    *(_retrained(table, assist) for table in (TABLE_5_2, TABLE_5_3) for assist in ("on", "off")),
 )
