@@ -238,26 +238,23 @@ def _raft_1m_2000(reward: str) -> Run:
                             victim_timesteps="0", eval_episodes="2000", static_episodes="0")
 
 
-RETRAIN_SEEDS = {"baseline": (1, 2), "raft": (0, 1, 2)}  # -R_V's seed 0 is raft-guard/unguarded
-
-
 def _raft_retrain(reward: str) -> Run:
     """V re-trained 200k steps against raft-1m's ``reward`` adversary (no guard, no stop rule), one folder per
     phase-2 seed, V alone over Table 5.2's 10,000 episodes: docs/findings.md, "Table 5.2's comparison"."""
-    return _given_adversary(f"raft-retrain/{reward}-seed{SEED_TOKEN}", reward, seeds=RETRAIN_SEEDS[reward],
+    return _given_adversary(f"raft-retrain/{reward}-seed{SEED_TOKEN}", reward, seeds=RAFT_SEEDS,
                             adversary_timesteps=str(RAFT_STEPS), victim_timesteps=str(RAFT_STEPS), victim_stop="-1",
                             guard_episodes="0", eval_episodes=str(RAFT_EPISODES),
                             static_episodes=str(STATIC_EPISODES))
 
 
 def _dynamic_retrained() -> Run:
-    """§5.2.3's dynamic test of V0 and every re-trained victim of raft-retrain (and raft-guard's -R_V seed 0)."""
+    """§5.2.3's dynamic test of V0 and every re-trained victim of raft-retrain."""
     def retrained(folder: str, seed: int) -> str:
         return f"{ROOT_TOKEN}/adversarial/{folder}/seed{seed}/cycle1/victim/model.zip"
 
-    victims = (f"pre-trained={COMMITTED_VICTIM}", f"rv-seed0={retrained('raft-guard/unguarded', 0)}",
+    victims = (f"pre-trained={COMMITTED_VICTIM}",
                *(f"{'rv' if r == 'baseline' else r}-seed{s}={retrained(f'raft-retrain/{r}-seed{s}', s)}"
-                 for r in ("baseline", "raft") for s in RETRAIN_SEEDS[r]))
+                 for r in ("baseline", "raft") for s in RAFT_SEEDS))
     return Run("adversarial dynamic", f"{ROOT_TOKEN}/adversarial/raft-retrain/dynamic",
                {"victim": victims, "episodes": "1000"}, seed_flag=False)
 
@@ -320,7 +317,7 @@ def experiments() -> dict[str, Experiment]:
                       for n in ("unguarded", "guarded")))),
         Experiment("raft-retrain", "Tables 5.2-5.3",
                    "V re-trained 200k steps against raft-1m's -R_V and RAFT adversaries on several phase-2 seeds, "
-                   "alone over 10,000 episodes, then the dynamic test (needs raft-1m and raft-guard/unguarded)",
+                   "alone over 10,000 episodes, then the dynamic test (needs raft-1m)",
                    (_raft_retrain("raft"), _raft_retrain("baseline"), _raft_report("raft-retrain"),
                     _dynamic_retrained())),
     )

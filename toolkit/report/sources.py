@@ -161,10 +161,10 @@ def _raft(table: ThesisTable, row: str, label: str = "", folder: str = RAFT, ass
 
 # Beyond the committed grid: V re-trained a fixed 200k steps against each 1M-step adversary of raft-1m, one folder
 # per phase-2 seed, alone over 10,000 episodes (docs/findings.md, "Table 5.2's comparison"); pooled by
-# `toolkit report raft` into raft-retrain/report/. -R_V's seed 0 is raft-guard/unguarded (above).
+# `toolkit report raft` into raft-retrain/report/.
 RAFT_RETRAIN = "adversarial/raft-retrain"
 _RAFT_RETRAIN_SETTING = ("RAFT for parking, V re-trained 200k steps against each 1M-step adversary, phase-2 seeds "
-                         "0-2 (−R_V: 1-2), V {assist} its brake assist")
+                         "0-2, V {assist} its brake assist")
 
 
 def _retrained(table: ThesisTable, assist: str) -> Section:
@@ -179,7 +179,7 @@ def _retrained(table: ThesisTable, assist: str) -> Section:
         claims=(("Re-training against the regularized adversary gives a better victim than against the baseline "
                  "adversary (97.15 vs 93.36% success).",) if table is TABLE_5_2 else ()),
         note="Static ODD: 10,000 episodes per victim and seed, as the thesis; the fine-tunes ran their full budget "
-             "(the 70% stop rule off). −R_V's phase-2 seed 0 is the raft-guard run without the guard."
+             "(the 70% stop rule off)."
         if table is TABLE_5_2 else "1,000 episodes per seed against the seed-0 1M-step adversary.",
     )
 
