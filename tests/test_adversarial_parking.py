@@ -573,3 +573,32 @@ def test_a_resumed_guard_keeps_the_checks_made_before_the_kill(tmp_path):
     assert len(record["checks"]) == 3 and record["starts"] == 2 and record["checks"][:2] == first.checks
     fresh = ForgettingGuard(spec, COMMITTED_VICTIM, log)  # a new phase (no --resume) starts its own record
     assert fresh.checks == []
+
+
+def _static_episodes(rates: dict[str, list[float]], n: int = 100) -> pd.DataFrame:
+    """Re-trained victims' static-ODD episodes: ``rates[reward][k]`` is seed k's success rate (plus V0's)."""
+    rows = []
+    for reward, per_seed in rates.items():
+        for seed, rate in enumerate(per_seed):
+            for column in ("Pre-trained", "Re-trained"):
+                for i in range(n):
+                    rows.append({"reward": reward, "omega": 1.0, "column": column, "run": f"{reward}-seed{seed}",
+                                 "training_seed": seed, "assist": "on", "seed": 1_000_000 + i, "pair_id": "x",
+                                 "success": i < round(rate * n)})
+    return pd.DataFrame(rows)
+
+
+def test_table_5_2s_claim_is_tested_over_the_phase_2_seeds():
+    from toolkit.experiments.raft_report import claims_table
+
+    def verdict(rates):
+        table = claims_table(_static_episodes(rates))
+        return None if table is None else table.strip().splitlines()[-1].split(" | ")[7]
+
+    assert verdict({"raft": [0.98, 0.97, 0.99], "baseline": [0.90, 0.91, 0.89]}) == "holds"
+    assert verdict({"raft": [0.90, 0.91, 0.89], "baseline": [0.98, 0.97, 0.99]}) == "reversed"
+    assert verdict({"raft": [0.95, 0.90, 0.99], "baseline": [0.94, 0.93, 0.92]}) == "same direction, not significant"
+    assert verdict({"raft": [0.98], "baseline": [0.90]}) == "needs 2 seeds a side"
+    assert verdict({"raft": [0.98, 0.97]}) is None  # no victim re-trained against -R_V: nothing to compare
+    table = claims_table(_static_episodes({"raft": [0.98, 0.97, 0.99], "baseline": [0.90, 0.91, 0.89]}))
+    assert "| 98.00 (3) | 90.00 (3) | +8.00 |" in table and "| 97.15 vs 93.36 |" in table

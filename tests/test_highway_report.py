@@ -69,5 +69,5 @@ def test_style_ordering_reports_a_reversal_and_a_single_seed(tmp_path):
     write_eval(tmp_path / "aggressive-maneuver", [([5], [0]), ([6], [0]), ([5], [0])])
     assert verdict(style_ordering(tmp_path), "aggressive most decision changes", "aggressive > standard") == "reversed"
     write_eval(tmp_path / "comfort-maneuver", [([3], [0])])
-    assert verdict(style_ordering(tmp_path), "comfort slowest", "standard > comfort") == "needs 2 seeds per style"
+    assert verdict(style_ordering(tmp_path), "comfort slowest", "standard > comfort") == "needs 2 seeds a side"
     assert style_ordering(tmp_path / "nothing") is None

@@ -75,6 +75,28 @@ def welch_greater(a: np.typing.ArrayLike, b: np.typing.ArrayLike) -> float:
     return 1 - t_cdf(diff / math.sqrt(vx + vy), df)
 
 
+SIGNIFICANCE = 0.05  # the one-sided level of the reports' claim tests
+VERDICT_RULE = (f"Verdict: holds (p < {SIGNIFICANCE}), the same or the opposite direction but not significant, tie, "
+                f"or reversed (the opposite direction with p < {SIGNIFICANCE}).")
+
+
+def claim_verdict(a: np.typing.ArrayLike, b: np.typing.ArrayLike) -> tuple[str, str]:
+    """(p as text, verdict) of the claim mean(a) > mean(b) over per-seed values, Welch one-sided
+    (``VERDICT_RULE``); fewer than 2 seeds a side is no test."""
+    x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if min(x.size, y.size) < 2:
+        return "—", "needs 2 seeds a side"
+    p = welch_greater(x, y)
+    diff = np.nanmean(x) - np.nanmean(y)
+    if p < SIGNIFICANCE:
+        return f"{p:.3f}", "holds"
+    if diff == 0:
+        return f"{p:.3f}", "tie"
+    if diff > 0:
+        return f"{p:.3f}", "same direction, not significant"
+    return f"{p:.3f}", "reversed" if welch_greater(y, x) < SIGNIFICANCE else "opposite direction, not significant"
+
+
 def t_cdf(t: float, df: float) -> float:
     """Student-t CDF via the regularized incomplete beta function."""
     if math.isinf(df):

@@ -16,12 +16,11 @@ import pandas as pd
 from toolkit.errors import ToolkitError
 from toolkit.evaluation import TABLE_3_1, TABLE_3_4, TABLE_3_5, render_comparison
 from toolkit.evaluation.curves import read_training_log, training_log_file
-from toolkit.evaluation.stats import welch_greater
+from toolkit.evaluation.stats import VERDICT_RULE, claim_verdict
 from toolkit.experiments.common import collect_episodes
 from toolkit.highway.config import STYLES
 
 CURVE_BIN = 8192  # [steps] training episodes are averaged in bins of two thesis rollouts
-SIGNIFICANCE = 0.05  # one-sided level of the style-ordering tests
 
 # The style ordering of Table 3.4 as §3.2.2 reads it: (claim, style expected higher, style expected lower,
 # metric). "Comfort ~0 left changes" is tested as fewer than standard's.
@@ -164,19 +163,7 @@ def style_ordering(results: Path) -> str | None:
             continue
         a, b = styles[high][metric], styles[low][metric]
         diff = a.mean() - b.mean()
-        if min(len(a), len(b)) < 2:
-            p_text, verdict = "—", "needs 2 seeds per style"
-        else:
-            p = welch_greater(a, b)
-            p_text = f"{p:.3f}"
-            if p < SIGNIFICANCE:
-                verdict = "holds"
-            elif diff == 0:
-                verdict = "tie"
-            elif diff > 0:
-                verdict = "same direction, not significant"
-            else:
-                verdict = "reversed" if welch_greater(b, a) < SIGNIFICANCE else "opposite direction, not significant"
+        p_text, verdict = claim_verdict(a, b)
         thesis = TABLE_3_4.row(high)[metric], TABLE_3_4.row(low)[metric]
         rows.append(f"| {claim} | {high} > {low} | {metric} | {a.mean():.2f} ({len(a)}) | {b.mean():.2f} ({len(b)}) | "
                     f"{diff:+.2f} | {p_text} | {verdict} | {thesis[0]} vs {thesis[1]} |")
@@ -187,8 +174,7 @@ def style_ordering(results: Path) -> str | None:
         "",
         "Each style's value is the mean over its training seeds of the per-seed means (the seed count in "
         "brackets); p is the one-sided p-value of Welch's t test over the per-seed means for the claimed "
-        f"direction. Verdict: holds (p < {SIGNIFICANCE}), the same or the opposite direction but not significant, "
-        f"tie, or reversed (the opposite direction with p < {SIGNIFICANCE}).",
+        f"direction. {VERDICT_RULE}",
         "",
         "| claim | tested | metric | higher style | lower style | difference | p | verdict | thesis |",
         "|---|---|---|---|---|---|---|---|---|",

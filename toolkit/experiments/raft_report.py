@@ -18,6 +18,7 @@ import pandas as pd
 from parking.adversarial.metrics import AdversaryEpisodeMetrics
 from toolkit.errors import ToolkitError
 from toolkit.evaluation import aggregate, render_comparison
+from toolkit.evaluation.stats import VERDICT_RULE, claim_verdict
 from toolkit.evaluation.thesis import TABLE_5_2, TABLE_5_3, TABLE_5_4, TABLE_5_5, ThesisTable
 from toolkit.experiments.adversarial_parking import (
     ADVERSARIAL_ROWS,
@@ -130,6 +131,42 @@ def render_report(episodes: pd.DataFrame) -> tuple[str, str, pd.DataFrame]:
     return "\n\n".join([note, *blocks]) + "\n", "\n\n".join(seeds) + "\n", pooled
 
 
+# Table 5.2's claim (§5.2.2): "Re-training against the regularized adversary gives a better victim than against
+# the baseline adversary" (97.15 against 93.36% success, V alone); tested where both re-trained rows have seeds.
+CLAIM_5_2 = "V re-trained against the regularized adversary parks better alone than against the baseline one"
+
+
+def claims_table(episodes: pd.DataFrame) -> str | None:
+    """Table 5.2's claim per assist mode over the phase-2 seeds (Welch, one-sided, on per-seed success rates);
+    None where a run folder has no re-trained victim of both kinds."""
+    static = label_rows(episodes)[TABLE_5_2.number]
+    high, low = RETRAINED_ROWS["raft"], RETRAINED_ROWS["baseline"]
+    rows = []
+    for assist in sorted(set(static["assist"]), reverse=True):
+        rates = {row: 100 * static[(static["row"] == row) & (static["assist"] == assist)]
+                 .groupby("training_seed")["success"].mean() for row in (high, low)}
+        a, b = rates[high], rates[low]
+        if a.empty or b.empty:
+            continue
+        p_text, verdict = claim_verdict(a, b)
+        rows.append(f"| {CLAIM_5_2} | {high} > {low}, V's assist {assist} | success_pct | {a.mean():.2f} ({len(a)}) | "
+                    f"{b.mean():.2f} ({len(b)}) | {a.mean() - b.mean():+.2f} | {p_text} | {verdict} | "
+                    f"{TABLE_5_2.rows[high]['success_pct']} vs {TABLE_5_2.rows[low]['success_pct']} |")
+    if not rows:
+        return None
+    return "\n".join([
+        "Table 5.2's claim, tested over the phase-2 training seeds.",
+        "",
+        "Each row's value is the mean over its seeds of the per-seed success rate in the static ODD (the seed count in "
+        "brackets); p is the one-sided p-value of Welch's t test over the per-seed rates for the claimed direction. "
+        + VERDICT_RULE,
+        "",
+        "| claim | tested | metric | higher | lower | difference | p | verdict | thesis |",
+        "|---|---|---|---|---|---|---|---|---|",
+        *rows,
+    ]) + "\n"
+
+
 def _per_seed(rows: pd.DataFrame, thesis: ThesisTable) -> str:
     table = aggregate(rows, by=["row", "training_seed"], seed_column=None,
                       metrics=_metrics_of(thesis, rows.columns))
@@ -149,9 +186,9 @@ def _metrics_of(thesis: ThesisTable, columns: Iterable[str]) -> list[str]:
 
 
 def build_raft_report(results: Path, out: Path, figures: bool = False) -> list[Path]:
-    """Tables 5.2–5.5 (``tables_5_2_to_5_5.md``) and every seed's numbers (``per_seed.md``) from the run
-    folders under ``results``; with ``figures`` also Fig. 5.5
-    (``raft_figures``)."""
+    """Tables 5.2–5.5 (``tables_5_2_to_5_5.md``), every seed's numbers (``per_seed.md``) and, where both re-trained
+    rows have seeds, Table 5.2's claim tested (``claims.md``) from the run folders under ``results``; with
+    ``figures`` also Fig. 5.5 (``raft_figures``)."""
     runs = raft_runs(results)
     episodes = gather(runs)
     tables, per_seed, pooled = render_report(episodes)
@@ -161,6 +198,10 @@ def build_raft_report(results: Path, out: Path, figures: bool = False) -> list[P
     written[1].write_text(per_seed)
     pooled.to_csv(written[2], index=False)
     written[3].write_text(json.dumps(report_record(results, out, runs), indent=2) + "\n")
+    claims = claims_table(episodes)
+    if claims is not None:
+        written.append(out / "claims.md")
+        written[-1].write_text(claims)
     if figures:
         written += raft_figures(results, out)
     return written

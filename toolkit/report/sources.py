@@ -176,8 +176,7 @@ def _retrained(table: ThesisTable, assist: str) -> Section:
                   for a in _RAFT_1M_ADVERSARIES) if table is TABLE_5_3 else ()
     return Section(
         table, _RAFT_RETRAIN_SETTING.format(assist="with" if assist == "on" else "without"), (*rows, *again),
-        claims=(("Re-training against the regularized adversary gives a better victim than against the baseline "
-                 "adversary (97.15 vs 93.36% success).",) if table is TABLE_5_2 else ()),
+        tests=(f"{RAFT_RETRAIN}/report/claims.md",) if table is TABLE_5_2 else (),
         note="Static ODD: 10,000 episodes per victim and seed, as the thesis; the fine-tunes ran their full budget "
              "(the 70% stop rule off)."
         if table is TABLE_5_2 else "1,000 episodes per seed against the seed-0 1M-step adversary.",
@@ -281,8 +280,9 @@ SECTIONS: tuple[Section, ...] = (
         TABLE_5_2, _RAFT_SETTING,
         (_raft(TABLE_5_2, "Unity Baseline Ch. 4.1", f"V before re-training {_V0}"),
          *(_raft(TABLE_5_2, row) for row in TABLE_5_2.rows if row != "Unity Baseline Ch. 4.1")),
-        claims=("Re-training against the regularized adversary gives a better victim than against the baseline "
-                "adversary (97.15 vs 93.36% success).",),
+        tests=(f"{RAFT}/report/claims.md",),
+        note="The re-trained victims' fine-tunes stopped at their first window (V0 is above the 70% rule), so they "
+             "are nearly V0: the claim's test here cannot show a difference; see the raft-retrain section.",
     ),
     Section(
         TABLE_5_3, _RAFT_SETTING,
