@@ -154,10 +154,12 @@ def record_episode(env: Any, policy: Any, path: str | Path, seed: int | None = N
 
 
 def plot_trajectory(env: Any, path: str | Path | None = None, title: str | None = None,
-                    footprint_every: int = 10) -> Figure:
+                    footprint_every: int = 10, planned: Sequence[Sequence[Sequence[float]]] = ()) -> Figure:
     """Matplotlib figure of the episode so far (layout, NPVs, target, path, car footprints), like Fig. 4.16.
 
     Forward driving is drawn solid, reverse dashed; every ``footprint_every``-th pose shows the car outline.
+    ``planned``: paths of rear-axle poses (x, y, yaw, ...), a planner's, drawn thin and dotted beneath the driven
+    path (moved to the car's centre, which the driven path traces).
     """
     from matplotlib.figure import Figure  # no pyplot: the figure renders with Agg, no backend switch
     from matplotlib.patches import Polygon
@@ -177,6 +179,11 @@ def plot_trajectory(env: Any, path: str | Path | None = None, title: str | None 
         traj = np.array([(p[0], p[1]) for p in e.trajectory])
         rev = np.array([p[3] for p in e.trajectory])
         v = e.config.vehicle
+        for k, poses in enumerate(planned):
+            pts = np.asarray([p[:3] for p in poses], dtype=float).reshape(-1, 3)
+            cx = pts[:, 0] + v.rear_axle_to_cg_m * np.cos(pts[:, 2])
+            cy = pts[:, 1] + v.rear_axle_to_cg_m * np.sin(pts[:, 2])
+            ax.plot(cx, cy, color="k", ls=":", lw=1.0, label="planned" if k == 0 else None)
         for i in range(1, len(traj)):
             ax.plot(traj[i - 1:i + 1, 0], traj[i - 1:i + 1, 1], color="tab:purple" if rev[i] else "tab:orange",
                     ls="--" if rev[i] else "-", lw=1.6)

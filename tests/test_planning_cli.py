@@ -64,6 +64,7 @@ def test_plan_on_a_scene_plays_the_learned_agents_test_episodes(tmp_path, layout
     (["--cell", "0"], "--cell must be a positive"),
     (["--cell", "-0.5"], "--cell must be a positive"),
     (["--episodes", "0"], "--episodes must be at least 1"),
+    (["--episodes", "2", "--figures", "3"], "--figures must be in [0, --episodes] (2), got 3"),
 ])
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, args, message) -> None:
     assert main(["plan", *args, "--out", str(tmp_path / "x")]) == 2
@@ -75,3 +76,16 @@ def test_the_default_episodes_are_the_learned_agents() -> None:
     from toolkit.experiments import common, plan
 
     assert plan.EVAL_BASE_SEED == common.EVAL_BASE_SEED
+
+
+def test_figures_draw_the_recorded_episodes_plan_beside_the_driven_path(tmp_path) -> None:
+    from PIL import Image
+
+    out = tmp_path / "drawn"
+    assert main(["plan", "--layout", "perpendicular", "--episodes", "1", "--figures", "1", "--out", str(out),
+                 "--no-progress"]) == 0
+    png, gif = out / "figures" / "episode1000000.png", out / "figures" / "episode1000000.gif"
+    with Image.open(png) as image:
+        assert image.size[0] > 400 and len(set(image.convert("L").getdata())) > 10  # a drawn figure, not blank
+    with Image.open(gif) as video:
+        assert video.n_frames > 10  # one frame per decision of the episode

@@ -740,6 +740,7 @@ class PlannerPolicy:
         self.follower: PathFollower | None = None
         self.done = False
         self.decisions = 0
+        self.plans: list[PlannedPath] = []  # this episode's plans, in order (the figures draw them)
         self.stats: dict[str, Any] = {"plans": 0, "planning_time_s": 0.0, "plan_found": False,
                                       "first_plan_time_s": math.nan, "planned_length_m": math.nan,
                                       "planned_gear_changes": -1, "expansions": 0, "no_plan_reason": ""}
@@ -750,6 +751,7 @@ class PlannerPolicy:
         while not self.done:
             if self.follower is None:
                 plan = self.planner.plan(self.env)
+                self.plans.append(plan)
                 st = self.stats
                 st["plans"] += 1
                 st["planning_time_s"] += plan.plan_time_s

@@ -61,6 +61,7 @@ class PlanRun:
     cruise: float = 1.5  # the follower's cruise speed [m/s] (PlannerPolicy.cruise_mps)
     preview: bool = True  # the follower's curvature preview (PathFollower)
     fit_time: bool = True  # faster than ``cruise`` where a plan would not fit half the time left (PlannerPolicy)
+    figures: int = 0  # the first N episodes replayed and drawn: planned against driven path (PNG) and a GIF
     out: Path | None = None
     force: bool = False
     progress: bool = True
@@ -88,6 +89,8 @@ class PlanRun:
             raise ToolkitError(f"--eval-seed must be >= 0, got {self.eval_seed}")
         if self.max_replans < 0:
             raise ToolkitError(f"--max-replans must be >= 0, got {self.max_replans}")
+        if not 0 <= self.figures <= self.episodes:
+            raise ToolkitError(f"--figures must be in [0, --episodes] ({self.episodes}), got {self.figures}")
 
     def planner_config(self) -> HybridAStarConfig:
         from parking.planning import HybridAStarConfig
@@ -219,7 +222,43 @@ def run_plan(run: PlanRun) -> pd.DataFrame:
                        eval_seeds=[run.eval_seed, run.eval_seed + run.episodes - 1], eval_episodes=run.episodes,
                        rs_table_build_s=round(table_s, 2), summary=summary,
                        total_wall_time_s=round(time.perf_counter() - t0, 1))
+        if run.figures:
+            draw_episodes(run, episodes)
     return table
+
+
+def draw_episodes(run: PlanRun, episodes: pd.DataFrame) -> list[Path]:
+    """The first ``run.figures`` episodes replayed (the planner and follower are deterministic, so each is the
+    recorded one: checked against its row) and drawn into ``<out>/figures/``: ``episode<seed>.png``, every plan
+    beside the driven path and the car's footprints, and ``episode<seed>.gif``."""
+    import gymnasium as gym
+
+    import parking
+    from parking.planning import HybridAStarPlanner, PlannerPolicy
+    from parking.render import plot_trajectory, run_episode, save_video
+
+    env = gym.make(parking.env_id_of(run.layout), render_mode="rgb_array", **run.env_kwargs())
+    planner = HybridAStarPlanner(run.planner_config(), vehicle=env.unwrapped.config.vehicle)
+    policy = PlannerPolicy(env, planner, run.max_replans, **run.follower())
+    figures = run.out_dir / "figures"
+    written: list[Path] = []
+    try:
+        for i in range(run.figures):
+            seed = run.eval_seed + i
+            policy.reset(seed)
+            info, frames = run_episode(env, policy, seed=seed, frames=True)
+            recorded = episodes[episodes["seed"] == seed].iloc[0]
+            if info.get("termination_reason") != recorded["termination_reason"]:
+                raise ToolkitError(f"episode {seed} replayed as {info.get('termination_reason')!r}, recorded as "
+                                   f"{recorded['termination_reason']!r}: the figures would not show it")
+            title = (f"{run.name}, {run.cell:g} m cells, seed {seed}: {info['termination_reason']}, "
+                     f"{len(policy.plans)} plan(s)")
+            written.append(save_video(frames, figures / f"episode{seed}.gif"))
+            plot_trajectory(env, figures / f"episode{seed}.png", title=title, planned=[p.poses for p in policy.plans])
+            written.append(figures / f"episode{seed}.png")
+    finally:
+        env.close()
+    return written
 
 
 def summarize(episodes: pd.DataFrame) -> dict[str, Any]:
@@ -319,6 +358,9 @@ def add_plan_parser(sub: Any, formatter: type) -> None:
                    "episode's time left)")
     p.add_argument("--no-preview", action="store_true",
                    help="steer by the path's curvature where the car is, not over the coming decision's stretch")
+    p.add_argument("--figures", type=int, default=0, metavar="N",
+                   help="also draw the first N episodes into <out>/figures/: planned against driven path (PNG), "
+                   "and a GIF of each")
     p.add_argument("--out", type=Path, metavar="DIR",
                    help="run folder (default: runs/plan/<layout>-cell<M>, obstacles: runs/plan/obstacles<N>-cell<M>)")
     p.add_argument("--force", action="store_true", help="discard what --out holds when its settings differ")
@@ -329,8 +371,8 @@ def main_plan(args: Any) -> int:
     """Run ``toolkit plan`` from parsed arguments; prints the run folder and its table."""
     run = PlanRun(layout=args.layout, level=args.level, cell=args.cell, episodes=args.episodes,
                   eval_seed=args.eval_seed, max_replans=args.max_replans, cruise=args.cruise,
-                  preview=not args.no_preview, fit_time=not args.fixed_speed, out=args.out, force=args.force,
-                  progress=not args.no_progress)
+                  preview=not args.no_preview, fit_time=not args.fixed_speed, figures=args.figures, out=args.out,
+                  force=args.force, progress=not args.no_progress)
     run_plan(run)
     print(f"run folder: {run.out_dir}")
     print((run.out_dir / "table.md").read_text())
