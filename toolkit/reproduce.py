@@ -182,9 +182,15 @@ def _table_4_13() -> tuple[Run, ...]:
 def _plan(layout: str, cell: str, level: str | None = None) -> Run:
     """``toolkit plan`` on a §4.1 scene's 1000 test episodes (Tables 4.4 and 4.6's Hybrid A* rows)."""
     name = f"{layout}{level or ''}-cell{cell}"
-    options: dict[str, str | bool] = {"layout": layout, **({"level": level} if level else {}), "cell": cell,
-                                      "episodes": "1000"}
+    options: dict[str, str | bool | tuple[str, ...]] = {"layout": layout, **({"level": level} if level else {}),
+                                                        "cell": cell, "episodes": "1000"}
     return Run("plan", f"{ROOT_TOKEN}/parking/hybrid_astar/{name}", options, seed_flag=False)
+
+
+def _plan_figure(layout: str, cell: str) -> Run:
+    """The first test episode of ``layout`` planned, followed and drawn (``toolkit plan --figures``)."""
+    return Run("plan", f"{ROOT_TOKEN}/parking/hybrid_astar/figures/{layout}",
+               {"layout": layout, "cell": cell, "episodes": "1", "figures": "1"}, seed_flag=False)
 
 
 def _raft(reward: str, omega: str = "1", *, seeds: tuple[int, ...] = RAFT_SEEDS, steps: int = RAFT_STEPS,
@@ -289,6 +295,11 @@ def experiments() -> dict[str, Experiment]:
                    "level (0.5 m, 1.2 m) on the learned agent's 1000 test episodes (§4.1.1)",
                    (*(_plan("garage", c) for c in ("0.25", "0.5", "1.2")),
                     *(_plan("obstacles", c, "6") for c in ("0.5", "1.2")))),
+        Experiment("hybrid-astar-figures", "Tables 4.4, 4.6",
+                   "Hybrid A*'s plan beside the driven path and a GIF of the first test episode on every layout "
+                   "(garage 25 cm cells, the rest 0.5 m)",
+                   tuple(_plan_figure(layout, "0.25" if layout == "garage" else "0.5")
+                         for layout in ("perpendicular", "skewed", "parallel", "garage", "obstacles"))),
         Experiment("table-5.1", "Table 5.1",
                    "the overtake-unchecked standard victim (seeds 0, 1) attacked, hardened and re-attacked (§5.1)",
                    (rightmost, Run("adversarial highway", f"{ROOT_TOKEN}/adversarial/table_5_1",

@@ -237,6 +237,9 @@ SECTIONS: tuple[Section, ...] = (
         claims=("The DRL agent reaches the target more often than Hybrid A* (94 vs 85%) with 25% fewer gear "
                 "inversions.",
                 "With 1.2 m cells Hybrid A* plans in almost 0.2 s but reaches the target in 21% (§4.1.1's text)."),
+        figures=(Figure(f"{HYBRID_ASTAR}/figures/garage/figures/episode1000000.png",
+                        "Hybrid A* in the garage (25 cm cells), the first test episode: the plan dotted, the driven "
+                        "path solid (reverse dashed), the car's footprints"),),
         note="1000 episodes (the thesis: 100); planning times on this 2-core machine, the thesis's on a Xeon W2223. "
              "Our garage is a reconstruction of the Unity scene (docs/parking.md).",
     ),
@@ -248,6 +251,8 @@ SECTIONS: tuple[Section, ...] = (
         claims=("Hybrid A* slightly outperforms the DRL agent (99 vs 98%).",
                 "Cutting Hybrid A*'s time from 0.56 to 0.17 s with 1.2 m cells drops its success to 69% (§4.1.1's "
                 "text)."),
+        figures=(Figure(f"{HYBRID_ASTAR}/figures/obstacles/figures/episode1000000.png",
+                        "Hybrid A* at obstacle level 6 (0.5 m cells), the first test episode"),),
         note="1000 episodes (the thesis: 100); our obstacle field is a reconstruction (docs/parking.md).",
     ),
     *(Section(table, f"the agent trained up to {n} obstacles (toolkit parking --layout obstacles), not trained yet", (),
