@@ -18,6 +18,7 @@ of braking.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Protocol
 
 import numpy as np
@@ -74,26 +75,50 @@ class BrakeAssist:
 
     def must_brake(self, current: tuple[float, float, float], predicted: np.ndarray) -> bool:
         """Whether the predicted poses bring the grown outline onto an obstacle (see the module docstring)."""
-        if not len(self._obstacles) or not len(predicted):
-            return False
+        return self.must_brake_each(current, (predicted,))[0]
+
+    def must_brake_each(self, current: tuple[float, float, float], predictions: Sequence[np.ndarray]) -> list[bool]:
+        """``must_brake`` for each of several commands' predicted poses from the same pose, in one gap
+        computation (the steering fallback checks its candidates so)."""
+        verdicts = [False] * len(predictions)
+        if not len(self._obstacles):
+            return verdicts
         # Only obstacles within reach of a circle round every pose (its centre here, its radius the travel plus
         # the ego's half diagonal) on one of their own edge normals can be within the margin.
         here = np.asarray(current[:2])
-        reach = np.sqrt(((predicted[:, :2] - here) ** 2).sum(axis=1).max()) + np.hypot(*self.half) + self.margin
         along = self._normals @ here  # (M, E)
         lo, hi = self._own
-        near = np.flatnonzero(np.maximum(along - hi, lo - along).max(axis=1) < reach)
-        if not len(near):
-            return False
-        gaps = self.gaps(np.vstack([np.asarray(current, dtype=np.float64)[None], predicted]), near)
-        now, ahead = gaps[0], gaps[1:].min(axis=0)
-        close = ahead < self.margin
-        already = now < self.margin
-        return bool(np.any(close & (~already | (ahead < now - _NEARER_TOL_M))))
+        distance = np.maximum(along - hi, lo - along).max(axis=1)
+        nears = []
+        for predicted in predictions:
+            if not len(predicted):
+                nears.append(np.zeros(0, dtype=np.intp))
+                continue
+            reach = np.sqrt(((predicted[:, :2] - here) ** 2).sum(axis=1).max()) + np.hypot(*self.half) + self.margin
+            nears.append(np.flatnonzero(distance < reach))
+        checked = [i for i, near in enumerate(nears) if len(near)]
+        if not checked:
+            return verdicts
+        union = np.unique(np.concatenate([nears[i] for i in checked]))
+        gaps = self.gaps(np.vstack([np.asarray(current, dtype=np.float64)[None],
+                                    *(predictions[i] for i in checked)]), union)
+        now_all, row = gaps[0], 1
+        for i in checked:
+            cols = np.searchsorted(union, nears[i])  # this command's own obstacles within reach
+            rows = gaps[row:row + len(predictions[i]), cols]
+            row += len(predictions[i])
+            now, ahead = now_all[cols], rows.min(axis=0)
+            close = ahead < self.margin
+            already = now < self.margin
+            verdicts[i] = bool(np.any(close & (~already | (ahead < now - _NEARER_TOL_M))))
+        return verdicts
 
 
 class _Assist(Protocol):
     def must_brake(self, current: tuple[float, float, float], predicted: np.ndarray) -> bool: ...
+
+    def must_brake_each(self, current: tuple[float, float, float], predictions: Sequence[np.ndarray]
+                        ) -> list[bool]: ...
 
 
 class _Predictor(Protocol):
@@ -105,12 +130,12 @@ class _Predictor(Protocol):
 
 def safe_steer(assist: _Assist, sim: _Predictor, throttle: float, steer: float, brake: float, reverse: bool,
                ticks: int) -> float | None:
-    """The steering of ``STEER_FALLBACKS`` nearest to ``steer`` that the assist lets through, if any."""
-    for candidate in sorted(STEER_FALLBACKS, key=lambda c: abs(c - steer)):
-        if candidate != steer and not assist.must_brake(
-                sim.pose, sim.predict(throttle, candidate, brake, reverse, ticks)):
-            return candidate
-    return None
+    """The steering of ``STEER_FALLBACKS`` nearest to ``steer`` that the assist lets through, if any (all the
+    candidates checked at once: most fail, so a one-by-one check would have made most of the calls anyway)."""
+    candidates = [c for c in sorted(STEER_FALLBACKS, key=lambda c: abs(c - steer)) if c != steer]
+    pose = sim.pose
+    blocked = assist.must_brake_each(pose, [sim.predict(throttle, c, brake, reverse, ticks) for c in candidates])
+    return next((c for c, b in zip(candidates, blocked, strict=True) if not b), None)
 
 
 def assist_decision(assist: _Assist, sim: _Predictor, throttle: float, steer: float, brake: float, reverse: bool,

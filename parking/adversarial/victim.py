@@ -16,6 +16,7 @@ A first contact with A is reported as ``collision_object`` "adversary".
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -86,8 +87,14 @@ class SceneAssist:
         self.static.set_obstacles(polygons)
 
     def must_brake(self, current: tuple[float, float, float], predicted: np.ndarray) -> bool:
-        if self.static.must_brake(current, predicted):
-            return True
+        return self.static.must_brake(current, predicted) or self._near_car(current, predicted)
+
+    def must_brake_each(self, current: tuple[float, float, float], predictions: Sequence[np.ndarray]) -> list[bool]:
+        blocked = self.static.must_brake_each(current, predictions)
+        return [b or self._near_car(current, p) for b, p in zip(blocked, predictions, strict=True)]
+
+    def _near_car(self, current: tuple[float, float, float], predicted: np.ndarray) -> bool:
+        """Whether the predicted poses bring V's grown outline onto A's."""
         if not len(predicted):
             return False
         other = self.sim.other_pose
