@@ -110,6 +110,11 @@ def test_the_cli_runs_a_tiny_dynamic_test_and_writes_its_table(tmp_path, capsys)
     meta = json.loads((out / "run.json").read_text())
     assert meta["experiment"] == "adversarial-dynamic"
     assert meta["settings"]["scene"]["scripted_adversary"]["speed_mps"] == pytest.approx(1.39)
+    # compacted as results/ keeps it: every victim's and assist mode's chunks in one parquet, none left
+    from toolkit.evaluation.compact import compact_run, read_compacted_episodes
+
+    assert "8 episodes from 4 chunks" in compact_run(out).summary()
+    assert len(read_compacted_episodes(out)) == 8 and not list(out.glob("victim*/eval/*/chunk*"))
 
 
 def test_the_cli_refuses_a_bad_victim_path_with_one_line(tmp_path, capsys):

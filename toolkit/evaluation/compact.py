@@ -1,7 +1,8 @@
 """Compact a finished run folder into the form ``results/`` commits.
 
 A run records its evaluation in resumable 100-episode chunks (``seed*/eval/chunk*/episodes.csv``,
-``seed*/eval/<layout>/chunk*/episodes.csv`` for parking, ``eval/<layout>/chunk*/episodes.csv`` for a planner)
+``seed*/eval/<layout>/chunk*/episodes.csv`` for parking, ``eval/<layout>/chunk*/episodes.csv`` for a planner,
+``victim*/eval/<assist>/chunk*/episodes.csv`` for the dynamic test)
 and its training episodes in ``seed*/training_episodes.csv`` (an adversarial cycle's phases:
 ``seed*/cycle*/<side>/``): working formats, right for a run in progress. :func:`compact_run` turns a finished
 run into what is committed:
@@ -35,7 +36,7 @@ from toolkit.evaluation.episode_log import concat_episodes, read_episodes
 
 EPISODES_PARQUET = "episodes.parquet"
 # highway; parking (one folder per layout); toolkit plan (a planner has no training seed)
-CHUNK_PATTERNS = ("seed*/eval/chunk*", "seed*/eval/*/chunk*", "eval/*/chunk*")
+CHUNK_PATTERNS = ("seed*/eval/chunk*", "seed*/eval/*/chunk*", "eval/*/chunk*", "victim*/eval/*/chunk*")
 DROPPED_DIRS = ("checkpoints", "tb")  # in each seed folder: intermediate models, TensorBoard events
 COMPRESSION = "zstd"
 CHUNKS_METADATA = b"toolkit.chunks"
