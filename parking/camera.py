@@ -82,9 +82,14 @@ class TopDownCamera:
         r1 = min(int(math.ceil((self._y1 - points[:, 1].min()) / m)), n)
         return slice(r0, max(r0, r1)), slice(c0, max(c0, c1))
 
-    def _fill(self, image: np.ndarray, poly: np.ndarray, channel: int, value: int) -> None:
-        rows, cols = self._window(poly)
+    def _pixels(self, points: np.ndarray) -> tuple[slice, slice, np.ndarray, np.ndarray]:
+        """``_window``'s rows and columns, and the world coordinates (x, y) of their pixels' centres."""
+        rows, cols = self._window(points)
         px, py = np.meshgrid(self._xs[cols], self._ys[rows])
+        return rows, cols, px, py
+
+    def _fill(self, image: np.ndarray, poly: np.ndarray, channel: int, value: int) -> None:
+        rows, cols, px, py = self._pixels(poly)
         image[rows, cols, channel][_inside_convex(px, py, poly)] = value
 
     def set_scene(self, obstacles: np.ndarray, target: np.ndarray | None = None,
@@ -98,9 +103,7 @@ class TopDownCamera:
             self._fill(self._static, target, TARGET, 255)
         if target_disc is not None:
             x, y, r = target_disc
-            box = np.array([[x - r, y - r], [x + r, y + r]])
-            rows, cols = self._window(box)
-            px, py = np.meshgrid(self._xs[cols], self._ys[rows])
+            rows, cols, px, py = self._pixels(np.array([[x - r, y - r], [x + r, y + r]]))
             self._static[rows, cols, TARGET][(px - x) ** 2 + (py - y) ** 2 <= r * r] = 255
 
     def frame(self, x: float, y: float, yaw: float, length: float, width: float) -> np.ndarray:

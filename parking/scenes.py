@@ -319,9 +319,10 @@ class SceneEnv(EgoCarEnv):
         self.sim.place_ego(x, y, yaw)
 
         lid = self._start_episode(x, y, yaw)
-        self.observer.reset((self._tx, self._ty, self._tyaw), None, lid, x, y, yaw, self.sim.velocity,
-                            self.sim.yaw_rate)
-        if self.camera is not None:
+        if self.camera is None:
+            self.observer.reset((self._tx, self._ty, self._tyaw), None, lid, x, y, yaw, self.sim.velocity,
+                                self.sim.yaw_rate)
+        else:  # the image and the state values replace the lidar frames: none are written
             disc = None if self._garage else (target.cx, target.cy, cfg.obstacles.target_radius_m)
             lot = rect_corners(target.cx, target.cy, target.yaw, target.length, target.width) if self._garage else None
             self.camera.set_scene(np.concatenate([self.geometry.walls, polys]), lot, disc)
@@ -397,7 +398,8 @@ class SceneEnv(EgoCarEnv):
         self.last_lidar = lid
         lid_min = float(lid.min())
         self._min_lidar = min(self._min_lidar, lid_min)
-        self.observer.push(lid, x, y, yaw, sim.velocity, sim.yaw_rate)
+        if self.camera is None:
+            self.observer.push(lid, x, y, yaw, sim.velocity, sim.yaw_rate)
         self.trajectory.append((x, y, yaw, reverse))
         # The angle between car and lot axes (garage only: the obstacles' target point has no axis, so their info
         # has no alignment keys and the metrics row reads NaN; a NaN in info would fail gymnasium's determinism check).
