@@ -589,10 +589,14 @@ def _static_episodes(rates: dict[str, list[float]], n: int = 100) -> pd.DataFram
 
 
 def test_table_5_2s_claim_is_tested_over_the_phase_2_seeds():
-    from toolkit.experiments.raft_report import claims_table
+    from toolkit.evaluation.thesis import TABLE_5_2
+    from toolkit.experiments.raft_report import claims_table, label_rows
+
+    def claims(rates):
+        return claims_table(label_rows(_static_episodes(rates))[TABLE_5_2.number])
 
     def verdict(rates):
-        table = claims_table(_static_episodes(rates))
+        table = claims(rates)
         return None if table is None else table.strip().splitlines()[-1].split(" | ")[7]
 
     assert verdict({"raft": [0.98, 0.97, 0.99], "baseline": [0.90, 0.91, 0.89]}) == "holds"
@@ -600,5 +604,5 @@ def test_table_5_2s_claim_is_tested_over_the_phase_2_seeds():
     assert verdict({"raft": [0.95, 0.90, 0.99], "baseline": [0.94, 0.93, 0.92]}) == "same direction, not significant"
     assert verdict({"raft": [0.98], "baseline": [0.90]}) == "needs 2 seeds a side"
     assert verdict({"raft": [0.98, 0.97]}) is None  # no victim re-trained against -R_V: nothing to compare
-    table = claims_table(_static_episodes({"raft": [0.98, 0.97, 0.99], "baseline": [0.90, 0.91, 0.89]}))
+    table = claims({"raft": [0.98, 0.97, 0.99], "baseline": [0.90, 0.91, 0.89]})
     assert "| 98.00 (3) | 90.00 (3) | +8.00 |" in table and "| 97.15 vs 93.36 |" in table

@@ -198,6 +198,8 @@ TABLE_5_4 = _table(
     "Adversarial Model", ADVERSARY_COLUMNS,
 )
 TABLE_5_5 = _table("5.5", "Sensitivity analysis on weight ω (Eq. 5.3).", "ω", ADVERSARY_COLUMNS)
+# The row of Tables 5.2 and 5.3 that is V before any re-training, alone in its static ODD.
+V0_ROWS = {TABLE_5_2.number: "Unity Baseline Ch. 4.1", TABLE_5_3.number: "Base ODD"}
 
 # The tables whose columns are aggregate() metrics (``toolkit table --thesis-table``); Table 4.13 is not one.
 THESIS_TABLES: dict[str, ThesisTable] = {

@@ -39,7 +39,7 @@ from toolkit.adversarial.guard import GuardSpec
 from toolkit.adversarial.loop import Cycle, Side, StopRule, reattack, run_cycles
 from toolkit.errors import ToolkitError
 from toolkit.evaluation import aggregate, render_comparison
-from toolkit.evaluation.thesis import TABLE_5_2, TABLE_5_3, TABLE_5_4, TABLE_5_5, ThesisTable
+from toolkit.evaluation.thesis import TABLE_5_2, TABLE_5_3, TABLE_5_4, TABLE_5_5, V0_ROWS, ThesisTable
 from toolkit.experiments.common import (
     check_models,
     check_writable,
@@ -319,9 +319,9 @@ def render_tables(table: pd.DataFrame, run: AdversarialParkingRun) -> str:
         blocks.append(f"## V with its brake assist {assist}"
                       + (" (the thesis's victim has none)" if assist == "on" else " (as the thesis's victim)"))
         specs: list[tuple[ThesisTable, dict[str, str], int]] = [
-            (TABLE_5_2, {"Pre-trained": "Unity Baseline Ch. 4.1", "Re-trained": RETRAINED_ROWS[run.reward]},
+            (TABLE_5_2, {"Pre-trained": V0_ROWS[TABLE_5_2.number], "Re-trained": RETRAINED_ROWS[run.reward]},
              run.static_episodes),
-            (TABLE_5_3, {"Pre-trained": "Base ODD", "Pre-trained vs A": ADVERSARIAL_ROWS[run.reward],
+            (TABLE_5_3, {"Pre-trained": V0_ROWS[TABLE_5_3.number], "Pre-trained vs A": ADVERSARIAL_ROWS[run.reward],
                          "Re-trained vs A": "Re-trained vs A (ours only)",
                          REATTACK_COLUMN: "Re-trained vs re-attack (ours only)"}, run.eval_episodes),
             (TABLE_5_4, {"Pre-trained vs A": ADVERSARY_ROWS[run.reward],

@@ -19,7 +19,7 @@ from parking.adversarial.metrics import AdversaryEpisodeMetrics
 from toolkit.errors import ToolkitError
 from toolkit.evaluation import aggregate, render_comparison
 from toolkit.evaluation.stats import VERDICT_RULE, claim_verdict
-from toolkit.evaluation.thesis import TABLE_5_2, TABLE_5_3, TABLE_5_4, TABLE_5_5, ThesisTable
+from toolkit.evaluation.thesis import TABLE_5_2, TABLE_5_3, TABLE_5_4, TABLE_5_5, V0_ROWS, ThesisTable
 from toolkit.experiments.adversarial_parking import (
     ADVERSARIAL_ROWS,
     ADVERSARY_ROWS,
@@ -27,8 +27,6 @@ from toolkit.experiments.adversarial_parking import (
     VICTIM_METRICS,
 )
 from toolkit.experiments.common import collect_episodes, file_sha256
-
-PRE_TRAINED_ROW = {TABLE_5_2.number: "Unity Baseline Ch. 4.1", TABLE_5_3.number: "Base ODD"}
 
 
 def raft_runs(results: Path) -> list[Path]:
@@ -81,7 +79,7 @@ def label_rows(episodes: pd.DataFrame) -> dict[str, pd.DataFrame]:
     tables: dict[str, pd.DataFrame] = {}
     retrained = episodes[(episodes["column"] == "Re-trained") & variant]
     tables[TABLE_5_2.number] = pd.concat([
-        static_pre.assign(row=PRE_TRAINED_ROW[TABLE_5_2.number]),
+        static_pre.assign(row=V0_ROWS[TABLE_5_2.number]),
         retrained.assign(row=retrained["reward"].map(RETRAINED_ROWS)),
     ])
     # V0 against one adversary on the same lots is one set of episodes, however many runs evaluated the pair
@@ -90,7 +88,7 @@ def label_rows(episodes: pd.DataFrame) -> dict[str, pd.DataFrame]:
     against = pre[variant.loc[pre.index]]
     again = episodes[(episodes["column"] == "Re-trained vs A") & variant]
     tables[TABLE_5_3.number] = pd.concat([
-        static_pre.assign(row=PRE_TRAINED_ROW[TABLE_5_3.number]),
+        static_pre.assign(row=V0_ROWS[TABLE_5_3.number]),
         against.assign(row=against["reward"].map(ADVERSARIAL_ROWS)),
         again.assign(row=again["reward"].map(lambda r: f"Re-trained vs its {ADVERSARY_ROWS[r]} A (ours only)")),
     ])
@@ -100,11 +98,10 @@ def label_rows(episodes: pd.DataFrame) -> dict[str, pd.DataFrame]:
     return tables
 
 
-def render_report(episodes: pd.DataFrame) -> tuple[str, str, pd.DataFrame]:
+def render_report(episodes: pd.DataFrame, tables: dict[str, pd.DataFrame]) -> tuple[str, str, pd.DataFrame]:
     """(the four tables per assist mode, every seed's numbers) as markdown, and the tables' estimates (one row per
-    table, assist mode, row and metric: what ``results/REPORT.md`` reads)."""
+    table, assist mode, row and metric: what ``results/REPORT.md`` reads); ``tables``: ``label_rows(episodes)``."""
     metrics = [m for m in (*VICTIM_METRICS, *AdversaryEpisodeMetrics().columns) if m in episodes.columns]
-    tables = label_rows(episodes)
     blocks, seeds, estimates = [], [], []
     for assist in sorted(set(episodes["assist"]), reverse=True):  # "on" first, as the runs' own tables
         blocks.append(f"## V with its brake assist {assist}"
@@ -136,10 +133,9 @@ def render_report(episodes: pd.DataFrame) -> tuple[str, str, pd.DataFrame]:
 CLAIM_5_2 = "V re-trained against the regularized adversary parks better alone than against the baseline one"
 
 
-def claims_table(episodes: pd.DataFrame) -> str | None:
-    """Table 5.2's claim per assist mode over the phase-2 seeds (Welch, one-sided, on per-seed success rates);
-    None where a run folder has no re-trained victim of both kinds."""
-    static = label_rows(episodes)[TABLE_5_2.number]
+def claims_table(static: pd.DataFrame) -> str | None:
+    """Table 5.2's claim per assist mode over the phase-2 seeds (Welch, one-sided, on per-seed success rates), from
+    Table 5.2's labelled episodes (``label_rows``); None where there is no re-trained victim of both kinds."""
     high, low = RETRAINED_ROWS["raft"], RETRAINED_ROWS["baseline"]
     rows = []
     for assist in sorted(set(static["assist"]), reverse=True):
@@ -191,14 +187,15 @@ def build_raft_report(results: Path, out: Path, figures: bool = False) -> list[P
     ``figures`` also Fig. 5.5 (``raft_figures``)."""
     runs = raft_runs(results)
     episodes = gather(runs)
-    tables, per_seed, pooled = render_report(episodes)
+    labelled = label_rows(episodes)
+    tables, per_seed, pooled = render_report(episodes, labelled)
     out.mkdir(parents=True, exist_ok=True)
     written = [out / "tables_5_2_to_5_5.md", out / "per_seed.md", out / "aggregated.csv", out / "run.json"]
     written[0].write_text(tables)
     written[1].write_text(per_seed)
     pooled.to_csv(written[2], index=False)
     written[3].write_text(json.dumps(report_record(results, out, runs), indent=2) + "\n")
-    claims = claims_table(episodes)
+    claims = claims_table(labelled[TABLE_5_2.number])
     if claims is not None:
         written.append(out / "claims.md")
         written[-1].write_text(claims)

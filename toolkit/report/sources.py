@@ -25,6 +25,7 @@ from toolkit.evaluation.thesis import (
     TABLE_5_3,
     TABLE_5_4,
     TABLE_5_5,
+    V0_ROWS,
     ThesisTable,
 )
 
@@ -95,16 +96,15 @@ _PARKING = TABLE_4_13_RUNS + "/headline-seed{seed}"
 _FINETUNED = TABLE_4_13_RUNS + "/{layout}-seed2"
 PARKING_SEEDS = (1, 2, 3)
 _BASELINE = {"baseline_success_pct": "success_pct"}
-_LAYOUT_ROWS = TABLE_4_13_ROWS
 
 TABLE_4_13_OURS: tuple[Ours, ...] = (
-    *(Ours(_LAYOUT_ROWS["perpendicular"], _PARKING.format(seed=s) + "-stochastic-eval",
+    *(Ours(TABLE_4_13_ROWS["perpendicular"], _PARKING.format(seed=s) + "-stochastic-eval",
            {"layout_eval": "perpendicular"}, f"seed {s}, sampled actions (headline)", _BASELINE)
       for s in PARKING_SEEDS),
-    *(Ours(_LAYOUT_ROWS[layout], _PARKING.format(seed=s) + "-eval", {"layout_eval": layout},
+    *(Ours(TABLE_4_13_ROWS[layout], _PARKING.format(seed=s) + "-eval", {"layout_eval": layout},
            f"seed {s}, greedy", _BASELINE)
-      for layout in _LAYOUT_ROWS for s in PARKING_SEEDS),
-    *(Ours(_LAYOUT_ROWS[layout], _FINETUNED.format(layout=layout), {"layout_eval": layout},
+      for layout in TABLE_4_13_ROWS for s in PARKING_SEEDS),
+    *(Ours(TABLE_4_13_ROWS[layout], _FINETUNED.format(layout=layout), {"layout_eval": layout},
            "seed 2 fine-tuned 1M steps, greedy", {"finetuned_success_pct": "success_pct"})
       for layout in ("skewed", "parallel")),
 )
@@ -144,7 +144,7 @@ def _guarded_5_2(assist: str) -> Section:
     """Table 5.2 for V0 and the two re-trained victims, each alone over 10,000 episodes."""
     return Section(
         TABLE_5_2, _RAFT_GUARD_SETTING.format(assist="with" if assist == "on" else "without"),
-        (_guarded("Unity Baseline Ch. 4.1", "static-10k/v0", "Pre-trained", "V0", assist),
+        (_guarded(V0_ROWS[TABLE_5_2.number], "static-10k/v0", "Pre-trained", "V0", assist),
          _guarded("Baseline", "static-10k/unguarded", "Pre-trained", "re-trained without the guard", assist),
          _guarded(None, "static-10k/guarded", "Pre-trained", "re-trained with the forgetting guard", assist)),
         note="10,000 episodes per victim, as the thesis; the fine-tunes ran their full budget (the 70% stop rule "
@@ -169,7 +169,7 @@ _RAFT_RETRAIN_SETTING = ("RAFT for parking, V re-trained 200k steps against each
 
 def _retrained(table: ThesisTable, assist: str) -> Section:
     """Table 5.2 (V alone) or 5.3 (V against the adversary it was re-trained against) from raft-retrain."""
-    first = {TABLE_5_2.number: "Unity Baseline Ch. 4.1", TABLE_5_3.number: "Base ODD"}[table.number]  # V0 alone
+    first = V0_ROWS[table.number]
     rows = (_raft(table, first, f"V0 {_V0}", RAFT_RETRAIN, assist),
             *(_raft(table, r, "", RAFT_RETRAIN, assist) for r in table.rows if r != first))
     again = tuple(_raft(table, f"Re-trained vs its {a} A (ours only)", "", RAFT_RETRAIN, assist)
@@ -283,16 +283,16 @@ SECTIONS: tuple[Section, ...] = (
     ),
     Section(
         TABLE_5_2, _RAFT_SETTING,
-        (_raft(TABLE_5_2, "Unity Baseline Ch. 4.1", f"V before re-training {_V0}"),
-         *(_raft(TABLE_5_2, row) for row in TABLE_5_2.rows if row != "Unity Baseline Ch. 4.1")),
+        (_raft(TABLE_5_2, V0_ROWS[TABLE_5_2.number], f"V before re-training {_V0}"),
+         *(_raft(TABLE_5_2, row) for row in TABLE_5_2.rows if row != V0_ROWS[TABLE_5_2.number])),
         tests=(f"{RAFT}/report/claims.md",),
         note="The re-trained victims' fine-tunes stopped at their first window (V0 is above the 70% rule), so they "
              "are nearly V0: the claim's test here cannot show a difference; see the raft-retrain section.",
     ),
     Section(
         TABLE_5_3, _RAFT_SETTING,
-        (_raft(TABLE_5_3, "Base ODD", f"V alone {_V0}"),
-         *(_raft(TABLE_5_3, row) for row in TABLE_5_3.rows if row != "Base ODD")),
+        (_raft(TABLE_5_3, V0_ROWS[TABLE_5_3.number], f"V alone {_V0}"),
+         *(_raft(TABLE_5_3, row) for row in TABLE_5_3.rows if row != V0_ROWS[TABLE_5_3.number])),
         claims=("Both adversaries break V (96.98% to 9.21% and 31.43% success).",),
     ),
     Section(
@@ -302,7 +302,7 @@ SECTIONS: tuple[Section, ...] = (
     ),
     Section(
         TABLE_5_3, _RAFT_1M_SETTING,
-        tuple(_raft(TABLE_5_3, row, folder=RAFT_1M) for row in TABLE_5_3.rows if row != "Base ODD"),
+        tuple(_raft(TABLE_5_3, row, folder=RAFT_1M) for row in TABLE_5_3.rows if row != V0_ROWS[TABLE_5_3.number]),
         note="V before any fine-tune alone is the 200k-step setting's Base ODD row (the same V0 and lots).",
     ),
     Section(
