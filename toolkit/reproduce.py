@@ -64,7 +64,7 @@ class Run:
     command per seed with ``{seed}`` filled in, any other passes all seeds to ``--seed`` and leaves ``{seed}``
     to the command (one model per seed)."""
 
-    command: str  # highway, parking, adversarial highway, adversarial parking
+    command: str  # the toolkit subcommand: highway, parking, plan, adversarial parking, report raft, ...
     out: str
     options: Mapping[str, str | bool | tuple[str, ...]] = field(default_factory=dict)  # the command's other options
     config: tuple[str, ...] = ()  # --config presets

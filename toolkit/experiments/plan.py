@@ -160,12 +160,13 @@ def plan_metrics(policy: PlannerPolicy, reward_components: tuple[str, ...] | Non
     return PlanEpisodeMetrics() if reward_components is None else PlanEpisodeMetrics(reward_components)
 
 
-def _make_env(run: PlanRun) -> Any:
+def _make_env(run: PlanRun, render_mode: str | None = None) -> Any:
     import gymnasium as gym
 
     import parking
 
-    return gym.make(parking.env_id_of(run.layout), **run.env_kwargs())  # every lot and scene has its env id
+    # every lot and scene has its env id
+    return gym.make(parking.env_id_of(run.layout), render_mode=render_mode, **run.env_kwargs())
 
 
 def _reward_components(layout: str) -> tuple[str, ...]:
@@ -231,13 +232,10 @@ def draw_episodes(run: PlanRun, episodes: pd.DataFrame) -> list[Path]:
     """The first ``run.figures`` episodes replayed (the planner and follower are deterministic, so each is the
     recorded one: checked against its row) and drawn into ``<out>/figures/``: ``episode<seed>.png``, every plan
     beside the driven path and the car's footprints, and ``episode<seed>.gif``."""
-    import gymnasium as gym
-
-    import parking
     from parking.planning import HybridAStarPlanner, PlannerPolicy
     from parking.render import plot_trajectory, run_episode, save_video
 
-    env = gym.make(parking.env_id_of(run.layout), render_mode="rgb_array", **run.env_kwargs())
+    env = _make_env(run, render_mode="rgb_array")
     planner = HybridAStarPlanner(run.planner_config(), vehicle=env.unwrapped.config.vehicle)
     policy = PlannerPolicy(env, planner, run.max_replans, **run.follower())
     figures = run.out_dir / "figures"
