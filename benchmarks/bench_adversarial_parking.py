@@ -4,7 +4,9 @@ Both with the committed victim's policy in the loop; the scene also runs the fro
 policy of A's spaces: untrained weights cost what trained ones do) through ``FrozenOthersEnv``. The same victim
 env settings and episode seeds; resets count. The issue's target: the scene at >= 50% of the single-agent rate.
 The two alternate in ``--rounds`` blocks, so a change of the machine's load hits both; the ratio is the median
-of the rounds' ratios.
+of the rounds' ratios, and pooled (every decision over all the time, per env: each round drives other episodes,
+so the rounds' ratios spread widely). ``--adversary`` drives a trained A instead: how close A comes decides how
+often V's assist checks its fallbacks, the scene's largest cost beyond the lot's.
 
     python benchmarks/bench_adversarial_parking.py [--decisions 3000] [--rounds 5]
     python benchmarks/bench_adversarial_parking.py --training [--rounds 2]   # phase 2's PPO in each env
@@ -65,13 +67,17 @@ def main() -> None:
     parser.add_argument("--decisions", type=int, default=3000, help="decisions per env, over all rounds")
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--training", action="store_true", help="time phase 2's PPO training in each env instead")
+    parser.add_argument("--adversary", type=Path, default=None,
+                        help="a trained adversary's model.zip instead of fresh weights (what A does changes how "
+                             "often V's assist checks its fallbacks)")
     args = parser.parse_args()
     victim = load_model(COMMITTED_VICTIM)
     single = gym.make(parking.ENV_IDS["perpendicular"], overrides=VICTIM_RECIPE, observation_mode="ego_frame")
     with tempfile.TemporaryDirectory() as tmp:
         probe = gym.make(parking.ADVERSARIAL_ENV_ID, learner=ADVERSARY, frozen={VICTIM: str(COMMITTED_VICTIM)})
-        adversary = Path(tmp) / "adversary.zip"
-        PPO("MlpPolicy", probe, seed=0, device="cpu").save(adversary)
+        adversary = args.adversary or Path(tmp) / "adversary.zip"
+        if args.adversary is None:
+            PPO("MlpPolicy", probe, seed=0, device="cpu").save(adversary)
         probe.close()
         scene = gym.make(parking.ADVERSARIAL_ENV_ID, learner=VICTIM, frozen={ADVERSARY: str(adversary)})
         if args.training:
@@ -95,8 +101,9 @@ def main() -> None:
     ratios = [b / a for a, b in rates]
     print(f"single-agent parking + victim policy     : {statistics.median(ones):7.0f} decisions/s (median)")
     print(f"RAFT scene + victim + frozen adversary   : {statistics.median(twos):7.0f} decisions/s (median)")
+    pooled = sum(1 / a for a in ones) / sum(1 / b for b in twos)  # all decisions over all time, per env
     print(f"ratio scene / single-agent               : {100 * statistics.median(ratios):.0f}% "
-          f"(rounds {100 * min(ratios):.0f}-{100 * max(ratios):.0f}%; target >= 50%)")
+          f"(rounds {100 * min(ratios):.0f}-{100 * max(ratios):.0f}%; pooled {100 * pooled:.0f}%; target >= 50%)")
 
 
 if __name__ == "__main__":

@@ -52,6 +52,13 @@ class BrakeAssist:
         proj = np.einsum("mcd,med->mec", self._obstacles, self._normals)  # each on its own normals, per edge
         self._own = (proj.min(axis=-1), proj.max(axis=-1))
 
+    def set_union(self, *assists: BrakeAssist) -> None:
+        """The obstacles of several assists at once (each set with ``set_obstacles``), so that one gap
+        computation checks them all: the two-car scene joins the lot's and A's outline so."""
+        self._obstacles = np.concatenate([a._obstacles for a in assists])
+        self._normals = np.concatenate([a._normals for a in assists])
+        self._own = tuple(np.concatenate([a._own[i] for a in assists]) for i in (0, 1))
+
     def gaps(self, poses: np.ndarray, which: np.ndarray | None = None) -> np.ndarray:
         """Separating-axis gap (K, M) [m] between the ego at each pose (K, 3) and each obstacle (or those of
         ``which``); < 0 = overlap."""
@@ -127,6 +134,9 @@ class _Predictor(Protocol):
 
     def predict(self, throttle: float, steer: float, brake: float, reverse: bool, ticks: int) -> np.ndarray: ...
 
+    def predict_each(self, throttle: float, steers: Sequence[float], brake: float, reverse: bool,
+                     ticks: int) -> list[np.ndarray]: ...
+
 
 def safe_steer(assist: _Assist, sim: _Predictor, throttle: float, steer: float, brake: float, reverse: bool,
                ticks: int) -> float | None:
@@ -134,7 +144,7 @@ def safe_steer(assist: _Assist, sim: _Predictor, throttle: float, steer: float, 
     candidates checked at once: most fail, so a one-by-one check would have made most of the calls anyway)."""
     candidates = [c for c in sorted(STEER_FALLBACKS, key=lambda c: abs(c - steer)) if c != steer]
     pose = sim.pose
-    blocked = assist.must_brake_each(pose, [sim.predict(throttle, c, brake, reverse, ticks) for c in candidates])
+    blocked = assist.must_brake_each(pose, sim.predict_each(throttle, candidates, brake, reverse, ticks))
     return next((c for c, b in zip(candidates, blocked, strict=True) if not b), None)
 
 

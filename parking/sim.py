@@ -15,6 +15,7 @@ obstacle instead of sinking into it. Pose is always read back from the body.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 import pymunk
@@ -159,25 +160,38 @@ class ParkingSim:
 
         The same equations as :meth:`tick` without the physics: what the ego would do if nothing is in the way.
         """
-        dt = self.dt
-        x, y, yaw = self.pose
+        return self.predict_each(throttle, (steer,), brake, reverse, ticks)[0]
+
+    def predict_each(self, throttle: float, steers: Sequence[float], brake: float, reverse: bool,
+                     ticks: int) -> list[np.ndarray]:
+        """:meth:`predict` for each of several steerings with the same pedals and gear (the brake assist's
+        fallbacks): the speeds do not depend on the steering, so they are rolled out once."""
+        speeds = []
         v = self.speed
-        beta = math.atan(self._lr_over_l * math.tan(steer * self._max_steer))
-        turn = math.sin(beta) / self._lr
-        poses = []
         k = 0
         while k < ticks or v != 0.0:
             if k >= ticks:
                 throttle, brake = 0.0, 1.0
             v = self._next_speed(v, throttle, brake, reverse)
-            w = v * turn
-            heading = yaw + beta + 0.5 * w * dt
-            x += v * math.cos(heading) * dt
-            y += v * math.sin(heading) * dt
-            yaw += w * dt
-            poses.append((x, y, yaw))
+            speeds.append(v)
             k += 1
-        return np.array(poses, dtype=np.float64).reshape(-1, 3)
+        dt = self.dt
+        x0, y0, yaw0 = self.pose
+        out = []
+        for steer in steers:
+            beta = math.atan(self._lr_over_l * math.tan(steer * self._max_steer))
+            turn = math.sin(beta) / self._lr
+            x, y, yaw = x0, y0, yaw0
+            poses = []
+            for v in speeds:
+                w = v * turn
+                heading = yaw + beta + 0.5 * w * dt
+                x += v * math.cos(heading) * dt
+                y += v * math.sin(heading) * dt
+                yaw += w * dt
+                poses.append((x, y, yaw))
+            out.append(np.array(poses, dtype=np.float64).reshape(-1, 3))
+        return out
 
     def tick(self, throttle: float, steer: float, brake: float, reverse: bool) -> bool:
         """Advance one physics tick; returns whether the ego touched a wall or NPV during it.

@@ -34,6 +34,7 @@ from parking.adversarial import (
 from parking.adversarial.metrics import AdversaryEpisodeMetrics, victim_against_adversary
 from parking.adversarial.scene import ADVERSARY_COLOR
 from parking.adversarial.sim import TwoCarSim
+from parking.brake_assist import BrakeAssist
 from parking.env import ParkingEnv
 from parking.errors import ParkingConfigError
 from parking.geometry import polygons_overlap, rect_corners
@@ -249,6 +250,33 @@ def test_any_victim_collision_ends_the_episode_for_both():
     a = infos[ADVERSARY]
     assert a["collision_victim"] and a["new_collision_victim"] and a["collided_with"] == VICTIM and a["hit_victim"]
     assert a["reward_components"]["collision"] == -1.0 and rewards[ADVERSARY] == pytest.approx(-rewards[VICTIM] - 1.0)
+
+
+def test_the_victims_assist_stops_it_short_of_a_standing_adversary_it_drives_at():
+    """The rear-end of the test above, with V's assist on: V brakes (or steers) clear of A, and the scene's
+    joined check (the lot's obstacles and A's outline in one gap computation) gives the verdicts of the two
+    checks made apart."""
+    scene = AdversarialParkingEnv()
+    scene.reset(seed=0, options=scripted((10.0, 12.0, 0.0), (16.0, 12.0, 0.0)))
+    steps = play(scene, FULL_THROTTLE, STAND, 30)
+    infos = [s[3][VICTIM] for s in steps]
+    assert len(steps) == 30 and not any(i["adversary_collision"] or i["step_collision"] for i in infos)
+    assert sum(i["assist_brake"] or i["assist_steer"] for i in infos) >= 10
+    assist, sim = scene.victim_env.assist, scene.sim
+    alone = BrakeAssist(sim.vehicle.length_m, sim.vehicle.width_m, scene.victim_env.config.assist.margin_m)
+    rng = np.random.default_rng(0)
+    verdicts = []
+    for _ in range(200):  # V placed round A, each with five commands' predicted poses
+        x, y = 16.0 + rng.uniform(-6.0, 6.0), 12.0 + rng.uniform(-4.0, 4.0)
+        sim.place_ego(x, y, rng.uniform(-math.pi, math.pi), rng.uniform(-1.5, 1.5))  # A re-placed as scripted
+        alone.set_obstacles(sim.other_corners()[None])
+        predictions = sim.predict_each(1.0, (-1.0, -0.5, 0.0, 0.5, 1.0), 0.0, bool(rng.integers(2)), 4)
+        joined = assist.must_brake_each(sim.pose, predictions)
+        apart = [a or b for a, b in zip(assist.static.must_brake_each(sim.pose, predictions),
+                                        alone.must_brake_each(sim.pose, predictions), strict=True)]
+        assert joined == apart
+        verdicts += joined
+    assert 0 < sum(verdicts) < len(verdicts)  # both verdicts occur
 
 
 def test_the_timeout_truncates_the_episode_for_both():

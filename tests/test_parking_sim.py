@@ -69,3 +69,16 @@ def test_fast_path_equals_public_pymunk_api() -> None:
             out.append((*sim.pose, sim.speed))
         poses.append(np.array(out))
     assert np.array_equal(poses[0], poses[1])
+
+
+def test_predict_each_gives_predicts_poses_for_each_steering_bit_for_bit() -> None:
+    """The brake assist's fallbacks share one speed rollout; each steering's poses stay what predict gives."""
+    sim = ParkingSim(VehicleConfig(), SimConfig(), build_geometry("perpendicular").walls)
+    sim.place_ego(10.0, 12.0, 0.3, speed=1.2)
+    steers = (-1.0, -0.5, 0.0, 0.5, 1.0)
+    for throttle, brake, reverse, ticks in ((1.0, 0.0, False, 4), (0.3, 0.2, True, 4), (0.0, 1.0, False, 0)):
+        each = sim.predict_each(throttle, steers, brake, reverse, ticks)
+        for steer, poses in zip(steers, each, strict=True):
+            assert np.array_equal(poses, sim.predict(throttle, steer, brake, reverse, ticks))
+        assert len({len(p) for p in each}) == 1 and len(each[0]) >= ticks  # then braked to rest
+    assert not np.array_equal(each[0], each[-1])  # the steerings drive apart

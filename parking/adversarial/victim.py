@@ -59,7 +59,7 @@ class SceneLidar:
         """Distance along each ray from (x, y) to a closed polygon's edges (K, 2); the range where none is hit."""
         ang = self.angles + yaw
         dx, dy = np.cos(ang)[:, None], np.sin(ang)[:, None]  # (N, 1)
-        e = np.roll(corners, -1, axis=0) - corners  # edge vectors (K, 2)
+        e = np.concatenate((corners[1:], corners[:1])) - corners  # edge vectors (K, 2) (np.roll, cheaper)
         wx, wy = corners[:, 0] - x, corners[:, 1] - y  # edge starts relative to the sensor
         cross = dx * e[:, 1] - dy * e[:, 0]  # d x e (N, K)
         with np.errstate(divide="ignore", invalid="ignore"):
@@ -76,7 +76,8 @@ class SceneAssist:
         self.static = static
         self.sim = sim
         v = sim.vehicle
-        self._car = BrakeAssist(v.length_m, v.width_m, margin_m)
+        self._car = BrakeAssist(v.length_m, v.width_m, margin_m)  # A's outline alone
+        self._both = BrakeAssist(v.length_m, v.width_m, margin_m)  # the lot's obstacles and A's outline
         # Beyond V's travel + this of V's position, A cannot bring any predicted outline within the margin on
         # the separating-axis test: along one of A's two axes the centres are >= 1/sqrt(2) of their distance
         # apart, and each outline reaches at most its half diagonal (the two sum to hypot(length, width)).
@@ -85,26 +86,31 @@ class SceneAssist:
 
     def set_obstacles(self, polygons: np.ndarray) -> None:
         self.static.set_obstacles(polygons)
+        self._car_at = None
 
     def must_brake(self, current: tuple[float, float, float], predicted: np.ndarray) -> bool:
-        return self.static.must_brake(current, predicted) or self._near_car(current, predicted)
+        return self.must_brake_each(current, (predicted,))[0]
 
     def must_brake_each(self, current: tuple[float, float, float], predictions: Sequence[np.ndarray]) -> list[bool]:
-        blocked = self.static.must_brake_each(current, predictions)
-        return [b or self._near_car(current, p) for b, p in zip(blocked, predictions, strict=True)]
+        """The static check, joined by A's outline where A is within reach of one of the commands."""
+        if not any(self._car_in_reach(current, p) for p in predictions):
+            return self.static.must_brake_each(current, predictions)
+        return self._both.must_brake_each(current, predictions)
 
-    def _near_car(self, current: tuple[float, float, float], predicted: np.ndarray) -> bool:
-        """Whether the predicted poses bring V's grown outline onto A's."""
+    def _car_in_reach(self, current: tuple[float, float, float], predicted: np.ndarray) -> bool:
+        """Whether A is near enough that the predicted poses could bring V's grown outline onto A's (the joined
+        obstacles are then set, once per A pose)."""
         if not len(predicted):
             return False
         other = self.sim.other_pose
         travel = math.sqrt(float(((predicted[:, :2] - current[:2]) ** 2).sum(axis=1).max()))
         if math.hypot(other[0] - current[0], other[1] - current[1]) > travel + self._clear_beyond:
-            return False  # the check below would find every gap above the margin
+            return False  # the check would find every gap to A above the margin
         if other != self._car_at:  # A stands still while one decision's command and fallbacks are checked
             self._car.set_obstacles(self.sim.other_corners()[None])
+            self._both.set_union(self.static, self._car)
             self._car_at = other
-        return self._car.must_brake(current, predicted)
+        return True
 
 
 class VictimParkingEnv(ParkingEnv):
