@@ -39,6 +39,7 @@ VICTIM_SEEDS_5_1 = (0, 1)  # Table 5.1's 2 training seeds (results/adversarial/t
 RAFT_STEPS = 200_000
 RAFT_EPISODES = 1_000
 RAFT_SEEDS = (0, 1, 2)
+GUARD_SEEDS = (1, 2)  # the guarded run beyond raft-guard/guarded's seed 0
 RAFT_OMEGAS = ("0.5", "1.5", "2", "3")  # Table 5.5's rows besides omega 1
 RAFT_LONG_STEPS = 1_000_000  # the pre-registered variant: 5x the budget, -R_V and RAFT, seed 0, attack only
 RAFT_RETRAINED = ("baseline", "raft")  # the rewards whose re-trained V Table 5.2 reads
@@ -211,13 +212,13 @@ def _raft(reward: str, omega: str = "1", *, seeds: tuple[int, ...] = RAFT_SEEDS,
 
 def _given_adversary(out: str, reward: str, victim: str = str(COMMITTED_VICTIM), seeds: tuple[int, ...] = (0,),
                      **options: str | bool) -> Run:
-    """A ``toolkit adversarial parking`` run into ``adversarial/<out>`` (seed 0, or one folder per seed of
-    ``seeds``) with raft-1m's committed seed-0 ``reward`` adversary as its phase 1 (``--adversary``), no new one
+    """A ``toolkit adversarial parking`` run into ``adversarial/<out>`` (one command per seed where ``out`` holds
+    ``{seed}``) with raft-1m's committed seed-0 ``reward`` adversary as its phase 1 (``--adversary``), no new one
     trained."""
     given = {"victim": victim, "reward": reward,
              "adversary": f"{ROOT_TOKEN}/adversarial/raft-1m/{reward}/seed0/cycle1/adversary/model.zip"}
     return Run("adversarial parking", f"{ROOT_TOKEN}/adversarial/{out}", {**given, **options}, seeds=seeds,
-               per_seed=seeds != (0,))
+               per_seed=SEED_TOKEN in out)
 
 
 def _raft_guard(guard: bool) -> Run:
@@ -227,6 +228,15 @@ def _raft_guard(guard: bool) -> Run:
         f"raft-guard/{'guarded' if guard else 'unguarded'}", "baseline", adversary_timesteps=str(RAFT_STEPS),
         victim_timesteps=str(RAFT_STEPS), victim_stop="-1", eval_episodes=str(RAFT_EPISODES),
         static_episodes=str(RAFT_EPISODES), **({"reattack": True} if guard else {"guard_episodes": "0"}))
+
+
+def _raft_guard_seeds() -> Run:
+    """The guarded run on phase-2 seeds 1 and 2, alone over 10,000 episodes so that each reads against its
+    unguarded twin raft-retrain/baseline-seed<k>: docs/findings.md, "The forgetting guard ... on three seeds"."""
+    return _given_adversary(
+        f"raft-guard/guarded-seed{SEED_TOKEN}", "baseline", seeds=GUARD_SEEDS, adversary_timesteps=str(RAFT_STEPS),
+        victim_timesteps=str(RAFT_STEPS), victim_stop="-1", eval_episodes=str(RAFT_EPISODES),
+        static_episodes=str(STATIC_EPISODES), reattack=True)
 
 
 def _raft_static_10k(name: str, victim: str) -> Run:
@@ -320,12 +330,12 @@ def experiments() -> dict[str, Experiment]:
                     *(_raft_1m_2000(r) for r in ("baseline", "raft")), _raft_report("raft-1m"))),
         Experiment("raft-guard", "Tables 5.2-5.3",
                    "beyond the thesis: V re-trained 200k steps against raft-1m's -R_V adversary without and with "
-                   "the forgetting guard, then re-attacked, and each victim alone over 10,000 episodes (needs "
-                   "raft-1m's adversary)",
+                   "the forgetting guard, then re-attacked, and each victim alone over 10,000 episodes; the guarded "
+                   "run again on phase-2 seeds 1 and 2 (needs raft-1m's adversary)",
                    (_raft_guard(False), _raft_guard(True),
                     _raft_static_10k("v0", str(COMMITTED_VICTIM)),
                     *(_raft_static_10k(n, f"{ROOT_TOKEN}/adversarial/raft-guard/{n}/seed0/cycle1/victim/model.zip")
-                      for n in ("unguarded", "guarded")))),
+                      for n in ("unguarded", "guarded")), _raft_guard_seeds())),
         Experiment("raft-retrain", "Tables 5.2-5.3",
                    "V re-trained 200k steps against raft-1m's -R_V and RAFT adversaries on several phase-2 seeds, "
                    "alone over 10,000 episodes, then the dynamic test (needs raft-1m)",

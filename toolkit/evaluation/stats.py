@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from statistics import NormalDist
+from typing import Any
 
 import numpy as np
 
@@ -95,6 +96,29 @@ def claim_verdict(a: np.typing.ArrayLike, b: np.typing.ArrayLike) -> tuple[str, 
     if diff > 0:
         return f"{p:.3f}", "same direction, not significant"
     return f"{p:.3f}", "reversed" if welch_greater(y, x) < SIGNIFICANCE else "opposite direction, not significant"
+
+
+def claim_row(claim: str, tested: str, metric: str, a: Any, b: Any, thesis: str) -> str:
+    """One markdown row of a claims table: the claim mean(a) > mean(b) over per-seed values (Series or arrays)."""
+    p_text, verdict = claim_verdict(a, b)
+    return (f"| {claim} | {tested} | {metric} | {a.mean():.2f} ({len(a)}) | {b.mean():.2f} ({len(b)}) | "
+            f"{a.mean() - b.mean():+.2f} | {p_text} | {verdict} | {thesis} |")
+
+
+def claims_markdown(title: str, values: str, per_seed: str, rows: list[str], higher: str = "higher",
+                 lower: str = "lower") -> str:
+    """A claims table (the reports' ``claims.md`` and ``style_ordering.md``): ``values`` says what each side's
+    value is, ``per_seed`` what the test runs over (``claim_row``'s rows)."""
+    return "\n".join([
+        title,
+        "",
+        f"{values} (the seed count in brackets); p is the one-sided p-value of Welch's t test over the per-seed "
+        f"{per_seed} for the claimed direction. {VERDICT_RULE}",
+        "",
+        f"| claim | tested | metric | {higher} | {lower} | difference | p | verdict | thesis |",
+        "|---|---|---|---|---|---|---|---|---|",
+        *rows,
+    ])
 
 
 def t_cdf(t: float, df: float) -> float:

@@ -16,7 +16,7 @@ import pandas as pd
 from toolkit.errors import ToolkitError
 from toolkit.evaluation import TABLE_3_1, TABLE_3_4, TABLE_3_5, render_comparison
 from toolkit.evaluation.curves import read_training_log, training_log_file
-from toolkit.evaluation.stats import VERDICT_RULE, claim_verdict
+from toolkit.evaluation.stats import claim_row, claims_markdown
 from toolkit.experiments.common import collect_episodes
 from toolkit.highway.config import STYLES
 
@@ -161,25 +161,14 @@ def style_ordering(results: Path) -> str | None:
     for claim, high, low, metric in STYLE_ORDERING:
         if high not in styles or low not in styles:
             continue
-        a, b = styles[high][metric], styles[low][metric]
-        diff = a.mean() - b.mean()
-        p_text, verdict = claim_verdict(a, b)
         thesis = TABLE_3_4.row(high)[metric], TABLE_3_4.row(low)[metric]
-        rows.append(f"| {claim} | {high} > {low} | {metric} | {a.mean():.2f} ({len(a)}) | {b.mean():.2f} ({len(b)}) | "
-                    f"{diff:+.2f} | {p_text} | {verdict} | {thesis[0]} vs {thesis[1]} |")
+        rows.append(claim_row(claim, f"{high} > {low}", metric, styles[high][metric], styles[low][metric],
+                              f"{thesis[0]} vs {thesis[1]}"))
     if not rows:
         return None
-    return "\n".join([
-        "Style ordering of Table 3.4, tested over training seeds.",
-        "",
-        "Each style's value is the mean over its training seeds of the per-seed means (the seed count in "
-        "brackets); p is the one-sided p-value of Welch's t test over the per-seed means for the claimed "
-        f"direction. {VERDICT_RULE}",
-        "",
-        "| claim | tested | metric | higher style | lower style | difference | p | verdict | thesis |",
-        "|---|---|---|---|---|---|---|---|---|",
-        *rows,
-    ])
+    return claims_markdown("Style ordering of Table 3.4, tested over training seeds.",
+                        "Each style's value is the mean over its training seeds of the per-seed means", "means", rows,
+                        higher="higher style", lower="lower style")
 
 
 def _write(path: Path, text: str) -> Path:

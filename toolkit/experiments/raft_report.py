@@ -18,7 +18,7 @@ import pandas as pd
 from parking.adversarial.metrics import AdversaryEpisodeMetrics
 from toolkit.errors import ToolkitError
 from toolkit.evaluation import aggregate, render_comparison
-from toolkit.evaluation.stats import VERDICT_RULE, claim_verdict
+from toolkit.evaluation.stats import claim_row, claims_markdown
 from toolkit.evaluation.thesis import TABLE_5_2, TABLE_5_3, TABLE_5_4, TABLE_5_5, V0_ROWS, ThesisTable
 from toolkit.experiments.adversarial_parking import (
     ADVERSARIAL_ROWS,
@@ -144,23 +144,13 @@ def claims_table(static: pd.DataFrame) -> str | None:
         a, b = rates[high], rates[low]
         if a.empty or b.empty:
             continue
-        p_text, verdict = claim_verdict(a, b)
-        rows.append(f"| {CLAIM_5_2} | {high} > {low}, V's assist {assist} | success_pct | {a.mean():.2f} ({len(a)}) | "
-                    f"{b.mean():.2f} ({len(b)}) | {a.mean() - b.mean():+.2f} | {p_text} | {verdict} | "
-                    f"{TABLE_5_2.rows[high]['success_pct']} vs {TABLE_5_2.rows[low]['success_pct']} |")
+        rows.append(claim_row(CLAIM_5_2, f"{high} > {low}, V's assist {assist}", "success_pct", a, b,
+                              f"{TABLE_5_2.rows[high]['success_pct']} vs {TABLE_5_2.rows[low]['success_pct']}"))
     if not rows:
         return None
-    return "\n".join([
-        "Table 5.2's claim, tested over the phase-2 training seeds.",
-        "",
-        "Each row's value is the mean over its seeds of the per-seed success rate in the static ODD (the seed count in "
-        "brackets); p is the one-sided p-value of Welch's t test over the per-seed rates for the claimed direction. "
-        + VERDICT_RULE,
-        "",
-        "| claim | tested | metric | higher | lower | difference | p | verdict | thesis |",
-        "|---|---|---|---|---|---|---|---|---|",
-        *rows,
-    ]) + "\n"
+    return claims_markdown("Table 5.2's claim, tested over the phase-2 training seeds.",
+                        "Each row's value is the mean over its seeds of the per-seed success rate in the static ODD",
+                        "rates", rows) + "\n"
 
 
 def _per_seed(rows: pd.DataFrame, thesis: ThesisTable) -> str:
