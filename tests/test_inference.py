@@ -52,3 +52,29 @@ def test_a_policy_in_training_mode_or_over_discrete_actions_goes_through_predict
     victim = load_model(COMMITTED_VICTIM)
     victim.policy.set_training_mode(True)
     assert not has_fast_mean(victim)
+
+
+def test_the_layer_path_follows_weights_changed_after_its_first_call_and_a_relu_actor():
+    """The fast path calls the actor's own parameters: weights changed in place (a training step, a load) act at
+    once, and a ReLU actor acts as predict does."""
+    import torch
+
+    env = gym.make("Pendulum-v1")
+    for kwargs in ({}, {"activation_fn": torch.nn.ReLU, "net_arch": [32, 16]}):
+        model = PPO("MlpPolicy", env, seed=0, device="cpu", policy_kwargs=kwargs)
+        obs = np.stack(observations(env, 20))
+        model.predict(obs[0], deterministic=True)  # eval mode, as every frozen model is
+        assert np.array_equal(greedy_action(model, obs), model.predict(obs, deterministic=True)[0])
+        with torch.no_grad():
+            model.policy.action_net.weight.add_(0.5)
+        changed = greedy_action(model, obs)
+        assert np.array_equal(changed, model.predict(obs, deterministic=True)[0])
+        assert not np.array_equal(changed, greedy_action(load_model_like(model), obs))
+    env.close()
+
+
+def load_model_like(model):
+    """A fresh policy of ``model``'s spaces and kwargs (its original seed-0 weights)."""
+    fresh = PPO("MlpPolicy", model.env, seed=0, device="cpu", policy_kwargs=model.policy_kwargs)
+    fresh.policy.set_training_mode(False)
+    return fresh

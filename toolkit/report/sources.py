@@ -153,6 +153,29 @@ def _guarded_5_2(assist: str) -> Section:
     )
 
 
+# The guarded run again on phase-2 seeds 1 and 2 (raft-guard/guarded-seed<k>), each beside its unguarded twin of
+# raft-retrain (the same command but the guard) over 10,000 episodes alone (docs/findings.md, "on three seeds").
+_GUARD_SEEDS = (1, 2)
+
+
+def _guard_seeds_5_2(assist: str) -> Section:
+    """Table 5.2 for the victims re-trained without and with the guard, per phase-2 seed."""
+    def row(run: str, column: str, label: str) -> Ours:
+        return Ours(None, run, {"column": column, "assist": assist}, label, level="episodes")
+
+    rows = [row(f"{RAFT_GUARD}/static-10k/unguarded", "Pre-trained", "seed 0, without the guard"),
+            row(f"{RAFT_GUARD}/static-10k/guarded", "Pre-trained", "seed 0, with the guard")]
+    for seed in _GUARD_SEEDS:
+        rows += [row(f"adversarial/raft-retrain/baseline-seed{seed}", "Re-trained", f"seed {seed}, without the guard"),
+                 row(f"{RAFT_GUARD}/guarded-seed{seed}", "Re-trained", f"seed {seed}, with the guard")]
+    return Section(
+        TABLE_5_2, _RAFT_GUARD_SETTING.format(assist="with" if assist == "on" else "without")
+        + ", per phase-2 seed",
+        (_guarded(V0_ROWS[TABLE_5_2.number], "static-10k/v0", "Pre-trained", "V0", assist), *rows),
+        note="Each victim alone over 10,000 episodes; the same command but for the guard in each pair.",
+    )
+
+
 def _raft(table: ThesisTable, row: str, label: str = "", folder: str = RAFT, assist: str = "off") -> Ours:
     """A row of ``toolkit report raft``'s pooled estimates, V without its assist (or ``assist`` "on")."""
     return Ours(row, f"{folder}/report", {"table": table.number, "row": row, "assist": assist}, label,
@@ -321,7 +344,13 @@ SECTIONS: tuple[Section, ...] = (
          _guarded(None, "unguarded", "Re-trained vs A", "re-trained without the guard, vs the same adversary"),
          _guarded(None, "guarded", "Re-trained vs A", "re-trained with the guard, vs the same adversary"),
          _guarded(None, "guarded", "Re-trained vs re-attack",
-                  "re-trained with the guard, vs a fresh −R_V adversary (200k steps)")),
+                  "re-trained with the guard, vs a fresh −R_V adversary (200k steps)"),
+         *(_guarded(None, f"guarded-seed{seed}", column, f"{what}, phase-2 seed {seed}")
+           for seed in _GUARD_SEEDS for column, what in (
+               ("Re-trained vs A", "re-trained with the guard, vs the 1M-step adversary"),
+               ("Re-trained vs re-attack", "re-trained with the guard, vs a fresh −R_V adversary")))),
     ),
+    _guard_seeds_5_2("on"),
+    _guard_seeds_5_2("off"),
     *(_retrained(table, assist) for table in (TABLE_5_2, TABLE_5_3) for assist in ("on", "off")),
 )

@@ -22,6 +22,7 @@ import torch.nn.functional as F
 from gymnasium import spaces
 from stable_baselines3.common.distributions import DiagGaussianDistribution
 from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.preprocessing import is_image_space
 from stable_baselines3.common.torch_layers import FlattenExtractor
 from stable_baselines3.common.utils import is_vectorized_observation
 from torch import nn
@@ -44,7 +45,8 @@ def _actor_layers(policy: ActorCriticPolicy) -> list | None:
     """The actor as (function, weight, bias) steps from the flattened observation to the action mean, or None
     where it is not a plain Linear/activation stack (then the modules are called). The parameters are the
     modules' own tensors, not copies, so a policy trained after this still acts with its current weights."""
-    if not isinstance(policy.pi_features_extractor, FlattenExtractor):
+    if not isinstance(policy.pi_features_extractor, FlattenExtractor) or (
+            policy.normalize_images and is_image_space(policy.observation_space)):  # preprocess_obs would scale
         return None
     steps = []
     for module in (*policy.mlp_extractor.policy_net, policy.action_net):
