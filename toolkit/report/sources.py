@@ -160,14 +160,15 @@ _GUARD_SEEDS = (1, 2)
 
 def _guard_seeds_5_2(assist: str) -> Section:
     """Table 5.2 for the victims re-trained without and with the guard, per phase-2 seed."""
-    def row(run: str, column: str, label: str) -> Ours:
-        return Ours(None, run, {"column": column, "assist": assist}, label, level="episodes")
+    def row(run: str, column: str, label: str, guarded: bool) -> Ours:  # unguarded: the thesis's procedure
+        return Ours(None if guarded else "Baseline", run, {"column": column, "assist": assist}, label,
+                    level="episodes")
 
-    rows = [row(f"{RAFT_GUARD}/static-10k/unguarded", "Pre-trained", "seed 0, without the guard"),
-            row(f"{RAFT_GUARD}/static-10k/guarded", "Pre-trained", "seed 0, with the guard")]
+    rows = [row(f"{RAFT_GUARD}/static-10k/unguarded", "Pre-trained", "seed 0, without the guard", False),
+            row(f"{RAFT_GUARD}/static-10k/guarded", "Pre-trained", "seed 0, with the guard", True)]
     for seed in _GUARD_SEEDS:
-        rows += [row(f"adversarial/raft-retrain/baseline-seed{seed}", "Re-trained", f"seed {seed}, without the guard"),
-                 row(f"{RAFT_GUARD}/guarded-seed{seed}", "Re-trained", f"seed {seed}, with the guard")]
+        rows += [row(f"{RAFT_RETRAIN}/baseline-seed{seed}", "Re-trained", f"seed {seed}, without the guard", False),
+                 row(f"{RAFT_GUARD}/guarded-seed{seed}", "Re-trained", f"seed {seed}, with the guard", True)]
     return Section(
         TABLE_5_2, _RAFT_GUARD_SETTING.format(assist="with" if assist == "on" else "without")
         + ", per phase-2 seed",
