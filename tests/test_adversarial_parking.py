@@ -580,6 +580,32 @@ def test_the_forgetting_guard_rolls_a_degraded_victim_back_to_its_last_good_para
     assert [c["kept"] for c in guard.checks] == [True, False, True] and guard.record()["rollbacks"] == 1
 
 
+def test_a_guard_that_never_rolls_back_leaves_the_training_bit_for_bit_as_without_it():
+    """Its reference load (SB3's load re-seeds the global generators) and its checks keep the random streams."""
+    import gymnasium as gym
+    import torch
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from toolkit.adversarial.guard import ForgettingGuard, GuardSpec
+    from toolkit.experiments.adversarial_parking import STATIC_ID, AdversarialParkingRun
+    from toolkit.training.trainer import load_model
+
+    kwargs = AdversarialParkingRun(victim=COMMITTED_VICTIM).static_kwargs("on")
+    trained = []
+    for guarded in (False, True):
+        env = DummyVecEnv([lambda: gym.make(STATIC_ID, **kwargs)])
+        model = load_model(COMMITTED_VICTIM, env=env, n_steps=64, batch_size=64, n_epochs=1, seed=0)
+        guard = ForgettingGuard(GuardSpec(STATIC_ID, kwargs, episodes=1, every=1, tolerance=0.99), COMMITTED_VICTIM)
+        model.learn(128, callback=guard if guarded else None)
+        trained.append(model.policy.state_dict())
+        if guarded:
+            assert len(guard.checks) == 3 and guard.record()["rollbacks"] == 0  # the start, two rollouts
+        env.close()
+    assert all(torch.equal(v, trained[1][k]) for k, v in trained[0].items())
+    assert not all(torch.equal(v, w) for v, w in zip(trained[0].values(), load_model(COMMITTED_VICTIM).policy
+                                                     .state_dict().values(), strict=True))  # it did train
+
+
 def test_a_resumed_guard_keeps_the_checks_made_before_the_kill(tmp_path):
     from toolkit.adversarial.guard import ForgettingGuard, GuardSpec
     from toolkit.experiments.adversarial_parking import STATIC_ID, AdversarialParkingRun

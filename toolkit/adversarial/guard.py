@@ -8,6 +8,10 @@ rolls V back to them. Training ends on the last good parameters, so the saved V 
 by more than ``tolerance`` on the guard's lots. Every check is kept in ``checks``, written as it is made to the
 phase's ``guard.json`` (a resumed phase appends to it) and at the end to ``phase.json``.
 
+The guard leaves training's random streams alone: loading the reference model (SB3's ``PPO.load`` re-seeds the
+global generators with the saved model's seed) and every check run with the generators' states kept, so a guard
+that never rolls back trains the V the unguarded phase trains, bit for bit.
+
 The guard's own noise: with ``episodes`` lots a check's success rate has a binomial error (about ±2 points at
 300 lots near 97%); the same lots for every check and for the reference make the comparison paired.
 """
@@ -16,7 +20,9 @@ from __future__ import annotations
 
 import copy
 import json
-from collections.abc import Mapping
+import random
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -47,6 +53,24 @@ class GuardSpec:
                                f"{self.every}")
         if not 0 <= self.tolerance < 1:
             raise ToolkitError(f"the forgetting guard's tolerance is a rate in [0, 1), got {self.tolerance}")
+
+
+@contextmanager
+def kept_random_state() -> Iterator[None]:
+    """Python's, numpy's and torch's global generators as they were before the block."""
+    import numpy as np
+    import torch
+
+    states = random.getstate(), np.random.get_state(), torch.get_rng_state()
+    cuda = torch.cuda.get_rng_state_all() if torch.cuda.is_initialized() else None
+    try:
+        yield
+    finally:
+        random.setstate(states[0])
+        np.random.set_state(states[1])
+        torch.set_rng_state(states[2])
+        if cuda is not None:
+            torch.cuda.set_rng_state_all(cuda)
 
 
 def success_rate(model: Any, spec: GuardSpec) -> float:
@@ -93,7 +117,8 @@ class ForgettingGuard(BaseCallback):
         which must not become its own reference); the parameters training starts from are the first good ones."""
         from toolkit.training.trainer import load_model
 
-        self.reference = success_rate(load_model(self.reference_model), self.spec)
+        with kept_random_state():
+            self.reference = success_rate(load_model(self.reference_model), self.spec)
         self._append({"timesteps": int(self.num_timesteps), "success": self.reference, "kept": True,
                       "start": True})
         self._good = copy.deepcopy(self.model.policy.state_dict())
@@ -115,7 +140,8 @@ class ForgettingGuard(BaseCallback):
     def check(self) -> bool:
         """Evaluate now; keep the parameters or roll back. True when kept."""
         assert self.reference is not None
-        rate = success_rate(self.model, self.spec)
+        with kept_random_state():
+            rate = success_rate(self.model, self.spec)
         kept = rate >= self.reference - self.spec.tolerance
         if kept:
             self._good = copy.deepcopy(self.model.policy.state_dict())
