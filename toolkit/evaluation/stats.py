@@ -106,7 +106,7 @@ def claim_row(claim: str, tested: str, metric: str, a: Any, b: Any, thesis: str)
 
 
 def claims_markdown(title: str, values: str, per_seed: str, rows: list[str], higher: str = "higher",
-                 lower: str = "lower") -> str:
+                    lower: str = "lower") -> str:
     """A claims table (the reports' ``claims.md`` and ``style_ordering.md``): ``values`` says what each side's
     value is, ``per_seed`` what the test runs over (``claim_row``'s rows)."""
     return "\n".join([

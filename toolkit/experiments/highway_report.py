@@ -167,8 +167,8 @@ def style_ordering(results: Path) -> str | None:
     if not rows:
         return None
     return claims_markdown("Style ordering of Table 3.4, tested over training seeds.",
-                        "Each style's value is the mean over its training seeds of the per-seed means", "means", rows,
-                        higher="higher style", lower="lower style")
+                           "Each style's value is the mean over its training seeds of the per-seed means", "means",
+                           rows, higher="higher style", lower="lower style")
 
 
 def _write(path: Path, text: str) -> Path:

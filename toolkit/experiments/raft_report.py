@@ -149,8 +149,8 @@ def claims_table(static: pd.DataFrame) -> str | None:
     if not rows:
         return None
     return claims_markdown("Table 5.2's claim, tested over the phase-2 training seeds.",
-                        "Each row's value is the mean over its seeds of the per-seed success rate in the static ODD",
-                        "rates", rows) + "\n"
+                           "Each row's value is the mean over its seeds of the per-seed success rate in the static "
+                           "ODD", "rates", rows) + "\n"
 
 
 def _per_seed(rows: pd.DataFrame, thesis: ThesisTable) -> str:
