@@ -39,7 +39,7 @@ VICTIM_SEEDS_5_1 = (0, 1)  # Table 5.1's 2 training seeds (results/adversarial/t
 RAFT_STEPS = 200_000
 RAFT_EPISODES = 1_000
 RAFT_SEEDS = (0, 1, 2)
-GUARD_SEEDS = (1, 2)  # the guarded run beyond raft-guard/guarded's seed 0
+GUARD_SEEDS = (0, 1, 2)  # the guarded runs' phase-2 seeds
 RAFT_OMEGAS = ("0.5", "1.5", "2", "3")  # Table 5.5's rows besides omega 1
 RAFT_LONG_STEPS = 1_000_000  # the pre-registered variant: 5x the budget, -R_V and RAFT, seed 0, attack only
 RAFT_RETRAINED = ("baseline", "raft")  # the rewards whose re-trained V Table 5.2 reads
@@ -221,18 +221,17 @@ def _given_adversary(out: str, reward: str, victim: str = str(COMMITTED_VICTIM),
                per_seed=SEED_TOKEN in out)
 
 
-def _raft_guard(guard: bool) -> Run:
-    """V re-trained a fixed 200k steps against the 1M-step -R_V adversary of raft-1m, without or with the forgetting
-    guard (the guarded run re-attacks): docs/findings.md, "A guarded phase 2 and a re-attack"."""
+def _raft_unguarded() -> Run:
+    """V re-trained a fixed 200k steps against the 1M-step -R_V adversary of raft-1m without the forgetting guard
+    (seed 0): docs/findings.md, "A guarded phase 2 and a re-attack"."""
     return _given_adversary(
-        f"raft-guard/{'guarded' if guard else 'unguarded'}", "baseline", adversary_timesteps=str(RAFT_STEPS),
-        victim_timesteps=str(RAFT_STEPS), victim_stop="-1", eval_episodes=str(RAFT_EPISODES),
-        static_episodes=str(RAFT_EPISODES), **({"reattack": True} if guard else {"guard_episodes": "0"}))
+        "raft-guard/unguarded", "baseline", adversary_timesteps=str(RAFT_STEPS), victim_timesteps=str(RAFT_STEPS),
+        victim_stop="-1", eval_episodes=str(RAFT_EPISODES), static_episodes=str(RAFT_EPISODES), guard_episodes="0")
 
 
-def _raft_guard_seeds() -> Run:
-    """The guarded run on phase-2 seeds 1 and 2, alone over 10,000 episodes so that each reads against its
-    unguarded twin raft-retrain/baseline-seed<k>: docs/findings.md, "The forgetting guard ... on three seeds"."""
+def _raft_guarded() -> Run:
+    """The same with the guard, then re-attacked, on phase-2 seeds 0-2, alone over 10,000 episodes so that each
+    reads against its unguarded twin: docs/findings.md, "The guard that keeps the random streams"."""
     return _given_adversary(
         f"raft-guard/guarded-seed{SEED_TOKEN}", "baseline", seeds=GUARD_SEEDS, adversary_timesteps=str(RAFT_STEPS),
         victim_timesteps=str(RAFT_STEPS), victim_stop="-1", eval_episodes=str(RAFT_EPISODES),
@@ -329,13 +328,13 @@ def experiments() -> dict[str, Experiment]:
                       for r in ("baseline", "raft")),
                     *(_raft_1m_2000(r) for r in ("baseline", "raft")), _raft_report("raft-1m"))),
         Experiment("raft-guard", "Tables 5.2-5.3",
-                   "beyond the thesis: V re-trained 200k steps against raft-1m's -R_V adversary without and with "
-                   "the forgetting guard, then re-attacked, and each victim alone over 10,000 episodes; the guarded "
-                   "run again on phase-2 seeds 1 and 2 (needs raft-1m's adversary)",
-                   (_raft_guard(False), _raft_guard(True),
-                    _raft_static_10k("v0", str(COMMITTED_VICTIM)),
-                    *(_raft_static_10k(n, f"{ROOT_TOKEN}/adversarial/raft-guard/{n}/seed0/cycle1/victim/model.zip")
-                      for n in ("unguarded", "guarded")), _raft_guard_seeds())),
+                   "beyond the thesis: V re-trained 200k steps against raft-1m's -R_V adversary without the "
+                   "forgetting guard (seed 0, and V0 and it alone over 10,000 episodes) and with it on seeds 0-2, "
+                   "each guarded V re-attacked (needs raft-1m's adversary; raft-retrain has the other unguarded "
+                   "seeds)",
+                   (_raft_unguarded(), _raft_guarded(), _raft_static_10k("v0", str(COMMITTED_VICTIM)),
+                    _raft_static_10k("unguarded",
+                                     f"{ROOT_TOKEN}/adversarial/raft-guard/unguarded/seed0/cycle1/victim/model.zip"))),
         Experiment("raft-retrain", "Tables 5.2-5.3",
                    "V re-trained 200k steps against raft-1m's -R_V and RAFT adversaries on several phase-2 seeds, "
                    "alone over 10,000 episodes, then the dynamic test (needs raft-1m)",

@@ -129,51 +129,36 @@ _RAFT_1M_SETTING = "RAFT for parking, adversaries trained 1M steps (the pre-regi
                    "its brake assist"
 _V0 = "(one V0: the same episodes in every seed, so no spread)"
 # Beyond the thesis: V re-trained a fixed 200k steps against the committed 1M-step -R_V adversary (seed 0), without
-# and with the forgetting guard; the guarded run re-attacks the hardened V (docs/findings.md, "A guarded phase 2").
-# Table 5.2's rows: the same victims alone over the thesis's 10,000 episodes (raft-guard/static-10k/).
+# and with the forgetting guard, on phase-2 seeds 0-2; each guarded run re-attacks the hardened V (docs/findings.md,
+# "The guard that keeps the random streams"). The unguarded twins: raft-guard/unguarded (seed 0, its V alone over
+# 10,000 episodes in raft-guard/static-10k/unguarded) and raft-retrain/baseline-seed<k>.
 RAFT_GUARD = "adversarial/raft-guard"
+_GUARD_SEEDS = (0, 1, 2)
 _RAFT_GUARD_SETTING = ("RAFT for parking, V re-trained 200k steps against the 1M-step −R_V adversary (seed 0), "
-                       "without and with the forgetting guard, V {assist} its brake assist")
+                       "without and with the forgetting guard, phase-2 seeds 0-2, V {assist} its brake assist")
 
 
 def _guarded(row: str | None, run: str, column: str, label: str, assist: str = "off") -> Ours:
     return Ours(row, f"{RAFT_GUARD}/{run}", {"column": column, "assist": assist}, label, level="episodes")
 
 
-def _guarded_5_2(assist: str) -> Section:
-    """Table 5.2 for V0 and the two re-trained victims, each alone over 10,000 episodes."""
-    return Section(
-        TABLE_5_2, _RAFT_GUARD_SETTING.format(assist="with" if assist == "on" else "without"),
-        (_guarded(V0_ROWS[TABLE_5_2.number], "static-10k/v0", "Pre-trained", "V0", assist),
-         _guarded("Baseline", "static-10k/unguarded", "Pre-trained", "re-trained without the guard", assist),
-         _guarded(None, "static-10k/guarded", "Pre-trained", "re-trained with the forgetting guard", assist)),
-        note="10,000 episodes per victim, as the thesis; the fine-tunes ran their full budget (the 70% stop rule "
-             "off: V0 is above it against this adversary)." + (" V is trained and guarded with its assist on."
-                                                                if assist == "on" else ""),
-    )
-
-
-# The guarded run again on phase-2 seeds 1 and 2 (raft-guard/guarded-seed<k>), each beside its unguarded twin of
-# raft-retrain (the same command but the guard) over 10,000 episodes alone (docs/findings.md, "on three seeds").
-_GUARD_SEEDS = (1, 2)
-
-
 def _guard_seeds_5_2(assist: str) -> Section:
-    """Table 5.2 for the victims re-trained without and with the guard, per phase-2 seed."""
+    """Table 5.2 for V0 and the victims re-trained without and with the guard, per phase-2 seed, each alone."""
     def row(run: str, column: str, label: str, guarded: bool) -> Ours:  # unguarded: the thesis's procedure
         return Ours(None if guarded else "Baseline", run, {"column": column, "assist": assist}, label,
                     level="episodes")
 
-    rows = [row(f"{RAFT_GUARD}/static-10k/unguarded", "Pre-trained", "seed 0, without the guard", False),
-            row(f"{RAFT_GUARD}/static-10k/guarded", "Pre-trained", "seed 0, with the guard", True)]
+    rows = []
     for seed in _GUARD_SEEDS:
-        rows += [row(f"{RAFT_RETRAIN}/baseline-seed{seed}", "Re-trained", f"seed {seed}, without the guard", False),
+        rows += [row(f"{RAFT_GUARD}/static-10k/unguarded" if seed == 0 else f"{RAFT_RETRAIN}/baseline-seed{seed}",
+                     "Pre-trained" if seed == 0 else "Re-trained", f"seed {seed}, without the guard", False),
                  row(f"{RAFT_GUARD}/guarded-seed{seed}", "Re-trained", f"seed {seed}, with the guard", True)]
     return Section(
-        TABLE_5_2, _RAFT_GUARD_SETTING.format(assist="with" if assist == "on" else "without")
-        + ", per phase-2 seed",
+        TABLE_5_2, _RAFT_GUARD_SETTING.format(assist="with" if assist == "on" else "without"),
         (_guarded(V0_ROWS[TABLE_5_2.number], "static-10k/v0", "Pre-trained", "V0", assist), *rows),
-        note="Each victim alone over 10,000 episodes; the same command but for the guard in each pair.",
+        note="Each victim alone over 10,000 episodes, as the thesis; the same command but for the guard in each pair; "
+             "the fine-tunes ran their full budget (the 70% stop rule off: V0 is above it against this adversary)."
+             + (" V is trained and guarded with its assist on." if assist == "on" else ""),
     )
 
 
@@ -337,21 +322,16 @@ SECTIONS: tuple[Section, ...] = (
         TABLE_5_5, _RAFT_SETTING, tuple(_raft(TABLE_5_5, w) for w in TABLE_5_5.rows),
         claims=("From ω = 2 on the adversary hardly hits V (CR_V 1.03%, 0.52%).",),
     ),
-    _guarded_5_2("off"),
-    _guarded_5_2("on"),
+    _guard_seeds_5_2("off"),
+    _guard_seeds_5_2("on"),
     Section(
         TABLE_5_3, _RAFT_GUARD_SETTING.format(assist="without"),
         (_guarded("Baseline Adversarial", "unguarded", "Pre-trained vs A", "V0 vs the 1M-step −R_V adversary"),
-         _guarded(None, "unguarded", "Re-trained vs A", "re-trained without the guard, vs the same adversary"),
-         _guarded(None, "guarded", "Re-trained vs A", "re-trained with the guard, vs the same adversary"),
-         _guarded(None, "guarded", "Re-trained vs re-attack",
-                  "re-trained with the guard, vs a fresh −R_V adversary (200k steps)"),
-         *(_guarded(None, f"guarded-seed{seed}", column, f"{what}, phase-2 seed {seed}")
+         _guarded(None, "unguarded", "Re-trained vs A", "seed 0, re-trained without the guard, vs the same adversary"),
+         *(_guarded(None, f"guarded-seed{seed}", column, f"seed {seed}, re-trained with the guard, {what}")
            for seed in _GUARD_SEEDS for column, what in (
-               ("Re-trained vs A", "re-trained with the guard, vs the 1M-step adversary"),
-               ("Re-trained vs re-attack", "re-trained with the guard, vs a fresh −R_V adversary")))),
+               ("Re-trained vs A", "vs the same adversary"),
+               ("Re-trained vs re-attack", "vs a fresh −R_V adversary (200k steps)")))),
     ),
-    _guard_seeds_5_2("on"),
-    _guard_seeds_5_2("off"),
     *(_retrained(table, assist) for table in (TABLE_5_2, TABLE_5_3) for assist in ("on", "off")),
 )
