@@ -74,11 +74,11 @@ def main() -> None:
     victim = load_model(COMMITTED_VICTIM)
     single = gym.make(parking.ENV_IDS["perpendicular"], overrides=VICTIM_RECIPE, observation_mode="ego_frame")
     with tempfile.TemporaryDirectory() as tmp:
-        probe = gym.make(parking.ADVERSARIAL_ENV_ID, learner=ADVERSARY, frozen={VICTIM: str(COMMITTED_VICTIM)})
         adversary = args.adversary or Path(tmp) / "adversary.zip"
-        if args.adversary is None:
+        if args.adversary is None:  # fresh weights of A's spaces
+            probe = gym.make(parking.ADVERSARIAL_ENV_ID, learner=ADVERSARY, frozen={VICTIM: str(COMMITTED_VICTIM)})
             PPO("MlpPolicy", probe, seed=0, device="cpu").save(adversary)
-        probe.close()
+            probe.close()
         scene = gym.make(parking.ADVERSARIAL_ENV_ID, learner=VICTIM, frozen={ADVERSARY: str(adversary)})
         if args.training:
             single_id, single_kwargs = parking.ENV_IDS["perpendicular"], {"overrides": VICTIM_RECIPE,

@@ -43,6 +43,7 @@ class BrakeAssist:
         self.half = np.array([0.5 * length_m, 0.5 * width_m])
         self.margin = float(margin_m)
         self._corners = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], dtype=np.float64) * self.half
+        self._half_diagonal = np.hypot(*self.half)
         self.set_obstacles(np.zeros((0, 4, 2)))
 
     def set_obstacles(self, polygons: np.ndarray) -> None:
@@ -101,7 +102,7 @@ class BrakeAssist:
             if not len(predicted):
                 nears.append(np.zeros(0, dtype=np.intp))
                 continue
-            reach = np.sqrt(((predicted[:, :2] - here) ** 2).sum(axis=1).max()) + np.hypot(*self.half) + self.margin
+            reach = np.sqrt(((predicted[:, :2] - here) ** 2).sum(axis=1).max()) + self._half_diagonal + self.margin
             nears.append(np.flatnonzero(distance < reach))
         checked = [i for i, near in enumerate(nears) if len(near)]
         if not checked:

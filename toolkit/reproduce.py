@@ -39,7 +39,6 @@ VICTIM_SEEDS_5_1 = (0, 1)  # Table 5.1's 2 training seeds (results/adversarial/t
 RAFT_STEPS = 200_000
 RAFT_EPISODES = 1_000
 RAFT_SEEDS = (0, 1, 2)
-GUARD_SEEDS = (0, 1, 2)  # the guarded runs' phase-2 seeds
 RAFT_OMEGAS = ("0.5", "1.5", "2", "3")  # Table 5.5's rows besides omega 1
 RAFT_LONG_STEPS = 1_000_000  # the pre-registered variant: 5x the budget, -R_V and RAFT, seed 0, attack only
 RAFT_RETRAINED = ("baseline", "raft")  # the rewards whose re-trained V Table 5.2 reads
@@ -221,21 +220,27 @@ def _given_adversary(out: str, reward: str, victim: str = str(COMMITTED_VICTIM),
                per_seed=SEED_TOKEN in out)
 
 
+def _fixed_phase2(out: str, reward: str, static_episodes: int, seeds: tuple[int, ...] = (0,),
+                  **options: str | bool) -> Run:
+    """V re-trained a fixed 200k steps (no stop rule) against raft-1m's ``reward`` adversary, then evaluated
+    against it over 1,000 episodes and alone over ``static_episodes``: the runs of raft-guard and raft-retrain,
+    which differ only in the guard, the re-attack and the static episodes."""
+    return _given_adversary(out, reward, seeds=seeds, adversary_timesteps=str(RAFT_STEPS),
+                            victim_timesteps=str(RAFT_STEPS), victim_stop="-1", eval_episodes=str(RAFT_EPISODES),
+                            static_episodes=str(static_episodes), **options)
+
+
 def _raft_unguarded() -> Run:
-    """V re-trained a fixed 200k steps against the 1M-step -R_V adversary of raft-1m without the forgetting guard
-    (seed 0): docs/findings.md, "A guarded phase 2 and a re-attack"."""
-    return _given_adversary(
-        "raft-guard/unguarded", "baseline", adversary_timesteps=str(RAFT_STEPS), victim_timesteps=str(RAFT_STEPS),
-        victim_stop="-1", eval_episodes=str(RAFT_EPISODES), static_episodes=str(RAFT_EPISODES), guard_episodes="0")
+    """Against the -R_V adversary without the forgetting guard (seed 0): docs/findings.md, "A guarded phase 2 and a
+    re-attack"."""
+    return _fixed_phase2("raft-guard/unguarded", "baseline", RAFT_EPISODES, guard_episodes="0")
 
 
 def _raft_guarded() -> Run:
-    """The same with the guard, then re-attacked, on phase-2 seeds 0-2, alone over 10,000 episodes so that each
-    reads against its unguarded twin: docs/findings.md, "The guard that keeps the random streams"."""
-    return _given_adversary(
-        f"raft-guard/guarded-seed{SEED_TOKEN}", "baseline", seeds=GUARD_SEEDS, adversary_timesteps=str(RAFT_STEPS),
-        victim_timesteps=str(RAFT_STEPS), victim_stop="-1", eval_episodes=str(RAFT_EPISODES),
-        static_episodes=str(STATIC_EPISODES), reattack=True)
+    """With the guard, then re-attacked, on raft-retrain's phase-2 seeds (each guarded V beside its unguarded twin),
+    alone over 10,000 episodes: docs/findings.md, "The guard that keeps the random streams"."""
+    return _fixed_phase2(f"raft-guard/guarded-seed{SEED_TOKEN}", "baseline", STATIC_EPISODES, seeds=RAFT_SEEDS,
+                         reattack=True)
 
 
 def _raft_static_10k(name: str, victim: str) -> Run:
@@ -254,12 +259,10 @@ def _raft_1m_2000(reward: str) -> Run:
 
 
 def _raft_retrain(reward: str) -> Run:
-    """V re-trained 200k steps against raft-1m's ``reward`` adversary (no guard, no stop rule), one folder per
-    phase-2 seed, V alone over Table 5.2's 10,000 episodes: docs/findings.md, "Table 5.2's comparison"."""
-    return _given_adversary(f"raft-retrain/{reward}-seed{SEED_TOKEN}", reward, seeds=RAFT_SEEDS,
-                            adversary_timesteps=str(RAFT_STEPS), victim_timesteps=str(RAFT_STEPS), victim_stop="-1",
-                            guard_episodes="0", eval_episodes=str(RAFT_EPISODES),
-                            static_episodes=str(STATIC_EPISODES))
+    """Against raft-1m's ``reward`` adversary, no guard, one folder per phase-2 seed, V alone over Table 5.2's
+    10,000 episodes: docs/findings.md, "Table 5.2's comparison"."""
+    return _fixed_phase2(f"raft-retrain/{reward}-seed{SEED_TOKEN}", reward, STATIC_EPISODES, seeds=RAFT_SEEDS,
+                         guard_episodes="0")
 
 
 def _dynamic_retrained() -> Run:
