@@ -20,6 +20,8 @@ from toolkit.errors import ToolkitError
 from toolkit.runinfo import record_command
 
 if TYPE_CHECKING:
+    import pandas as pd
+
     from toolkit.presets import Overrides
 
 EXIT_BAD_INPUT = 2
@@ -251,7 +253,9 @@ def build_parser() -> argparse.ArgumentParser:
     ex = sub.add_parser("export", help="export a run's per-episode table as CSV or parquet")
     ex.add_argument("run", type=Path, metavar="RUN", help="run folder (or one of its seed/chunk folders)")
     ex.add_argument("--format", default="csv", help="csv or parquet (default csv)")
-    ex.add_argument("--out", type=Path, metavar="PATH", help="output file (default RUN/export/episodes.<format>)")
+    ex.add_argument("--out", type=Path, metavar="PATH", help="output file, replaced atomically; - for stdout; a pipe "
+                    "or /dev/null is written into, a folder or another device refused (default "
+                    "RUN/export/episodes.<format>)")
 
     rp = sub.add_parser("report", help="assemble the thesis tables and figures from finished run folders")
     rp.add_argument("experiment", nargs="?", choices=["highway", "parking", "adversarial", "raft"],
@@ -331,12 +335,12 @@ def _dispatch(args: argparse.Namespace) -> int:
     if args.command == "adversarial":
         return _adversarial_parking(args) if args.scene == "parking" else _adversarial_highway(args)
     if args.command == "export":
-        from toolkit.evaluation import export_run
+        from toolkit.evaluation.export import check_format, export_table
 
-        source = _export_source(args.run)
-        out = args.out or (args.run / "export" / f"episodes.{args.format}" if source != args.run else None)
-        path = export_run(source, args.format, out=out)
-        print(path)
+        fmt = check_format(args.format)
+        written = export_table(_run_episodes(args.run), fmt, args.out or args.run / "export" / f"episodes.{fmt}")
+        if written is not None:  # a file; a table streamed to stdout or a pipe is all the output there is
+            print(written)
         return 0
     if args.command == "table":
         return _table(args)
@@ -540,17 +544,16 @@ def _table(args: argparse.Namespace) -> int:
     return 0
 
 
-def _export_source(run: Path) -> Path:
-    """A run folder's evaluation chunks (any depth) merged into RUN/export/merged, so export takes the whole run."""
-    if (run / "episodes.csv").is_file() or not run.is_dir():
-        return run
+def _run_episodes(run: Path) -> pd.DataFrame:
+    """The per-episode table of a chunk folder, or of a whole run folder: its chunks (any depth) merged in memory,
+    so that export writes its one output file and nothing else."""
+    from toolkit.evaluation import read_episodes
     from toolkit.experiments.common import collect_episodes
 
-    merged = run / "export" / "merged"
-    merged.mkdir(parents=True, exist_ok=True)
+    if (run / "episodes.csv").is_file() or not run.is_dir():
+        return read_episodes(run)
     pattern = "seed*/eval/*/chunk*" if any(run.glob("seed*/eval/*/chunk*")) else "seed*/eval/chunk*"
-    collect_episodes(run, pattern).to_csv(merged / "episodes.csv", index=False)
-    return merged
+    return collect_episodes(run, pattern)
 
 
 def _read_json(source: str | Path) -> dict:
