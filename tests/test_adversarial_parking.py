@@ -551,7 +551,7 @@ def test_the_raft_report_puts_each_runs_rows_into_one_set_of_tables(tmp_path, ca
     record = json.loads((results / "report" / "run.json").read_text())
     assert set(record["runs"]) == {"raft", "collision"} and record["command"].startswith("toolkit report raft")
     assert main(["report", "raft", "--results", str(tmp_path / "nothing")]) == 2
-    assert "no run folder of `toolkit adversarial parking`" in capsys.readouterr().err
+    assert f"results folder {tmp_path / 'nothing'} does not exist" in capsys.readouterr().err
 
 
 def test_the_forgetting_guard_rolls_a_degraded_victim_back_to_its_last_good_parameters():

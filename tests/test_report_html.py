@@ -158,7 +158,9 @@ def test_toolkit_report_without_an_experiment_writes_the_report_and_index(tmp_pa
                                                                          capsys: pytest.CaptureFixture[str]):
     from toolkit.cli import main
 
-    (tmp_path / "results").mkdir()
+    run = tmp_path / "results" / SECTIONS[0].ours[0].run  # one run folder of the report's, its table not there yet
+    run.mkdir(parents=True)
+    (run / "run.json").write_text(json.dumps({"command": "toolkit highway", "git_commit": "abc"}))
     assert main(["report", "--results", str(tmp_path / "results"), "--out", str(tmp_path / "out")]) == 0
     assert capsys.readouterr().out.split() == [str(tmp_path / "out" / name)
                                                for name in ("REPORT.md", "report.html", "INDEX.md")]

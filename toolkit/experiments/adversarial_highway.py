@@ -253,7 +253,9 @@ def build_adversarial_report(results: Path, out: Path) -> list[Path]:
     from toolkit.experiments.common import collect_episodes
     from toolkit.highway.adversarial.avoidability import avoidability, avoidable_share
     from toolkit.highway.adversarial.figures import episode_figures
-    run_file = results / "run.json"
+    from toolkit.report.inputs import results_folder
+
+    run_file = results_folder(results) / "run.json"
     if not run_file.is_file():
         raise ToolkitError(f"no run.json in {results}: not an adversarial highway run folder")
     meta = json.loads(run_file.read_text())

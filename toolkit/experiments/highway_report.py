@@ -19,6 +19,7 @@ from toolkit.evaluation.curves import read_training_log, training_log_file
 from toolkit.evaluation.stats import claim_row, claims_markdown
 from toolkit.experiments.common import collect_episodes
 from toolkit.highway.config import STYLES
+from toolkit.report.inputs import results_folder
 
 CURVE_BIN = 8192  # [steps] training episodes are averaged in bins of two thesis rollouts
 
@@ -40,12 +41,19 @@ STYLE_ORDERING: tuple[tuple[str, str, str, str], ...] = (
 
 
 def build_highway_report(results: Path, out: Path) -> list[Path]:
-    """Write every table and figure the present run folders allow; returns the files written."""
-    if not results.is_dir():
-        raise ToolkitError(f"no results folder {results}")
+    """Write every table and figure the present run folders allow; returns the files written. A folder holding
+    none of them is refused before anything is written."""
+    from_scratch = [f"{s}-maneuver" for s in STYLES]
+    scratch = _aggregated(results_folder(results), from_scratch)
+    curriculum = _aggregated(results, ["comfort-maneuver-curriculum", "aggressive-maneuver-curriculum"])
+    table_3_1 = _table_3_1(results)
+    curves = training_curves(results, from_scratch)
+    if scratch is None and curriculum is None and table_3_1 is None and curves is None:
+        raise ToolkitError(f"no finished highway runs under {results}: no <style>-maneuver, "
+                           "<style>-maneuver-curriculum or standard-low-level folder with an aggregated.csv "
+                           "or a training log")
     out.mkdir(parents=True, exist_ok=True)
     written = []
-    scratch = _aggregated(results, [f"{s}-maneuver" for s in STYLES])
     if scratch is not None:
         written.append(_write(out / "table_3_4.md", render_comparison(scratch, TABLE_3_4)))
         from toolkit.evaluation.plots import plot_metric_bars
@@ -54,23 +62,18 @@ def build_highway_report(results: Path, out: Path) -> list[Path]:
         ordering = style_ordering(results)
         if ordering:
             written.append(_write(out / "style_ordering.md", ordering))
-    curriculum = _aggregated(results, ["comfort-maneuver-curriculum", "aggressive-maneuver-curriculum"])
     if curriculum is not None:
         standard = _aggregated(results, ["standard-maneuver"])
         both = pd.concat([curriculum, standard]) if standard is not None else curriculum
         written.append(_write(out / "table_3_5.md", render_comparison(both, TABLE_3_5)))
-    table_3_1 = _table_3_1(results)
     if table_3_1:
         written.append(_write(out / "table_3_1.md", table_3_1))
-    curves = training_curves(results, [f"{s}-maneuver" for s in STYLES])
     if curves is not None:
         from toolkit.evaluation.plots import plot_training_curves
 
         curves.to_csv(out / "training_curves.csv", index=False)
         columns = ["episode_length_norm", "reward_high_speed", "reward_right_lane", "reward_collision"]
         written.append(plot_training_curves(curves, out / "fig_3_5_training_curves.png", columns=columns))
-    if not written:
-        raise ToolkitError(f"no finished highway runs under {results}")
     return written
 
 

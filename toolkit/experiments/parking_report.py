@@ -20,6 +20,7 @@ from toolkit.evaluation.curves import read_training_log, training_log_file
 from toolkit.evaluation.stats import wilson_interval
 from toolkit.experiments.common import actions_note
 from toolkit.experiments.parking import LAYOUTS, collect_parking_episodes
+from toolkit.report.inputs import results_folder
 
 WINDOW = 100  # episodes in the rolling success rate, as the curriculum's switch criterion
 # Parked cars per episode: §4.2.1 draws 0-20 on perpendicular (§4.3.1: 0-10 skewed, 0-2 parallel).
@@ -170,22 +171,27 @@ def shared_failures(runs: Sequence[Path], layout: str = "perpendicular") -> str:
 
 def build_parking_report(results: Path, out: Path) -> list[Path]:
     """Fig. 4.14 for every trained seed (those not drawn yet: delete one to redraw it), every run's Table 4.13
-    rows and its ``BREAKDOWNS``, in ``out``."""
-    out.mkdir(parents=True, exist_ok=True)
-    written = []
+    rows and its ``BREAKDOWNS``, in ``out``. A folder with nothing of these to write is refused before anything
+    is written."""
+    figures = []  # (seed folder, figure file)
     tables = []
     sections: dict[str, list[str]] = {name: [] for name, _, _ in BREAKDOWNS}
-    for run in sorted(p for p in results.iterdir() if (p / "run.json").is_file()):
+    for run in sorted(p for p in results_folder(results).iterdir() if (p / "run.json").is_file()):
         for seed_dir in sorted(run.glob("seed*")):
             figure = out / f"fig_4_14_{run.name}_{seed_dir.name}.png"
             if training_log_file(seed_dir) and not figure.is_file():  # a committed log never changes: drawn once
-                written.append(plot_training_success(seed_dir, figure))
+                figures.append((seed_dir, figure))
         if (run / "table.md").is_file():
             tables.append(f"## {run.name}\n\n" + (run / "table.md").read_text())
             episodes, heading = collect_parking_episodes(run), run_heading(run)
             for name, _, breakdown in BREAKDOWNS:
                 if text := breakdown(episodes):
                     sections[name].append(f"{heading}{text}\n")
+    if not (figures or tables):
+        raise ToolkitError(f"no finished parking runs under {results}: no run folder (one holding run.json) with a "
+                           "table.md or a training log not drawn yet")
+    out.mkdir(parents=True, exist_ok=True)
+    written = [plot_training_success(seed_dir, figure) for seed_dir, figure in figures]
     if tables:
         table = out / "table_4_13.md"
         table.write_text("\n".join(tables))
@@ -195,6 +201,4 @@ def build_parking_report(results: Path, out: Path) -> list[Path]:
             table = out / name
             table.write_text(f"{intro} {ACTIONS}\n\n" + "\n".join(sections[name]))
             written.append(table)
-    if not written:
-        raise ToolkitError(f"no finished parking runs under {results}")
     return written

@@ -27,11 +27,12 @@ from toolkit.experiments.adversarial_parking import (
     VICTIM_METRICS,
 )
 from toolkit.experiments.common import collect_episodes, file_sha256
+from toolkit.report.inputs import results_folder
 
 
 def raft_runs(results: Path) -> list[Path]:
     """The adversarial parking run folders directly under ``results`` (or ``results`` itself)."""
-    candidates = [results, *sorted(p for p in results.iterdir() if p.is_dir())] if results.is_dir() else []
+    candidates = [results, *sorted(p for p in results_folder(results).iterdir() if p.is_dir())]
     runs = [p for p in candidates if _experiment(p) == "adversarial-parking"]
     if not runs:
         raise ToolkitError(f"no run folder of `toolkit adversarial parking` (its run.json) in {results}")
