@@ -152,6 +152,14 @@ def build_parser() -> argparse.ArgumentParser:
                     '(e.g. low-speed lidar10, perpendicular-headline), JSON files or inline JSON, e.g. '
                     '\'{"lidar.n_rays": 36}\'')
     pk.add_argument("--net", default="512,512", metavar="W,W", help="MLP hidden sizes (default 512,512, §4.2.1)")
+    from toolkit.experiments.demos import DEFAULT_BC_EPOCHS
+
+    pk.add_argument("--from-demos", type=Path, metavar="FILE",
+                    help="before PPO, behaviour-clone the new policy's actor on these demonstrations (toolkit demos, "
+                    "recorded in this run's env) and warm its value net on their discounted returns")
+    pk.add_argument("--bc-epochs", type=int, metavar="N",
+                    help="with --from-demos: epochs of behaviour cloning over the demonstrations (default "
+                    f"{DEFAULT_BC_EPOCHS}, the measured cloning run's)")
     _add_common(pk, default_n_envs=8, timesteps="10000000, also fine-tuning")
 
     adv = sub.add_parser("adversarial", help="attack a trained agent with a learned adversary and harden it (ch. 5)")
@@ -297,6 +305,9 @@ def build_parser() -> argparse.ArgumentParser:
     from toolkit.experiments.plan import add_plan_parser
 
     add_plan_parser(sub, _Help)
+    from toolkit.experiments.demos import add_demos_parser
+
+    add_demos_parser(sub, _Help, _add_set)
     from toolkit.reproduce import add_parser as add_reproduce_parser
 
     add_reproduce_parser(sub, _Help)
@@ -348,6 +359,8 @@ def _dispatch(args: argparse.Namespace) -> int:
         from toolkit.reproduce import main_reproduce
 
         return main_reproduce(args)
+    if args.command == "demos":
+        return _demos(args)
     if args.command == "plan":
         from toolkit.experiments.plan import main_plan
 
@@ -443,10 +456,21 @@ def _parking(args: argparse.Namespace) -> int:
         sample_when_held=args.stochastic_when_held, std_scale=args.std_scale,
         eval_seed=EVAL_BASE_SEED if args.eval_seed is None else args.eval_seed,
         force=args.force, keep_checkpoints=args.keep_checkpoints, level=args.level, one_lot=args.one_lot,
+        from_demos=args.from_demos, bc_epochs=args.bc_epochs,
     )
     run_parking(run)
     _print_run(run.tables_dir)
     return 0
+
+
+def _demos(args: argparse.Namespace) -> int:
+    from toolkit.experiments.demos import main_demos
+
+    resolved = _overrides(argparse.Namespace(config=args.config, ppo=None, set=args.set), "parking")
+    if resolved.ppo:
+        raise ToolkitError(f"toolkit demos records in an env; --set ppo.* ({', '.join(resolved.ppo)}) is a PPO "
+                           "setting of toolkit parking")
+    return main_demos(args, resolved.env)
 
 
 def _adversarial_highway(args: argparse.Namespace) -> int:

@@ -56,6 +56,7 @@ from toolkit.experiments.common import (
     collect_evaluation,
     evaluate_chunk,
     evaluation_name,
+    file_sha256,
     finished_training,
     model_digests,
     record_training,
@@ -68,6 +69,7 @@ from toolkit.parallel import run_jobs
 from toolkit.runinfo import git_commit, write_metadata
 from toolkit.training import PPOConfig, train
 from toolkit.training.callbacks import EpisodeStatsCallback
+from toolkit.training.imitation import DemoCloning
 from toolkit.training.trainer import checkpoint_timesteps, latest_checkpoint
 
 LAYOUTS: tuple[str, ...] = parking.LAYOUT_NAMES  # the CARLA lots, from the registry (parking.layouts.LAYOUTS)
@@ -114,6 +116,8 @@ class ParkingRun(AgentOptions):
     ppo: PPOConfig = field(default_factory=lambda: THESIS_PPO)
     level: int | None = None  # obstacles: Table 4.5's level by its number of obstacles (None: the final, 6)
     one_lot: bool = False  # garage: train on the one training lot only (§4.1.1 subexperiment 1)
+    from_demos: Path | None = None  # behaviour-clone the new policy on these demonstrations before PPO
+    bc_epochs: int | None = None  # with from_demos (None: toolkit.experiments.demos.DEFAULT_BC_EPOCHS)
 
     def __post_init__(self) -> None:
         for layout in (self.layout, *self.eval_layouts):
@@ -146,8 +150,25 @@ class ParkingRun(AgentOptions):
         super().__post_init__()  # the shared options (RunOptions), after the layout's and env's, as ever
         if not self.std_scale > 0:
             raise ToolkitError(f"--std-scale must be positive, got {self.std_scale}")
+        self._check_demos_options()
         if self.std_scale != 1.0 and self.deterministic and not self.sample_when_held:
             raise ToolkitError("--std-scale scales sampled actions: it needs --stochastic or --stochastic-when-held")
+
+    def _check_demos_options(self) -> None:
+        if self.from_demos is None and self.bc_epochs is not None:
+            raise ToolkitError("--bc-epochs sets the behaviour cloning of --from-demos: it needs --from-demos")
+        if self.from_demos is not None and (self.model is not None or self.from_model is not None):
+            raise ToolkitError("--from-demos clones the planner into a new policy before PPO; --model and "
+                               "--from-model start from a trained one: choose one")
+        if self.bc_epochs is not None and self.bc_epochs < 1:
+            raise ToolkitError(f"--bc-epochs must be at least 1, got {self.bc_epochs}")
+
+    @property
+    def clone_epochs(self) -> int:
+        """Behaviour cloning's epochs over the demonstrations (``--bc-epochs``, else the default)."""
+        from toolkit.experiments.demos import DEFAULT_BC_EPOCHS
+
+        return DEFAULT_BC_EPOCHS if self.bc_epochs is None else self.bc_epochs
 
     @property
     def is_scene(self) -> bool:
@@ -234,6 +255,8 @@ class ParkingRun(AgentOptions):
                         curriculum=self.curriculum and self.from_model is None)
         if self.from_model is not None:
             settings["from_model_sha256"] = model_digests(self.from_model, self.seeds)
+        if self.from_demos is not None:
+            settings.update(from_demos_sha256=file_sha256(self.from_demos), bc_epochs=self.clone_epochs)
         return settings
 
 
@@ -241,8 +264,13 @@ def run_parking(run: ParkingRun) -> pd.DataFrame:
     """Train (or load) one agent per seed, evaluate it on the evaluation layouts, write the tables."""
     commit = git_commit()  # the code that runs, even if the tree changes before the run ends
     if run.ray:
-        run = replace(run, out=run.out_dir.absolute())
+        run = replace(run, out=run.out_dir.absolute(),
+                      from_demos=None if run.from_demos is None else run.from_demos.absolute())
     check_models(run.seeds, run.model, run.from_model, run.env_id, run.env_kwargs(), run.appended_inputs)
+    if run.from_demos is not None:
+        from toolkit.experiments.demos import check_demos_fit
+
+        check_demos_fit(run.from_demos, run)
     out = run.out_dir
     check_writable(out)
     with locked(out):
@@ -316,11 +344,14 @@ def _train_seed(run: ParkingRun, seed: int, commit: str) -> dict[str, Any]:
     start_phase = curriculum.phase
     callbacks = [CurriculumLog(curriculum, state_file)] if use_curriculum else []
     env_kwargs = run.env_kwargs(phase=start_phase)
+    cloned = seed_dir / "imitation.json"
+    warm_start = None if run.from_demos is None else DemoCloning(
+        run.from_demos, run.clone_epochs, run.ppo.gamma, run.ppo.batch_size, seed, cloned)
     result = train(
         run.env_id, env_kwargs, seed_dir, run.total_timesteps, seed=seed, n_envs=run.n_envs, ppo=run.ppo,
         from_model=seed_path(run.from_model, seed), resume=run.resume, progress_bar=run.progress,
         extra_callbacks=callbacks, in_process=True, appended_inputs=run.appended_inputs,
-        keep_checkpoints=run.keep_checkpoints,
+        keep_checkpoints=run.keep_checkpoints, warm_start=warm_start,
         episode_log=EpisodeStatsCallback(
             seed_dir / "training_episodes.csv", run.reward_components, time_key="episode_length_s",
             flags={"success": "is_success", "collided": "collision"},
@@ -335,6 +366,8 @@ def _train_seed(run: ParkingRun, seed: int, commit: str) -> dict[str, Any]:
         "phase_switches": json.loads(state_file.read_text())["switches"] if state_file.is_file() else [],
         "final_phase": curriculum.phase,
     }
+    if warm_start is not None:  # written when this seed's training began (also before a --resume)
+        info["imitation"] = json.loads(cloned.read_text())
     return record_training(seed_dir, info, commit)
 
 

@@ -8,7 +8,7 @@ import re
 import sys
 import time
 import zipfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -161,6 +161,7 @@ def train(
     in_process: bool = False,
     episode_log: EpisodeStatsCallback | None = None,
     appended_inputs: int = 0,
+    warm_start: Callable[[PPO], None] | None = None,
 ) -> TrainingResult:
     """Train PPO for ``timesteps`` env steps into ``out_dir`` (model.zip, checkpoints/, tb/, CSV log).
 
@@ -168,7 +169,9 @@ def train(
     ``resume`` continues from the newest checkpoint in ``out_dir`` up to ``timesteps`` in total.
     ``episode_log`` replaces the default per-episode CSV/TensorBoard logger (highway info keys).
     ``appended_inputs``: the env's last that many observation values may be new to ``from_model``, which
-    then starts with zero weights on them (``toolkit.training.widen``).
+    then starts with zero weights on them (``toolkit.training.widen``). ``warm_start`` is called with a model built
+    from scratch before its first rollout (behaviour cloning: ``toolkit.training.imitation.DemoCloning``); a
+    resumed or fine-tuned model has been trained already and skips it.
     ``timesteps`` is rounded up to whole rollouts (said on stderr when it is not one). Checkpoints: every
     ``checkpoint_every`` steps, the last ``keep_checkpoints`` and the best kept. ``progress_bar`` shows a bar on
     a terminal; otherwise (a log) a line per rollout says how training goes.
@@ -203,6 +206,8 @@ def train(
             kwargs = ppo.sb3_kwargs(n_envs)
             policy, kwargs["policy_kwargs"] = policy_for(venv.observation_space, kwargs["policy_kwargs"])
             model = PPO(policy, venv, seed=seed, device="cpu", verbose=0, **kwargs)
+            if warm_start is not None:
+                warm_start(model)
         model.tensorboard_log = str(out_dir / "tb")
         remaining = target - resumed_from
         timer = _PhaseTimer()
