@@ -6,8 +6,8 @@ observation/reward terms on, and with the committed perpendicular agent in its o
 plus a few episodes of the two-car adversarial scene, and keeps every (obs, reward, terminated, truncated,
 info). ``compare`` checks them with ``np.array_equal`` on observations and ``==`` on rewards and infos.
 
-    python benchmarks/parking_sequences.py record /tmp/parking_sequences.pkl   # before the change
-    python benchmarks/parking_sequences.py compare /tmp/parking_sequences.pkl  # after it
+    python benchmarks/parking_sequences.py record runs/parking_sequences.pkl   # before the change
+    python benchmarks/parking_sequences.py compare runs/parking_sequences.pkl  # after it
 """
 
 from __future__ import annotations
@@ -115,6 +115,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.mode == "record":
         data = dict(episodes())
+        args.path.parent.mkdir(parents=True, exist_ok=True)  # runs/ in a fresh clone
         with gzip.open(args.path, "wb") as f:
             pickle.dump(data, f)
         steps = sum(len(e) - 1 for e in data.values())

@@ -1,8 +1,8 @@
 """Typed configuration of the parking simulator and environments.
 
 Every default cites where it comes from: the thesis (section / table), a vehicle data sheet, the measured
-pymunk facts (``/work/shared/notes/pymunk-facts.md``), or "design choice" where the thesis gives no number
-and we had to pick one (the reason is then stated next to it).
+pymunk facts (``shared/notes/pymunk-facts.md`` beside the repository), or "design choice" where the thesis gives
+no number and we had to pick one (the reason is then stated next to it).
 """
 
 from __future__ import annotations

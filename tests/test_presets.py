@@ -4,6 +4,7 @@ other)."""
 
 from __future__ import annotations
 
+import itertools
 import json
 import shlex
 from pathlib import Path
@@ -13,7 +14,7 @@ import pytest
 
 from toolkit import presets
 from toolkit.cli import main
-from toolkit.experiments.rundir import claim, locked
+from toolkit.experiments.rundir import claim, differences, locked
 
 REPO = Path(__file__).resolve().parents[1]
 TABLE_4_13 = "results/parking/table_4_13"
@@ -48,15 +49,13 @@ def test_recipes_resolve_to_the_committed_runs_settings(folder: str, config: tup
 
 
 @pytest.mark.parametrize("folder", [f for f, _, _ in RECIPE_RUNS])
-def test_the_retired_file_a_committed_run_names_is_its_recipe(folder: str) -> None:
-    """The recorded command's --config/--ppo file, retired, is the chain the run's settings resolve from."""
+def test_a_committed_recipe_run_records_its_recipe_by_name(folder: str) -> None:
+    """The recorded command names the presets of today (the retired override file it ran with is its recipe)."""
     argv = shlex.split(_recorded(folder)["command"])
-    kind = _recorded(folder)["experiment"]
-    for flag, table in (("--config", kind), ("--ppo", presets.PPO)):
-        if flag in argv:
-            chain = presets.RETIRED_FILES[argv[argv.index(flag) + 1]]
-            expected = _recorded(folder)["env_overrides" if flag == "--config" else "ppo"]
-            assert presets.resolve(table, chain).items() <= expected.items()
+    config, ppo = next((c, p) for f, c, p in RECIPE_RUNS if f == folder)
+    for flag, names in (("--config", config), ("--ppo", ppo)):
+        after = argv[argv.index(flag) + 1:] if flag in argv else []
+        assert list(itertools.takewhile(lambda a: not a.startswith("--"), after)) == list(names), flag
 
 
 def test_a_retired_file_is_refused_naming_its_chain(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
@@ -105,14 +104,16 @@ class _Captured:
     """The run object a CLI command built, its experiment function replaced (nothing trains)."""
 
     def __init__(self, monkeypatch: pytest.MonkeyPatch) -> None:
+        import toolkit.experiments.adversarial_dynamic as ad
         import toolkit.experiments.adversarial_highway as ah
         import toolkit.experiments.adversarial_parking as ap
         import toolkit.experiments.highway as hw
         import toolkit.experiments.parking as pk
+        import toolkit.experiments.plan as pl
 
         self.runs: list[Any] = []
         for module, name in ((hw, "run_highway"), (pk, "run_parking"), (ah, "run_adversarial_highway"),
-                             (ap, "run_adversarial_parking")):
+                             (ap, "run_adversarial_parking"), (pl, "run_plan"), (ad, "run_dynamic_test")):
             monkeypatch.setattr(module, name, self.runs.append)
 
     def run(self, *argv: str) -> Any:
@@ -131,6 +132,24 @@ def _same_folder(tmp_path: Path, first: dict[str, Any], second: dict[str, Any]) 
 def captured(monkeypatch: pytest.MonkeyPatch) -> _Captured:
     monkeypatch.chdir(REPO)
     return _Captured(monkeypatch)
+
+
+# Every committed run folder whose run.json records a command that builds a run (not a report of other runs).
+COMMITTED_COMMANDS = sorted(
+    str(path.parent.relative_to(REPO)) for path in (REPO / "results").rglob("run.json")
+    if not json.loads(path.read_text())["command"].startswith("toolkit report "))
+
+
+@pytest.mark.parametrize("folder", COMMITTED_COMMANDS)
+def test_each_committed_command_rerun_today_resolves_to_its_recorded_settings(captured: _Captured,
+                                                                              folder: str) -> None:
+    """A recorded command is what a user types from the repository root: ``toolkit``, today's preset names, paths
+    that exist in a clone; the current CLI builds from it exactly the settings the run recorded."""
+    argv = shlex.split(_recorded(folder)["command"])
+    assert argv[0] == "toolkit"
+    argv[argv.index("--out") + 1] = folder  # nothing is written (no run starts); a command printing its table finds it
+    run = captured.run(*argv[1:])
+    assert differences(_recorded(folder), run.settings()) == []
 
 
 def test_parking_file_and_preset_chain_are_one_run_folder(captured: _Captured, tmp_path: Path) -> None:

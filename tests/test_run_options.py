@@ -12,7 +12,7 @@ from typing import Any
 import pandas as pd
 import pytest
 
-from toolkit import cli, presets
+from toolkit import cli
 from toolkit.errors import ToolkitError
 from toolkit.experiments import adversarial_highway, adversarial_parking, highway, parking
 from toolkit.experiments.options import EVAL_BASE_SEED, AgentOptions, RunOptions
@@ -37,23 +37,6 @@ FOLDERS = (
 )
 
 
-# The committed parking runs' folders before they were renamed (their recorded commands name the old paths).
-RENAMED = {"results/parking/perpendicular-egoframe-64x64-10kmh-terminal-lidar10-path-seed2-6M":
-           "results/parking/table_4_13/route-seed2",
-           "runs/steer/perpendicular-finetuned-egoframe-64x64-10kmh-terminal-lidar10-path-assist-steer-penalty-ent02-std1"
-           "-6M-dense-anneal-seed1/": "results/parking/table_4_13/headline-seed1/"}
-
-
-def replayable(argv: list[str]) -> list[str]:
-    """A recorded command as it runs today: retired override files as their preset chains, renamed folders."""
-    out: list[str] = []
-    for arg in argv:
-        out.extend(presets.RETIRED_FILES.get(arg, (arg,)))
-        for old, new in RENAMED.items():
-            out[-1] = out[-1].replace(old, new)
-    return out
-
-
 def cli_run(argv: list[str], monkeypatch: pytest.MonkeyPatch) -> Any:
     """The run dataclass ``toolkit <argv>`` builds, without running it."""
     built: list[Any] = []
@@ -69,7 +52,7 @@ def cli_run(argv: list[str], monkeypatch: pytest.MonkeyPatch) -> Any:
 def test_committed_run_folders_are_claimed_by_their_recorded_command(folder, monkeypatch, tmp_path):
     monkeypatch.chdir(REPO)  # the commands name the committed configs and models repository-relative
     recorded = json.loads((REPO / folder / "run.json").read_text())
-    argv = replayable(shlex.split(recorded["command"])[1:])  # after `toolkit` (or the path of toolkit/cli.py)
+    argv = shlex.split(recorded["command"])[1:]  # after `toolkit`
     run = cli_run(argv, monkeypatch)
     assert isinstance(run, RunOptions)
     settings = run.settings()
@@ -121,6 +104,29 @@ def test_every_experiment_refuses_bad_shared_options_alike(experiment, required,
 def test_the_training_budget_is_checked_as_timesteps(experiment, required, field):
     with pytest.raises(ToolkitError, match="--timesteps must be positive, got 0"):
         experiment(**required(), **{field: 0})
+
+
+@pytest.mark.parametrize("experiment", [highway.HighwayRun, parking.ParkingRun])
+def test_a_loaded_model_with_no_evaluation_episodes_is_refused(experiment):
+    """--eval-episodes 0 trains without evaluating; with --model nothing is trained either."""
+    with pytest.raises(ToolkitError, match="--eval-episodes 0 with --model would neither train nor evaluate"):
+        experiment(model=Path("a.zip"), eval_episodes=0)
+    experiment(eval_episodes=0)  # a training only: still taken
+
+
+@pytest.mark.parametrize("experiment", [adversarial_highway.AdversarialHighwayRun,
+                                        adversarial_parking.AdversarialParkingRun])
+@pytest.mark.parametrize("cycles", [0, -1])
+def test_both_adversarial_experiments_refuse_less_than_one_cycle(experiment, cycles):
+    with pytest.raises(ToolkitError, match=f"--cycles must be at least 1, got {cycles}"):
+        experiment(**victim(), cycles=cycles)
+
+
+def test_an_adversarial_parking_run_with_nothing_to_train_or_evaluate_is_refused():
+    nothing = {"adversary": Path("a.zip"), "victim_timesteps": 0, "eval_episodes": 0, "static_episodes": 0}
+    with pytest.raises(ToolkitError, match="nothing to train or evaluate"):
+        adversarial_parking.AdversarialParkingRun(**victim(), **nothing)
+    adversarial_parking.AdversarialParkingRun(**victim(), **{**nothing, "adversary": None})  # trains A: taken
 
 
 @pytest.mark.parametrize("experiment", [highway.HighwayRun, parking.ParkingRun])

@@ -15,7 +15,7 @@ import pytest
 
 from toolkit.cli import main
 from toolkit.sweep import LocalBackend, load_spec, run_grid
-from toolkit.sweep.trials import MARKER, run_trial
+from toolkit.sweep.trials import MARKER, grid_trials, run_trial
 
 TINY = """
 command = "parking"
@@ -182,6 +182,21 @@ def test_a_trial_left_running_by_a_dead_process_is_requeued_into_its_folder(tmp_
     assert (tmp_path / "dead" / "trials" / "trial-0000" / MARKER).is_file()
 
 
+def test_a_trial_inside_the_sweeps_directory_records_its_folder_relative_to_it(tmp_path, monkeypatch):
+    """The folder a trial's command names (in its run.json, sweep_trial.json and phase.json) is the one a user types
+    from the sweep's directory, not this machine's absolute path."""
+    monkeypatch.chdir(tmp_path)
+    spec = load_spec(write(tmp_path, f'[sweep]\nname = "rel"\n[[grid]]{TINY}seed = [0]\n'))
+    (trial,) = grid_trials(spec)
+    assert os.path.isabs(trial.folder)  # the driver's own reads and writes do not depend on its directory
+    argv = trial.argv
+    assert argv[argv.index("--out") + 1] == os.path.join("runs", "sweeps", "rel", "trials", "parking_seed=0")
+    outside = load_spec(write(tmp_path, f'[sweep]\nname = "abs"\nout = "{tmp_path.parent / "abs"}"\n'
+                                        f"[[grid]]{TINY}seed = [0]\n"))
+    (elsewhere,) = grid_trials(outside)  # outside the sweep's directory: the folder as the file names it
+    assert elsewhere.argv[elsewhere.argv.index("--out") + 1] == elsewhere.folder
+
+
 @pytest.mark.parametrize(
     "body, message",
     [
@@ -201,6 +216,17 @@ def test_a_malformed_sweep_file_is_refused_with_one_line(tmp_path, capsys, body,
     assert main(["sweep", str(write(tmp_path, body))]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("toolkit: error: ") and message in err and len(err.splitlines()) == 1
+
+
+@pytest.mark.parametrize("option, value, message", [("--workers", "0", "--workers must be at least 1, got 0"),
+                                                    ("--retries", "-1", "--retries must be at least 0, got -1")])
+def test_workers_and_retries_given_on_the_command_line_are_checked_as_given(tmp_path, capsys, monkeypatch, option,
+                                                                             value, message):
+    """``--workers 0`` was taken for no --workers at all (the file's number), and the sweep ran."""
+    monkeypatch.setattr("toolkit.sweep.run_grid", lambda *args, **kwargs: pytest.fail("the sweep ran"))
+    assert main(["sweep", str(write(tmp_path, f"[[grid]]{TINY}seed = [0]\n")), option, value]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"toolkit: error: {message}"
 
 
 def test_a_yaml_sweep_file_reads_as_the_toml_one(tmp_path):

@@ -4,9 +4,9 @@ The override files the committed runs were trained with (``results/highway/*.jso
 since deleted) each copied the previous one's keys and added one; a preset is that one addition, named, with why
 it exists and the thesis section it comes from ("" where it is this toolkit's design choice, not the thesis's).
 ``--config A B C`` layers sources in order, later wins; each source is a preset name, a recipe name, a JSON file
-or inline JSON. ``RETIRED_FILES`` says which chain of presets each of those files was, so a committed run's
-recorded command can be rerun with the chain (``tests/test_presets.py`` checks the chains against the settings the
-committed runs recorded), and naming a retired file says which chain replaces it.
+or inline JSON. ``RETIRED_FILES`` says which chain of presets each of those files was: the committed runs'
+recorded commands name the chains instead (``tests/test_presets.py`` checks that each, run by today's CLI, resolves
+to the settings its run recorded), and naming a retired file says which chain replaces it.
 
 Formats: parking env overrides are dotted ``ParkingEnvConfig`` keys (``"lidar.range_m"``), highway's nested
 ``HighwayConfig`` objects (``{"ego": {"initial_speed": 25.0}}``). A source in the other form is converted (a
@@ -153,7 +153,7 @@ RECIPES: dict[str, Recipe] = {r.name: r for r in (
            "Tables 3.4/3.5 in highway-env's traffic with entropy bonus 0.01", ("ent01",), "3.2"),
 )}
 
-# Each retired override file (named by committed runs' recorded commands) as the preset chain it was.
+# Each retired override file (the committed runs were trained with them) as the preset chain it was.
 RETIRED_FILES: dict[str, tuple[str, ...]] = {
     "results/highway/rightmost_assist.json": ("rightmost-assist",),
     "results/highway/traffic_column.json": ("traffic-column",),

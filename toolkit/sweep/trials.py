@@ -37,7 +37,7 @@ class Trial:
     name: str
     command: str
     options: tuple[str, ...]  # the command's argv after the command words, without --out/--resume
-    folder: str  # absolute: a Ray worker need not share the driver's working directory
+    folder: str  # absolute: the driver's own reads and writes do not depend on its working directory
     log: str
     cpus: float = 1.0
     labels: dict[str, Any] = field(default_factory=dict)  # the axis values that tell it from its block's others
@@ -45,7 +45,11 @@ class Trial:
 
     @property
     def argv(self) -> list[str]:
-        return [*self.command.split(), *self.options, "--out", self.folder, "--no-progress"]
+        """The command line, its folder relative to ``cwd`` where it lies inside (a trial runs there): what its
+        records (run.json, sweep_trial.json, phase.json) name is what a user types, not this machine's path."""
+        inside = Path(self.cwd) in Path(self.folder).parents
+        out = os.path.relpath(self.folder, self.cwd) if inside else self.folder
+        return [*self.command.split(), *self.options, "--out", out, "--no-progress"]
 
 
 @dataclass
