@@ -20,11 +20,59 @@ NAMES = list(reproduce.experiments())
 NOT_COMMITTED: tuple[str, ...] = ()
 
 
-def _dry_run(capsys: pytest.CaptureFixture[str], *argv: str) -> list[list[str]]:
+def _dry_run_lines(capsys: pytest.CaptureFixture[str], *argv: str) -> list[str]:
+    """The printed lines: one ``toolkit ...`` per command (its expected wall time a shell comment), then a total."""
     assert main(["reproduce", *argv, "--dry-run"]) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert lines and all(line.startswith("toolkit ") for line in lines)
-    return [shlex.split(line)[1:] for line in lines]
+    assert len(lines) > 1 and all(line.startswith("toolkit ") for line in lines[:-1])
+    assert lines[-1].startswith("# expected in all: ")
+    return lines[:-1]
+
+
+def _dry_run(capsys: pytest.CaptureFixture[str], *argv: str) -> list[list[str]]:
+    return [shlex.split(line, comments=True)[1:] for line in _dry_run_lines(capsys, *argv)]
+
+
+def _recorded(folder: str) -> dict[str, Any]:
+    return json.loads((REPO / folder / "run.json").read_text())
+
+
+def test_dry_run_gives_each_command_the_wall_time_its_committed_run_recorded(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    comfort = _recorded("results/highway/comfort-maneuver")  # five seeds trained over more than one command
+    trained = sum(seed["wall_time_s"] for seed in comfort["training"].values())
+    expected = (comfort["eval_wall_time_s"] + trained) / 60
+    assert trained > comfort["total_wall_time_s"] - comfort["eval_wall_time_s"]  # the last command's time is short
+    lines = _dry_run_lines(capsys, "table-3.4")
+    assert lines[0].endswith(f"  # expected {expected:.0f} min (results/highway/comfort-maneuver/run.json)")
+    one_seed = _dry_run_lines(capsys, "table-3.4", "--seeds", "0")[0]
+    assert one_seed.endswith(f"  # expected {expected / 5:.0f} min (results/highway/comfort-maneuver/run.json, "
+                             "scaled from its 5 seeds to 1)")
+    raft = _dry_run_lines(capsys, "tables-5.2-5.5")
+    assert raft[-1].endswith("  # expected: no record (results/adversarial/raft/report/run.json)")  # a report
+    baseline = _recorded("results/adversarial/raft/baseline")  # its last command only evaluated: trained earlier
+    phases = sum(p["wall_time_s"] for seed in baseline["phases"].values() for p in seed)
+    assert baseline["training_wall_time_s"] == 0
+    hours = (baseline["total_wall_time_s"] + phases) / 3600
+    assert raft[0].endswith(f"  # expected {hours:.1f} h (results/adversarial/raft/baseline/run.json)")
+    assert main(["reproduce", "table-3.1", "--dry-run"]) == 0
+    assert capsys.readouterr().out.splitlines()[-1].startswith("# expected in all: ")
+
+
+def test_the_training_docs_list_every_experiment() -> None:
+    """docs/training.md names each experiment with its table and why, as `toolkit reproduce --list` prints them."""
+    text = (REPO / "docs" / "training.md").read_text()
+    section = text[text.index("## Reproducing a table"):].split("\n## ")[0]
+    listed: list[str] = []
+    for line in section.splitlines():
+        if line.startswith("- `"):
+            listed.append(line)
+        elif listed and line.startswith("  ") and line.strip():  # a wrapped item goes on
+            listed[-1] += " " + line.strip()
+        elif listed:
+            break
+    expected = [f"- `{e.name}` ({e.table}): {e.why}" for e in reproduce.experiments().values()]
+    assert listed == expected, "\n".join(expected)
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -54,6 +102,15 @@ def test_list_and_unknown_name(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["reproduce", "table-9.9"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("toolkit: error: unknown experiment 'table-9.9'")
+
+
+@pytest.mark.parametrize("seeds", [["-1"], ["0", "0"]])
+def test_seeds_the_commands_would_refuse_are_refused_before_any_command(seeds: list[str],
+                                                                        capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["reproduce", "table-3.4", "--dry-run", "--seeds", *seeds]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err == f"toolkit: error: --seeds needs distinct non-negative integers, got [{', '.join(seeds)}]\n"
 
 
 def test_runs_in_order_through_the_dispatch_and_stops_at_a_failure(monkeypatch: pytest.MonkeyPatch,

@@ -2,16 +2,19 @@
 
 An experiment is a list of runs (command, presets, seeds, steps, evaluation, output folder): the recipe of each
 committed table in one place (every committed run's own command is in its ``run.json``).
-``--dry-run`` prints the exact ``toolkit ...`` commands; without it each runs, in order, through the CLI's own
-parser and dispatch in a spawned process of its own (libsumo holds one simulation per process, as for
-``toolkit sweep``). Output folders mirror ``results/``'s names under ``--out`` (default ``runs/reproduce``), so
-``toolkit report --results runs/reproduce`` tables a reproduction as ``results/REPORT.md`` tables the committed
-one, and a rerun reuses finished trainings and recorded episodes (each run folder refuses other settings).
+``--dry-run`` prints the exact ``toolkit ...`` commands, each with the wall time its committed run recorded (the
+run pointed at ``results/``: its ``run.json``, from the 2-core machine of the committed tables); without it each
+runs, in order, through the CLI's own parser and dispatch in a spawned process of its own (libsumo holds one
+simulation per process, as for ``toolkit sweep``). Output folders mirror ``results/``'s names under ``--out``
+(default ``runs/reproduce``), so ``toolkit report --results runs/reproduce`` tables a reproduction as
+``results/REPORT.md`` tables the committed one, and a rerun reuses finished trainings and recorded episodes (each
+run folder refuses other settings).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import multiprocessing
 import shlex
 import sys
@@ -20,8 +23,11 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from toolkit.errors import ToolkitError
+from toolkit.experiments.options import check_seeds
+from toolkit.runinfo import recorded_wall_time
 
 ROOT = Path("runs") / "reproduce"
+RESULTS = Path("results")  # the committed runs: an experiment's folders under it are the ones it reproduces
 ROOT_TOKEN, SEED_TOKEN = "{root}", "{seed}"  # in a run's paths: the --out root; the seed of a per-seed run
 
 HIGHWAY_SEEDS = (0, 1, 2, 3, 4)  # §3.2's tables as committed: 5 training seeds (results/highway/*-maneuver/run.json)
@@ -130,7 +136,10 @@ class Experiment:
     runs: tuple[Run, ...]
 
     def commands(self, root: Path = ROOT, seeds: Sequence[int] | None = None) -> list[list[str]]:
-        """Every run's argv; ``seeds`` replaces every run's seeds (e.g. one seed for a quick check)."""
+        """Every run's argv; ``seeds`` replaces every run's seeds (e.g. one seed for a quick check). Seeds the
+        commands would refuse are refused here, before the first command runs."""
+        if seeds is not None:
+            check_seeds(seeds, "--seeds")
         runs = self.runs if seeds is None else tuple(replace(r, seeds=tuple(seeds)) for r in self.runs)
         return [argv for run in runs for argv in run.argvs(root)]
 
@@ -360,6 +369,49 @@ def command_line(argv: Sequence[str]) -> str:
     return shlex.join(["toolkit", *argv])
 
 
+@dataclass(frozen=True)
+class Expected:
+    """A command's expected wall time (None: no record), and the committed run it comes from."""
+
+    seconds: float | None
+    note: str
+
+
+def expected_wall_times(experiment: Experiment, seeds: Sequence[int] | None = None) -> list[Expected]:
+    """Per command of ``experiment.commands(root, seeds)``, in order: the wall time of its committed run (the same
+    run pointed at ``results/``), scaled by the seeds it trains where their number differs from the record's."""
+    expected = []
+    for run in experiment.runs:
+        committed = [Path(argv[argv.index("--out") + 1]) for argv in run.argvs(RESULTS)]
+        planned = run if seeds is None else replace(run, seeds=tuple(seeds))
+        trains = 1 if run.per_seed or not run.seed_flag else len(planned.seeds)
+        for index in range(len(planned.argvs(ROOT))):  # a per-seed run: each seed's beside its committed twin
+            expected.append(_expected(committed[index % len(committed)] / "run.json", trains))
+    return expected
+
+
+def _expected(record_file: Path, trains: int) -> Expected:
+    record = json.loads(record_file.read_text()) if record_file.is_file() else {}
+    seconds = recorded_wall_time(record)
+    if seconds is None:
+        return Expected(None, f"expected: no record ({record_file})")
+    recorded = len(record.get("training_seeds") or [0])  # a plan or a dynamic test: one run, no training seed
+    if recorded == trains:
+        return Expected(seconds, f"expected {_duration(seconds)} ({record_file})")
+    seconds *= trains / recorded
+    return Expected(seconds, f"expected {_duration(seconds)} ({record_file}, scaled from its {recorded} seeds to "
+                             f"{trains})")
+
+
+def _duration(seconds: float) -> str:
+    """Seconds, minutes or hours, as a person plans by them."""
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 90 * 60:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
 def add_parser(sub: argparse._SubParsersAction, formatter: type[argparse.HelpFormatter]) -> None:
     """The ``reproduce`` subcommand (``toolkit.cli.build_parser``)."""
     rp = sub.add_parser("reproduce", formatter_class=formatter,
@@ -368,7 +420,8 @@ def add_parser(sub: argparse._SubParsersAction, formatter: type[argparse.HelpFor
                         "folders named as results/'s under --out (docs/training.md#reproducing-a-table).")
     rp.add_argument("name", nargs="?", metavar="NAME", help="the experiment, e.g. table-3.4 (--list names them)")
     rp.add_argument("--list", action="store_true", help="name the experiments and what each reproduces")
-    rp.add_argument("--dry-run", action="store_true", help="print the commands, one per line, run nothing")
+    rp.add_argument("--dry-run", action="store_true",
+                    help="print the commands, one per line with its committed run's wall time, run nothing")
     rp.add_argument("--seeds", type=int, nargs="+", metavar="N", help="replace every run's training seeds")
     rp.add_argument("--out", type=Path, default=ROOT, metavar="DIR", help="the reproduction's folder")
 
@@ -381,9 +434,16 @@ def main_reproduce(args: argparse.Namespace) -> int:
         return 0
     if args.name is None:
         raise ToolkitError("name an experiment (toolkit reproduce --list names them)")
-    commands = get(args.name).commands(args.out, args.seeds)
+    experiment = get(args.name)
+    commands = experiment.commands(args.out, args.seeds)
     if args.dry_run:
-        print("\n".join(command_line(argv) for argv in commands))
+        expected = expected_wall_times(experiment, args.seeds)
+        for argv, wall in zip(commands, expected, strict=True):
+            print(f"{command_line(argv)}  # {wall.note}")
+        unknown = sum(wall.seconds is None for wall in expected)
+        total = _duration(sum(wall.seconds or 0.0 for wall in expected))
+        print(f"# expected in all: {total}" + (f", and {unknown} command{'s' * (unknown > 1)} with no record"
+                                               if unknown else ""))
         return 0
     for argv in commands:
         print(command_line(argv), flush=True)
