@@ -141,3 +141,14 @@ def test_render_table_3_1_totals():
     text = render_comparison(aggregated, TABLE_3_1, row_column="model")
     assert re.search(r"\| High-level DM agent \| 0 \(thesis 0\) \| — \(thesis 99\) \|", text)
     assert "| Low-level agent [16] | — (thesis 2) |" in text
+
+
+def test_the_readme_says_how_many_tests_skip_without_the_thesis_text():
+    """A clone has no ../shared/thesis/: the README's test command says how many of these checks then skip."""
+    cases = 0
+    for name, test in globals().items():
+        marks = getattr(test, "pytestmark", [])
+        if name.startswith("test_") and any(m.name == "skipif" and m.kwargs.get("reason") == NO_THESIS for m in marks):
+            cases += math.prod(len(m.args[1]) for m in marks if m.name == "parametrize")
+    readme = " ".join((Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8").split())
+    assert cases and f"skips the {cases} tests that check the thesis's numbers" in readme
