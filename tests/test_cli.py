@@ -1,5 +1,6 @@
 """The toolkit command line: a smoke training run end to end, resume, and bad inputs (exit code 2)."""
 
+import argparse
 import json
 import shutil
 import subprocess
@@ -9,7 +10,8 @@ import zipfile
 import pandas as pd
 import pytest
 
-from toolkit.cli import main
+from toolkit import cli
+from toolkit.cli import build_parser, main
 from toolkit.training.trainer import load_model
 
 
@@ -122,6 +124,9 @@ def test_a_moved_run_folder_resumes_and_a_chunk_of_another_model_is_refused(tmp_
         (["highway", "--timesteps", "0"], "--timesteps must be positive"),
         (["highway", "--timesteps", "-5"], "--timesteps must be positive"),
         (["highway", "--n-envs", "0"], "--n-envs must be at least 1"),
+        (["highway", "--model", "m.zip", "--eval-episodes", "0"], "--eval-episodes 0 with --model would neither"),
+        (["parking", "--model", "m.zip", "--eval-episodes", "0"], "--eval-episodes 0 with --model would neither"),
+        (["adversarial", "highway", "--victim", "v.zip", "--cycles", "0"], "--cycles must be at least 1, got 0"),
         (["export", "nowhere", "--format", "xlsx"], "unknown export format"),
         (["table", "nowhere"], "no aggregated table"),
     ],
@@ -241,3 +246,35 @@ def test_parking_and_ppo_bad_input_is_refused(args, message, capsys, tmp_path):
     paths = {"CONFIG": str(config), "BAD_PPO": str(bad_ppo), "BAD_END": str(bad_end), "ASSIST": str(assist)}
     assert main([paths.get(a, a) for a in args]) == 2
     assert message in capsys.readouterr().err
+
+
+def _parsers(parser, prog="toolkit"):
+    """Every (sub)command parser of the CLI, by its command line (``toolkit adversarial highway``)."""
+    yield prog, parser
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield from _parsers(sub, f"{prog} {name}")
+
+
+def test_no_parser_takes_an_abbreviated_option():
+    parsers = dict(_parsers(build_parser()))
+    assert {"toolkit plan", "toolkit reproduce", "toolkit adversarial dynamic"} <= set(parsers)  # not vacuous
+    assert [prog for prog, p in parsers.items() if p.allow_abbrev] == []
+
+
+@pytest.mark.parametrize("args, usage, unknown", [
+    (["highway", "--timestep", "100"], "toolkit highway", "--timestep 100"),  # no longer taken for --timesteps
+    (["plan", "--episode", "5"], "toolkit plan", "--episode 5"),
+    (["reproduce", "table-3.4", "--dry"], "toolkit reproduce", "--dry"),
+    (["parking", "--bogus"], "toolkit parking", "--bogus"),
+    (["adversarial", "highway", "--victim", "v.zip", "--bogus"], "toolkit adversarial highway", "--bogus"),
+])
+def test_an_unknown_option_is_refused_with_its_subcommands_usage(args, usage, unknown, capsys, monkeypatch):
+    monkeypatch.setattr(cli, "_dispatch", lambda parsed: pytest.fail(f"the command ran: {parsed}"))
+    with pytest.raises(SystemExit) as exit_:
+        main(args)
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"usage: {usage} ") and "usage: toolkit [-h]" not in err, err
+    assert err.strip().splitlines()[-1] == f"{usage}: error: unrecognized arguments: {unknown}"

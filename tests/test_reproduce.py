@@ -104,6 +104,15 @@ def test_list_and_unknown_name(capsys: pytest.CaptureFixture[str]) -> None:
     assert err.count("\n") == 1 and err.startswith("toolkit: error: unknown experiment 'table-9.9'")
 
 
+@pytest.mark.parametrize("seeds", [["-1"], ["0", "0"]])
+def test_seeds_the_commands_would_refuse_are_refused_before_any_command(seeds: list[str],
+                                                                        capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["reproduce", "table-3.4", "--dry-run", "--seeds", *seeds]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err == f"toolkit: error: --seeds needs distinct non-negative integers, got [{', '.join(seeds)}]\n"
+
+
 def test_runs_in_order_through_the_dispatch_and_stops_at_a_failure(monkeypatch: pytest.MonkeyPatch,
                                                                     capsys: pytest.CaptureFixture[str]) -> None:
     ran: list[list[str]] = []

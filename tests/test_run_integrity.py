@@ -57,14 +57,14 @@ def test_a_command_that_differs_from_the_folder_is_refused_naming_the_setting(tr
     template = str(tmp_path / "m{seed}.zip")
     for seed in (0, 1):
         shutil.copy(out / "seed0" / "model.zip", template.format(seed=seed))
-    assert main(["highway", "--model", template, "--eval-episodes", "0", "--out", str(loaded)]) == 0
-    assert main(["highway", "--model", template, "--seed", "1", "--eval-episodes", "0", "--out", str(loaded)]) == 0
+    assert main(["highway", "--model", template, "--eval-episodes", "1", "--out", str(loaded)]) == 0
+    assert main(["highway", "--model", template, "--seed", "1", "--eval-episodes", "1", "--out", str(loaded)]) == 0
     # the folder's record keeps seed 0's model beside seed 1's
     assert set(json.loads((loaded / "run.json").read_text())["settings"]["model_sha256"]) == {"0", "1"}
     shutil.copy(trained / "seed0" / "model.zip", tmp_path / "m1.zip")
     with (tmp_path / "m1.zip").open("ab") as f:
         f.write(b"\0")  # another file as seed 1's model: still a loadable zip, other bytes
-    err = refused(capsys, "highway", "--model", template, "--seed", "1", "--eval-episodes", "0", "--out", str(loaded))
+    err = refused(capsys, "highway", "--model", template, "--seed", "1", "--eval-episodes", "1", "--out", str(loaded))
     assert "model_sha256.1" in err
     assert main(["highway", "--style", "aggressive", *TRAIN, "--eval-episodes", "0", "--out", str(out),
                  "--force"]) == 0

@@ -14,7 +14,7 @@ import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from toolkit.errors import ToolkitError
 from toolkit.runinfo import record_command
@@ -37,6 +37,35 @@ class _Help(argparse.ArgumentDefaultsHelpFormatter):
         return super()._get_help_string(action)
 
 
+class _Parser(argparse.ArgumentParser):
+    """The toolkit's parsers, every subcommand's too (``add_subparsers`` makes them of the parent's class).
+
+    No abbreviated options: ``--timestep 100`` taken for ``--timesteps 100`` runs a command nobody typed (and
+    an abbreviation breaks once an option sharing its prefix is added). An unknown option is reported by the
+    subcommand it was given to, with that subcommand's usage, not the top level's.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
+
+    def parse_args(self, args: Sequence[str] | None = None,
+                   namespace: argparse.Namespace | None = None) -> argparse.Namespace:
+        parsed, unknown = self.parse_known_args(args, namespace)
+        if unknown:
+            self._chosen(parsed).error(f"unrecognized arguments: {' '.join(unknown)}")
+        return parsed
+
+    def _chosen(self, parsed: argparse.Namespace) -> argparse.ArgumentParser:
+        """The innermost subcommand's parser ``parsed`` went through (this one without a subcommand)."""
+        for action in self._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                sub = action.choices.get(getattr(parsed, action.dest, None))
+                if isinstance(sub, _Parser):
+                    return sub._chosen(parsed)
+        return self
+
+
 def _add_common(p: argparse.ArgumentParser, *, default_n_envs: int, timesteps: str) -> None:
     """Options named the same across the training subcommands; ``timesteps`` says their default."""
     p.add_argument("--model", type=Path, metavar="PATH",
@@ -50,7 +79,8 @@ def _add_common(p: argparse.ArgumentParser, *, default_n_envs: int, timesteps: s
     p.add_argument("--n-envs", type=int, default=default_n_envs, metavar="N",
                    help=f"parallel env processes for training and evaluation (default: {default_n_envs})")
     p.add_argument("--eval-episodes", type=int, metavar="N",
-                   help="evaluation episodes per trained agent (default: 1000, as the thesis's tables)")
+                   help="evaluation episodes per trained agent (default: 1000, as the thesis's tables; 0: train "
+                   "only, refused with --model)")
     p.add_argument("--eval-seed", type=int, metavar="N",
                    help="seed of the first evaluation episode; episode i uses N+i (default: 1000000, the standard "
                    "evaluation episodes; another range, e.g. 2000000, to choose evaluation settings without them)")
@@ -103,7 +133,7 @@ def _add_adversarial_common(p: argparse.ArgumentParser) -> None:
 def build_parser() -> argparse.ArgumentParser:
     from toolkit import __version__
 
-    parser = argparse.ArgumentParser(prog="toolkit", description="Robust DRL decision making for automated driving.")
+    parser = _Parser(prog="toolkit", description="Robust DRL decision making for automated driving.")
     parser.add_argument("--version", action="version", version=f"toolkit {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
@@ -190,7 +220,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="also train a fresh adversary against the hardened victim with phase 1's budget and "
                     "evaluate it (the re-attack column)")
     ah.add_argument("--n-envs", type=int, default=2, metavar="N", help="parallel env processes")
-    ah.add_argument("--eval-episodes", type=int, default=1000, metavar="N", help="episodes per column and seed")
+    ah.add_argument("--eval-episodes", type=int, default=1000, metavar="N",
+                    help="episodes per column and seed (0: train only)")
     ah.add_argument("--out", type=Path, metavar="DIR", help="run folder (default: runs/adversarial/highway)")
     _add_adversarial_common(ah)
 
@@ -233,7 +264,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "V against it")
     ap.add_argument("--n-envs", type=int, default=8, metavar="N", help="envs per training (in one process)")
     ap.add_argument("--eval-episodes", type=int, default=2000, metavar="N",
-                    help="episodes per column, assist mode and seed against the adversary")
+                    help="episodes per column, assist mode and seed against the adversary (0: none)")
     ap.add_argument("--static-episodes", type=int, default=10_000, metavar="N",
                     help="episodes per column, assist mode and seed in the static ODD (Table 5.2)")
     ap.add_argument("--out", type=Path, metavar="DIR",

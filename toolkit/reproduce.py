@@ -23,6 +23,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from toolkit.errors import ToolkitError
+from toolkit.experiments.options import check_seeds
 from toolkit.runinfo import recorded_wall_time
 
 ROOT = Path("runs") / "reproduce"
@@ -135,7 +136,10 @@ class Experiment:
     runs: tuple[Run, ...]
 
     def commands(self, root: Path = ROOT, seeds: Sequence[int] | None = None) -> list[list[str]]:
-        """Every run's argv; ``seeds`` replaces every run's seeds (e.g. one seed for a quick check)."""
+        """Every run's argv; ``seeds`` replaces every run's seeds (e.g. one seed for a quick check). Seeds the
+        commands would refuse are refused here, before the first command runs."""
+        if seeds is not None:
+            check_seeds(seeds, "--seeds")
         runs = self.runs if seeds is None else tuple(replace(r, seeds=tuple(seeds)) for r in self.runs)
         return [argv for run in runs for argv in run.argvs(root)]
 

@@ -82,6 +82,7 @@ class AdversarialHighwayRun(RunOptions):
         super().__post_init__()
         if self.victim_timesteps <= 0:
             raise ToolkitError(f"--victim-timesteps must be positive, got {self.victim_timesteps}")
+        self.cycle()  # refuses a cycle count below 1, before any work
         self.scene_config()  # refuses bad overrides before any work
 
     @property

@@ -124,6 +124,10 @@ class AdversarialParkingRun(RunOptions):
         self.cycle()  # refuses a cycle count the budgets do not allow, before any work
         if self.static_episodes < 0:
             raise ToolkitError(f"--static-episodes must be >= 0, got {self.static_episodes}")
+        nothing_trained = self.adversary is not None and self.victim_timesteps == 0
+        if nothing_trained and self.eval_episodes == self.static_episodes == 0:
+            raise ToolkitError("--adversary with --victim-timesteps 0 trains nothing, and --eval-episodes 0 with "
+                               "--static-episodes 0 evaluates nothing: nothing to train or evaluate")
         if self.reward not in REWARD_VARIANTS:
             raise ToolkitError(f"unknown --reward {self.reward!r}; choose one of {', '.join(REWARD_VARIANTS)}")
         for mode in self.assist_modes:

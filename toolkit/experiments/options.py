@@ -12,6 +12,7 @@ while building its parser.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -24,6 +25,12 @@ if TYPE_CHECKING:  # SB3 loads with it: the subclasses import it for their defau
 EVAL_CHUNK = 100  # episodes per evaluation chunk: fixed seed ranges, so a resume never repeats one
 EVAL_BASE_SEED = 1_000_000  # the standard evaluation episodes' first seed; training seeds never reach it
 EVAL_EPISODES = 1000  # Tables 3.4/3.5, 4.13 and 5.1: 1,000 test episodes per agent
+
+
+def check_seeds(seeds: Sequence[int], option: str = "--seed") -> None:
+    """Training seeds: at least one, none negative (the evaluation's own seeds are), none twice (one agent each)."""
+    if not seeds or any(s < 0 for s in seeds) or len(set(seeds)) != len(seeds):
+        raise ToolkitError(f"{option} needs distinct non-negative integers, got {list(seeds)}")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -57,8 +64,7 @@ class RunOptions:
             raise ToolkitError(f"--n-envs must be at least 1, got {self.n_envs}")
         if self.eval_episodes < 0:
             raise ToolkitError(f"--eval-episodes must be >= 0, got {self.eval_episodes}")
-        if not self.seeds or any(s < 0 for s in self.seeds) or len(set(self.seeds)) != len(self.seeds):
-            raise ToolkitError(f"--seed needs distinct non-negative integers, got {list(self.seeds)}")
+        check_seeds(self.seeds)
 
     @property
     def _checked_timesteps(self) -> int | None:
@@ -82,6 +88,9 @@ class AgentOptions(RunOptions):
         super().__post_init__()
         if self.model is not None and self.from_model is not None:
             raise ToolkitError("--model (evaluate a trained model) and --from-model (fine-tune) exclude each other")
+        if self.model is not None and self.eval_episodes == 0:  # 0 means "train only": here nothing is trained
+            raise ToolkitError("--eval-episodes 0 with --model would neither train nor evaluate: give the number of "
+                               "evaluation episodes")
 
     @property
     def _checked_timesteps(self) -> int | None:

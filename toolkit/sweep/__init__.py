@@ -29,10 +29,12 @@ def run_sweep(args: argparse.Namespace) -> int:
     spec = load_spec(args.file)
     if args.out is not None:
         spec = _with(spec, out=args.out)
-    workers = args.workers or spec.workers
+    workers = spec.workers if args.workers is None else args.workers  # the file's checked: load_spec
     retries = spec.retries if args.retries is None else args.retries
-    if workers < 1 or retries < 0:
-        raise ToolkitError("--workers must be at least 1 and --retries at least 0")
+    if workers < 1:
+        raise ToolkitError(f"--workers must be at least 1, got {workers}")
+    if retries < 0:
+        raise ToolkitError(f"--retries must be at least 0, got {retries}")
     if args.search is not None:
         if spec.search is None:
             raise ToolkitError(f"{spec.source} declares no [search]; drop --search to run its grid")
