@@ -107,6 +107,29 @@ def test_the_training_budget_is_checked_as_timesteps(experiment, required, field
 
 
 @pytest.mark.parametrize("experiment", [highway.HighwayRun, parking.ParkingRun])
+def test_a_loaded_model_with_no_evaluation_episodes_is_refused(experiment):
+    """--eval-episodes 0 trains without evaluating; with --model nothing is trained either."""
+    with pytest.raises(ToolkitError, match="--eval-episodes 0 with --model would neither train nor evaluate"):
+        experiment(model=Path("a.zip"), eval_episodes=0)
+    experiment(eval_episodes=0)  # a training only: still taken
+
+
+@pytest.mark.parametrize("experiment", [adversarial_highway.AdversarialHighwayRun,
+                                        adversarial_parking.AdversarialParkingRun])
+@pytest.mark.parametrize("cycles", [0, -1])
+def test_both_adversarial_experiments_refuse_less_than_one_cycle(experiment, cycles):
+    with pytest.raises(ToolkitError, match=f"--cycles must be at least 1, got {cycles}"):
+        experiment(**victim(), cycles=cycles)
+
+
+def test_an_adversarial_parking_run_with_nothing_to_train_or_evaluate_is_refused():
+    nothing = {"adversary": Path("a.zip"), "victim_timesteps": 0, "eval_episodes": 0, "static_episodes": 0}
+    with pytest.raises(ToolkitError, match="nothing to train or evaluate"):
+        adversarial_parking.AdversarialParkingRun(**victim(), **nothing)
+    adversarial_parking.AdversarialParkingRun(**victim(), **{**nothing, "adversary": None})  # trains A: taken
+
+
+@pytest.mark.parametrize("experiment", [highway.HighwayRun, parking.ParkingRun])
 def test_model_and_from_model_exclude_each_other(experiment):
     assert issubclass(experiment, AgentOptions)
     with pytest.raises(ToolkitError, match="--model .* and --from-model .* exclude each other"):

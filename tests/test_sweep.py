@@ -218,6 +218,17 @@ def test_a_malformed_sweep_file_is_refused_with_one_line(tmp_path, capsys, body,
     assert err.startswith("toolkit: error: ") and message in err and len(err.splitlines()) == 1
 
 
+@pytest.mark.parametrize("option, value, message", [("--workers", "0", "--workers must be at least 1, got 0"),
+                                                    ("--retries", "-1", "--retries must be at least 0, got -1")])
+def test_workers_and_retries_given_on_the_command_line_are_checked_as_given(tmp_path, capsys, monkeypatch, option,
+                                                                             value, message):
+    """``--workers 0`` was taken for no --workers at all (the file's number), and the sweep ran."""
+    monkeypatch.setattr("toolkit.sweep.run_grid", lambda *args, **kwargs: pytest.fail("the sweep ran"))
+    assert main(["sweep", str(write(tmp_path, f"[[grid]]{TINY}seed = [0]\n")), option, value]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"toolkit: error: {message}"
+
+
 def test_a_yaml_sweep_file_reads_as_the_toml_one(tmp_path):
     pytest.importorskip("yaml")
     path = write(tmp_path, 'grid:\n  - command: highway\n    style: [comfort, aggressive]\n    seed: [0]\n',
