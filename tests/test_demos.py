@@ -75,7 +75,7 @@ def test_behaviour_cloning_lowers_the_held_out_action_error(demos_file) -> None:
     from stable_baselines3 import PPO
 
     from toolkit.training.demos import read_demos
-    from toolkit.training.imitation import clone
+    from toolkit.training.imitation import SIGMA_FLOOR, clone
     from toolkit.training.inference import greedy_action
 
     demos = read_demos(demos_file)
@@ -96,6 +96,12 @@ def test_behaviour_cloning_lowers_the_held_out_action_error(demos_file) -> None:
     model.policy.set_training_mode(False)
     actions = greedy_action(model, demos.obs[held])
     assert np.mean((actions - demos.action[held]) ** 2) == pytest.approx(result.action_error_after, rel=1e-5)
+    # PPO then samples round the clone at the clone's own error on the rows it learnt, not at sigma = 1
+    learnt = ~held
+    rms = np.sqrt(np.mean((greedy_action(model, demos.obs[learnt]) - demos.action[learnt]) ** 2, axis=0))
+    sigma = model.policy.log_std.exp().detach().numpy()
+    np.testing.assert_allclose(sigma, np.maximum(rms, SIGMA_FLOOR), rtol=1e-4)
+    assert (sigma < 1.0).all()
 
 
 def test_demos_then_parking_from_demos_trains_and_evaluates_from_the_cli(demos_file, tmp_path) -> None:

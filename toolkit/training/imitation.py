@@ -6,7 +6,10 @@ is the squared distance from the mean action to the means that execute as the la
 space, as PPO clips its actions: the label itself inside the bounds, anything beyond a bound the label sits on
 (the planner's pedals-off and gear values are -1 or +1), so a mean past a bound still gets a gradient back. The
 value net learns the demonstrations' discounted returns (PPO's gamma; an episode's return ends with it, a
-timeout's too) by mean squared error. The policy's standard deviation is left as PPO initialised it.
+timeout's too) by mean squared error. The policy's standard deviation then becomes the clone's own error: per
+action element, the root mean square of the clipped mean action's error on the training rows (the Gaussian's
+maximum-likelihood sigma for that mean), so PPO's first rollouts sample round the clone instead of at PPO's
+initial sigma of 1, which on actions bounded to [-1, 1] would drown it.
 
 About 5% of the episodes (at least one) are held out, picked with the training seed, to report the clipped mean
 action's squared error and the value loss on them before and after cloning.
@@ -105,6 +108,17 @@ def _held_out_errors(policy: Any, obs: torch.Tensor, label: torch.Tensor, return
     return float(F.mse_loss(action, label)), float(F.mse_loss(value, returns))
 
 
+SIGMA_FLOOR = 0.05  # a perfect fit must not stop PPO exploring: 5% of the action range's half-width
+
+
+def clone_sigma(policy: Any, obs: torch.Tensor, label: torch.Tensor, low: torch.Tensor,
+                high: torch.Tensor) -> torch.Tensor:
+    """Per action element, the RMS error of the clipped mean action on ``obs`` (floored at ``SIGMA_FLOOR``)."""
+    with torch.no_grad():
+        error = torch.clamp(_mean_action(policy, obs), low, high) - label
+    return error.pow(2).mean(dim=0).sqrt().clamp(min=SIGMA_FLOOR)
+
+
 def clone(model: PPO, demos: Demos, epochs: int, gamma: float, batch_size: int, seed: int) -> CloneResult:
     """Behaviour-clone ``model``'s actor on ``demos``' labels and warm its value net on their returns, in place
     (Adam, minibatches of ``batch_size``, the held-out episodes and the shuffling from ``seed``)."""
@@ -141,6 +155,8 @@ def clone(model: PPO, demos: Demos, epochs: int, gamma: float, batch_size: int, 
             F.mse_loss(policy.predict_values(obs[rows]).squeeze(-1), returns[rows]).backward()
             critic_opt.step()
     policy.set_training_mode(False)
+    if hasattr(policy, "log_std"):
+        policy.log_std.data.copy_(torch.log(clone_sigma(policy, obs[train_rows], label[train_rows], low, high)))
     action_after, value_after = _held_out_errors(policy, *held_data)
     return CloneResult(pairs=demos.pairs, episodes=len(np.unique(demos.episode)), held_out=tuple(int(e) for e in held),
                        epochs=epochs, action_error_before=action_before, action_error_after=action_after,
