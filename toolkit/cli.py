@@ -100,11 +100,21 @@ def _add_common(p: argparse.ArgumentParser, *, default_n_envs: int, timesteps: s
                    "afresh there (default: such a command is refused)")
     p.add_argument("--keep-checkpoints", type=int, default=2, metavar="K",
                    help="checkpoints kept while training: the last K and the best")
+    _add_checkpoint_every(p)
     p.add_argument("--no-progress", action="store_true",
                    help="no progress bar on a terminal (a log gets progress lines either way)")
     p.add_argument("--ray", action="store_true",
                    help="run seeds and evaluation chunks as Ray tasks (cluster in RAY_ADDRESS, else local); "
                    "the run folder must be on storage all nodes share")
+
+
+def _add_checkpoint_every(p: argparse.ArgumentParser) -> None:
+    """``--checkpoint-every``, named the same in every training command."""
+    from toolkit.experiments.options import CHECKPOINT_EVERY
+
+    p.add_argument("--checkpoint-every", type=int, default=CHECKPOINT_EVERY, metavar="N",
+                   help="training steps between checkpoints, rounded up to whole PPO rollouts; checkpoints fall "
+                   "between rollouts, so a --resume trains to the same step count as an uninterrupted run")
 
 
 def _add_set(p: argparse.ArgumentParser) -> None:
@@ -126,6 +136,7 @@ def _add_adversarial_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--force", action="store_true", help="discard what --out holds when its settings differ")
     p.add_argument("--keep-checkpoints", type=int, default=2, metavar="K",
                    help="checkpoints kept per phase: the last K and the best")
+    _add_checkpoint_every(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar on a terminal")
     p.add_argument("--ray", action="store_true", help="run the seeds and evaluation chunks as Ray tasks")
 
@@ -453,7 +464,7 @@ def _highway(args: argparse.Namespace) -> int:
         model=args.model, from_model=args.from_model, out=args.out, resume=args.resume,
         progress=not args.no_progress, env_overrides=overrides, ray=args.ray, deterministic=not args.stochastic,
         ppo=ppo, eval_seed=EVAL_BASE_SEED if args.eval_seed is None else args.eval_seed,
-        force=args.force, keep_checkpoints=args.keep_checkpoints,
+        force=args.force, keep_checkpoints=args.keep_checkpoints, checkpoint_every=args.checkpoint_every,
     )
     run_highway(run)
     _print_run(run.tables_dir)
@@ -486,7 +497,8 @@ def _parking(args: argparse.Namespace) -> int:
         env_overrides=resolved.env, deterministic=not args.stochastic,
         sample_when_held=args.stochastic_when_held, std_scale=args.std_scale,
         eval_seed=EVAL_BASE_SEED if args.eval_seed is None else args.eval_seed,
-        force=args.force, keep_checkpoints=args.keep_checkpoints, level=args.level, one_lot=args.one_lot,
+        force=args.force, keep_checkpoints=args.keep_checkpoints, checkpoint_every=args.checkpoint_every,
+        level=args.level, one_lot=args.one_lot,
         from_demos=args.from_demos, bc_epochs=args.bc_epochs,
     )
     run_parking(run)
@@ -524,7 +536,7 @@ def _adversarial_highway(args: argparse.Namespace) -> int:
         ppo=PPOConfig().with_overrides(resolved.ppo) if resolved.ppo else PPOConfig(),
         n_envs=args.n_envs, eval_episodes=args.eval_episodes, eval_seed=args.eval_seed, out=args.out,
         resume=args.resume, force=args.force, progress=not args.no_progress, ray=args.ray,
-        keep_checkpoints=args.keep_checkpoints,
+        keep_checkpoints=args.keep_checkpoints, checkpoint_every=args.checkpoint_every,
     )
     run_adversarial_highway(run)
     _print_run(run.out_dir)
@@ -555,7 +567,8 @@ def _adversarial_parking(args: argparse.Namespace) -> int:
         victim_ppo=VICTIM_PPO.with_overrides(ppo), n_envs=args.n_envs, eval_episodes=args.eval_episodes,
         static_episodes=args.static_episodes, eval_seed=args.eval_seed, out=args.out, resume=args.resume,
         force=args.force, progress=not args.no_progress, ray=args.ray, keep_checkpoints=args.keep_checkpoints,
-        guard_episodes=args.guard_episodes, guard_every=args.guard_every, reattack=args.reattack,
+        checkpoint_every=args.checkpoint_every, guard_episodes=args.guard_episodes, guard_every=args.guard_every,
+        reattack=args.reattack,
     )
     run_adversarial_parking(run)
     _print_run(run.out_dir)

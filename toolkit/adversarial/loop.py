@@ -31,9 +31,11 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from toolkit.adversarial.guard import ForgettingGuard, GuardSpec
 from toolkit.errors import ToolkitError
+from toolkit.experiments.options import CHECKPOINT_EVERY
 from toolkit.runinfo import git_commit
 from toolkit.training import PPOConfig, train
 from toolkit.training.callbacks import EpisodeStatsCallback
+from toolkit.training.trainer import whole_rollouts
 
 PHASE_FILE = "phase.json"
 GUARD_FILE = "guard.json"  # the forgetting guard's checks as they are made (toolkit.adversarial.guard)
@@ -140,7 +142,7 @@ class StopOnRate(BaseCallback):
 
 
 def run_cycles(cycle: Cycle, victim_model: Path, out: Path, *, seed: int = 0, resume: bool = False,
-               progress: bool = True, keep_checkpoints: int = 2,
+               progress: bool = True, keep_checkpoints: int = 2, checkpoint_every: int = CHECKPOINT_EVERY,
                adversary_model: Path | None = None) -> list[PhaseResult]:
     """Alternate the phases from ``victim_model``; each phase's result, in order (also in its ``phase.json``).
 
@@ -156,14 +158,14 @@ def run_cycles(cycle: Cycle, victim_model: Path, out: Path, *, seed: int = 0, re
         else:
             adversary_phase = train_phase(cycle, cycle.adversary, folder, c, frozen={cycle.victim.agent: victim},
                                           from_model=None, seed=seed + 1000 * c, resume=resume, progress=progress,
-                                          keep_checkpoints=keep_checkpoints)
+                                          keep_checkpoints=keep_checkpoints, checkpoint_every=checkpoint_every)
         results.append(adversary_phase)
         if cycle.victim.timesteps == 0:  # attack only: the adversary's metrics (Tables 5.4, 5.5) need no phase 2
             break
         victim_phase = train_phase(cycle, cycle.victim, out / f"cycle{c}" / "victim", c,
                               frozen={cycle.adversary.agent: Path(adversary_phase.model)}, from_model=victim,
                               seed=seed + 1000 * c + 1, resume=resume, progress=progress,
-                              keep_checkpoints=keep_checkpoints)
+                              keep_checkpoints=keep_checkpoints, checkpoint_every=checkpoint_every)
         results.append(victim_phase)
         victim = Path(victim_phase.model)
         robust = json.loads((out / f"cycle{c}" / "victim" / PHASE_FILE).read_text()).get("robust_before_training")
@@ -175,12 +177,12 @@ def run_cycles(cycle: Cycle, victim_model: Path, out: Path, *, seed: int = 0, re
 
 
 def reattack(cycle: Cycle, victim_model: Path, out: Path, *, seed: int = 0, resume: bool = False,
-             progress: bool = True, keep_checkpoints: int = 2) -> PhaseResult:
+             progress: bool = True, keep_checkpoints: int = 2, checkpoint_every: int = CHECKPOINT_EVERY) -> PhaseResult:
     """A fresh adversary against the hardened V, with phase 1's budget and rule, in ``<out>/reattack``: how far
     a new attack degrades V once hardened, against the first attack on the original V."""
     return train_phase(cycle, cycle.adversary, out / "reattack", 0, frozen={cycle.victim.agent: victim_model},
                        from_model=None, seed=seed + 999, resume=resume, progress=progress,
-                       keep_checkpoints=keep_checkpoints)
+                       keep_checkpoints=keep_checkpoints, checkpoint_every=checkpoint_every)
 
 
 def given_phase(side: Side, folder: Path, model: Path, *, frozen: Mapping[str, Path]) -> PhaseResult:
@@ -196,7 +198,8 @@ def given_phase(side: Side, folder: Path, model: Path, *, frozen: Mapping[str, P
 
 
 def train_phase(cycle: Cycle, side: Side, folder: Path, index: int, *, frozen: Mapping[str, Path],
-           from_model: Path | None, seed: int, resume: bool, progress: bool, keep_checkpoints: int) -> PhaseResult:
+           from_model: Path | None, seed: int, resume: bool, progress: bool, keep_checkpoints: int,
+           checkpoint_every: int = CHECKPOINT_EVERY) -> PhaseResult:
     """Train ``side`` in ``folder`` against the ``frozen`` models (or return the phase already done there)."""
     done = folder / PHASE_FILE
     if done.is_file():
@@ -210,13 +213,15 @@ def train_phase(cycle: Cycle, side: Side, folder: Path, index: int, *, frozen: M
               "config": dict(cycle.scene_config)}
     log = EpisodeStatsCallback(folder / "training_episodes.csv", side.reward_components,
                                flags=dict(side.flags))
+    budget = whole_rollouts(side.timesteps, side.ppo.rollout_steps)  # PPO trains whole rollouts: no warning of it
     print(f"toolkit: {folder.parent.name}/{folder.name}: training {side.agent} against frozen {', '.join(frozen)} "
-          f"(at most {side.timesteps} steps{'; stop at ' + side.stop.describe() if side.stop else ''})",
+          f"(at most {budget} steps{'; stop at ' + side.stop.describe() if side.stop else ''})",
           file=sys.stderr)
     result = train(
         cycle.env_id, kwargs, folder, side.timesteps, seed=seed, n_envs=cycle.n_envs, ppo=side.ppo,
         from_model=from_model, resume=resume, progress_bar=progress, extra_callbacks=callbacks,
         episode_log=log, in_process=cycle.in_process, keep_checkpoints=keep_checkpoints,
+        checkpoint_every=checkpoint_every, warn_rounding=False,
     )
     phase = PhaseResult(
         cycle=index, learner=side.agent, model=str(result.model_path), timesteps=result.timesteps,

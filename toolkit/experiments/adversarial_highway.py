@@ -202,12 +202,13 @@ def _train_seed(run: AdversarialHighwayRun, seed: int) -> dict[str, Any]:
     assert victim is not None
     cycle = run.cycle()
     phases = run_cycles(cycle, victim, seed_dir, seed=seed, resume=run.resume, progress=run.progress,
-                        keep_checkpoints=run.keep_checkpoints)
+                        keep_checkpoints=run.keep_checkpoints, checkpoint_every=run.checkpoint_every)
     models: dict[str, Any] = {"victim0": str(victim), "adversary1": phases[0].model,
                               "victim_final": phases[-1].model, "phases": [vars(p) for p in phases]}
     if run.reattack:  # a fresh A against the hardened V, with phase 1's budget and rule
         again = reattack(cycle, Path(phases[-1].model), seed_dir, seed=seed, resume=run.resume,
-                         progress=run.progress, keep_checkpoints=run.keep_checkpoints)
+                         progress=run.progress, keep_checkpoints=run.keep_checkpoints,
+                         checkpoint_every=run.checkpoint_every)
         models["reattack"] = again.model
         models["phases"].append(vars(again))
     return models

@@ -259,13 +259,14 @@ def _train_seed(run: AdversarialParkingRun, seed: int) -> dict[str, Any]:
     cycle = run.cycle()
     phases = run_cycles(cycle, victim, run.out_dir / f"seed{seed}", seed=seed, resume=run.resume,
                         progress=run.progress, keep_checkpoints=run.keep_checkpoints,
-                        adversary_model=seed_path(run.adversary, seed))
+                        checkpoint_every=run.checkpoint_every, adversary_model=seed_path(run.adversary, seed))
     hardened = phases[-1].model if phases[-1].learner == VICTIM else None
     models = {"victim0": str(victim), "adversary1": phases[0].model, "victim_final": hardened, "reattack": None,
               "phases": [vars(p) for p in phases]}
     if run.reattack and hardened is not None:
         again = reattack(cycle, Path(hardened), run.out_dir / f"seed{seed}", seed=seed, resume=run.resume,
-                         progress=run.progress, keep_checkpoints=run.keep_checkpoints)
+                         progress=run.progress, keep_checkpoints=run.keep_checkpoints,
+                         checkpoint_every=run.checkpoint_every)
         models["reattack"] = again.model
         models["phases"].append(vars(again))
     return models

@@ -200,6 +200,7 @@ def _train_seed(run: HighwayRun, seed: int, seed_dir: Path, commit: str) -> dict
         ENV_ID, run.env_kwargs, seed_dir, run.total_timesteps, seed=seed, n_envs=run.n_envs, ppo=run.ppo,
         from_model=seed_path(run.from_model, seed), resume=run.resume, progress_bar=run.progress,
         reward_components=HIGHWAY_REWARD_COMPONENTS, keep_checkpoints=run.keep_checkpoints,
+        checkpoint_every=run.checkpoint_every, warn_rounding=run.timesteps is not None,  # defaults rounded silently
     )
     info = {
         "model": str(result.model_path),

@@ -25,6 +25,9 @@ if TYPE_CHECKING:  # SB3 loads with it: the subclasses import it for their defau
 EVAL_CHUNK = 100  # episodes per evaluation chunk: fixed seed ranges, so a resume never repeats one
 EVAL_BASE_SEED = 1_000_000  # the standard evaluation episodes' first seed; training seeds never reach it
 EVAL_EPISODES = 1000  # Tables 3.4/3.5, 4.13 and 5.1: 1,000 test episodes per agent
+# Steps between training checkpoints, rounded up to whole rollouts (highway's 4096: 20,480): a kill loses at most
+# this much training, about 16 s of highway training (1,253 steps/s, results/benchmarks/training.json).
+CHECKPOINT_EVERY = 20_000
 
 
 def check_seeds(seeds: Sequence[int], option: str = "--seed") -> None:
@@ -51,11 +54,14 @@ class RunOptions:
     progress: bool = True
     ray: bool = False  # seeds and evaluation chunks as Ray tasks (toolkit.parallel)
     keep_checkpoints: int = 2  # the last K checkpoints kept (and the best)
+    checkpoint_every: int = CHECKPOINT_EVERY  # steps between checkpoints, rounded up to whole rollouts
 
     def __post_init__(self) -> None:
         """One check per option, in a fixed order: with several bad, the first names the error."""
         if self.keep_checkpoints < 1:
             raise ToolkitError(f"--keep-checkpoints must be at least 1, got {self.keep_checkpoints}")
+        if self.checkpoint_every < 1:
+            raise ToolkitError(f"--checkpoint-every must be at least 1 step, got {self.checkpoint_every}")
         if self.eval_seed < 0:
             raise ToolkitError(f"--eval-seed must be >= 0, got {self.eval_seed}")
         if self._checked_timesteps is not None and self._checked_timesteps <= 0:

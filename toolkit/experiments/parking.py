@@ -351,7 +351,8 @@ def _train_seed(run: ParkingRun, seed: int, commit: str) -> dict[str, Any]:
         run.env_id, env_kwargs, seed_dir, run.total_timesteps, seed=seed, n_envs=run.n_envs, ppo=run.ppo,
         from_model=seed_path(run.from_model, seed), resume=run.resume, progress_bar=run.progress,
         extra_callbacks=callbacks, in_process=True, appended_inputs=run.appended_inputs,
-        keep_checkpoints=run.keep_checkpoints, warm_start=warm_start,
+        keep_checkpoints=run.keep_checkpoints, warm_start=warm_start, checkpoint_every=run.checkpoint_every,
+        warn_rounding=run.timesteps is not None,  # the defaults are rounded silently
         episode_log=EpisodeStatsCallback(
             seed_dir / "training_episodes.csv", run.reward_components, time_key="episode_length_s",
             flags={"success": "is_success", "collided": "collision"},

@@ -17,6 +17,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 
 from toolkit.errors import ToolkitError
+from toolkit.progress import duration
 
 
 class EpisodeStatsCallback(BaseCallback):
@@ -192,7 +193,7 @@ class ProgressLog(BaseCallback):
             if self._episodes:
                 parts.append(f"{column} {100 * count / self._episodes:.1f}%")
         left = max(self.total - self.num_timesteps, 0) / max(rate, 1e-9)
-        parts.append(f"ETA {_duration(left)}")
+        parts.append(f"ETA {duration(left)}")
         print(f"toolkit: {self.label}: " + ", ".join(parts), file=self.stream or sys.stderr, flush=True)
         self._last = now
         self._episodes, self._returns = 0, []
@@ -200,7 +201,12 @@ class ProgressLog(BaseCallback):
 
 
 class PrunedCheckpoints(BaseCallback):
-    """Saves a checkpoint every ``every`` steps and keeps only the last ``keep`` and the best one.
+    """Saves a checkpoint every ``every`` steps, between rollouts, and keeps only the last ``keep`` and the best one.
+
+    Between rollouts (as the next one starts, after the update of the last): a resumed run then trains whole
+    rollouts to its target, ending where the uninterrupted run ends, with every update it made. A checkpoint
+    inside a rollout made the resumed run train up to a rollout more. ``every`` is a whole number of rollouts
+    (``train`` rounds it up), so the checkpoints' steps do not depend on where a run was resumed.
 
     "Best" is the highest mean return of the last 100 training episodes at save time (SB3's episode buffer);
     scores are kept in ``scores.json`` beside the checkpoints, so a resumed run prunes the same way. A
@@ -219,10 +225,12 @@ class PrunedCheckpoints(BaseCallback):
     def _on_training_start(self) -> None:
         self._next = (self.num_timesteps // self.every + 1) * self.every
 
-    def _on_step(self) -> bool:
+    def _on_rollout_start(self) -> None:
         if self.num_timesteps >= self._next:
             self.save(self.model)
             self._next = (self.num_timesteps // self.every + 1) * self.every
+
+    def _on_step(self) -> bool:
         return True
 
     def save(self, model: BaseAlgorithm) -> Path:
@@ -249,11 +257,3 @@ class PrunedCheckpoints(BaseCallback):
 
 def _steps_of(path: Path) -> int:
     return int(path.stem.split("_")[1])
-
-
-def _duration(seconds: float) -> str:
-    if seconds < 90:
-        return f"{seconds:.0f} s"
-    if seconds < 5400:
-        return f"{seconds / 60:.0f} min"
-    return f"{seconds / 3600:.1f} h"

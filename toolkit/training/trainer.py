@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import math
 import re
@@ -21,16 +22,22 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
 from toolkit.errors import ToolkitError
+from toolkit.experiments.options import CHECKPOINT_EVERY
+from toolkit.progress import on_terminal
 from toolkit.training.callbacks import EpisodeStatsCallback, LogStdCap, ProgressLog, PrunedCheckpoints
 from toolkit.training.camera import policy_for
 from toolkit.training.config import PPOConfig
 from toolkit.training.guard import SimulatorErrorGuard
+from toolkit.training.vec_env import WorkerGroupVecEnv
 from toolkit.training.widen import load_widened
+from toolkit.workers import start_forkserver
 
 MODEL_FILE = "model.zip"
 CHECKPOINT_DIR = "checkpoints"
 ENV_PACKAGES = {"toolkit": "toolkit.highway", "parking": "parking"}  # env id namespace -> registering module
 _CHECKPOINT = re.compile(r"ppo_(\d+)_steps\.zip$")
+# A worker closes its simulator in well under a second; one still running this long after the close request is stuck.
+WORKER_EXIT_TIMEOUT_S = 10.0
 
 
 @dataclass(frozen=True)
@@ -67,21 +74,31 @@ def import_env_package(env_id: str) -> None:
 
 
 def make_vec_env(
-    env_id: str, env_kwargs: dict[str, Any], n_envs: int, seed: int, in_process: bool = False
+    env_id: str, env_kwargs: dict[str, Any], n_envs: int, seed: int, in_process: bool = False,
+    env_workers: int = 0,
 ) -> VecEnv:
     """``n_envs`` copies of the env, each in its own process (libsumo allows one simulation per process).
 
     ``in_process`` keeps them in this process (DummyVecEnv): for light simulators (pymunk parking, ~0.1 ms a
-    step) the pipe round-trips of subprocesses cost more than the step itself.
+    step) the pipe round-trips of subprocesses cost more than the step itself. ``env_workers`` > 0 splits them
+    into that many worker processes instead (``toolkit.training.vec_env``): the same episodes, on more cores.
     """
     if n_envs < 1:
         raise ToolkitError(f"n_envs must be at least 1, got {n_envs}")
+    if not 0 <= env_workers <= n_envs:
+        raise ToolkitError(f"env workers must be between 0 (in process) and the number of envs ({n_envs}), "
+                           f"got {env_workers}")
 
     def build() -> gym.Env:
         import_env_package(env_id)
         return Monitor(SimulatorErrorGuard(gym.make(env_id, **env_kwargs)))
 
-    venv = DummyVecEnv([build] * n_envs) if in_process else SubprocVecEnv([build] * n_envs)
+    if env_workers or not in_process:
+        start_forkserver()  # the env workers it forks leave Ctrl-C to this process (toolkit.workers)
+    if env_workers:
+        venv: VecEnv = WorkerGroupVecEnv([build] * n_envs, env_workers)
+    else:
+        venv = DummyVecEnv([build] * n_envs) if in_process else SubprocVecEnv([build] * n_envs)
     venv.seed(seed)
     return venv
 
@@ -119,6 +136,30 @@ def check_model_fits(model: PPO, env: gym.Env, path: Path, appended_inputs: int 
                            f"takes {env.action_space}")
 
 
+def close_vec_env(venv: VecEnv) -> None:
+    """Close ``venv`` and reap its worker processes, also when Ctrl-C cut a step short.
+
+    SB3's ``SubprocVecEnv.close`` first reads the reply of every worker to a step under way: after an interrupt
+    between two workers' replies it waits forever on the one already read. Here nothing is read: a worker's reply
+    is small and stays in its pipe while the worker goes on to read the close request and exit. One that has not
+    exited after ``WORKER_EXIT_TIMEOUT_S`` is terminated.
+    """
+    if not isinstance(venv, SubprocVecEnv):
+        venv.close()
+        return
+    if venv.closed:
+        return
+    for remote in venv.remotes:
+        with contextlib.suppress(OSError):  # a worker already gone cannot be asked
+            remote.send(("close", None))
+    for process in venv.processes:
+        process.join(WORKER_EXIT_TIMEOUT_S)
+        if process.is_alive():
+            process.terminate()
+            process.join()
+    venv.waiting, venv.closed = False, True
+
+
 def whole_rollouts(timesteps: int, rollout_steps: int) -> int:
     """PPO trains whole rollouts: the steps a request of ``timesteps`` really trains."""
     return math.ceil(timesteps / rollout_steps) * rollout_steps
@@ -153,12 +194,14 @@ def train(
     ppo: PPOConfig | None = None,
     from_model: Path | None = None,
     resume: bool = False,
-    checkpoint_every: int = 20_000,
+    checkpoint_every: int = CHECKPOINT_EVERY,
     keep_checkpoints: int = 2,
     progress_bar: bool = True,
+    warn_rounding: bool = True,
     reward_components: Sequence[str] = (),
     extra_callbacks: Sequence[BaseCallback] = (),
     in_process: bool = False,
+    env_workers: int = 0,
     episode_log: EpisodeStatsCallback | None = None,
     appended_inputs: int = 0,
     warm_start: Callable[[PPO], None] | None = None,
@@ -172,22 +215,26 @@ def train(
     then starts with zero weights on them (``toolkit.training.widen``). ``warm_start`` is called with a model built
     from scratch before its first rollout (behaviour cloning: ``toolkit.training.imitation.DemoCloning``); a
     resumed or fine-tuned model has been trained already and skips it.
-    ``timesteps`` is rounded up to whole rollouts (said on stderr when it is not one). Checkpoints: every
-    ``checkpoint_every`` steps, the last ``keep_checkpoints`` and the best kept. ``progress_bar`` shows a bar on
-    a terminal; otherwise (a log) a line per rollout says how training goes.
+    ``timesteps`` is rounded up to whole rollouts, said on stderr when it is not one unless ``warn_rounding`` is
+    off (a caller's own default is no news to its user). Checkpoints: between rollouts, every ``checkpoint_every``
+    steps rounded up to whole rollouts, so a resumed run trains exactly to the uninterrupted one's step count; the
+    last ``keep_checkpoints`` and the best kept. ``progress_bar`` shows a bar on a terminal; otherwise (a log) a
+    line per rollout says how training goes.
     """
     if timesteps <= 0:
         raise ToolkitError(f"timesteps must be positive, got {timesteps}")
+    if checkpoint_every <= 0:
+        raise ToolkitError(f"checkpoint_every must be positive, got {checkpoint_every}")
     ppo = ppo or PPOConfig()
     target = whole_rollouts(timesteps, ppo.rollout_steps)
-    if target != timesteps:
+    if target != timesteps and warn_rounding:
         print(f"toolkit: {timesteps} timesteps is not a whole number of rollouts of {ppo.rollout_steps} steps: "
               f"training {target}", file=sys.stderr)
     out_dir.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(1)  # small MLPs: threads only contend with the env processes on few cores
     torch.distributions.Distribution.set_default_validate_args(False)  # -130 µs per policy call (measured)
     resumed_from = 0
-    venv = make_vec_env(env_id, env_kwargs, n_envs, seed, in_process=in_process)
+    venv = make_vec_env(env_id, env_kwargs, n_envs, seed, in_process=in_process, env_workers=env_workers)
     try:
         checkpoint = latest_checkpoint(out_dir) if resume else None
         if checkpoint is not None:
@@ -212,15 +259,16 @@ def train(
         remaining = target - resumed_from
         timer = _PhaseTimer()
         episode_log = episode_log or EpisodeStatsCallback(out_dir / "training_episodes.csv", reward_components)
-        checkpoints = PrunedCheckpoints(out_dir / CHECKPOINT_DIR, checkpoint_every, keep_checkpoints)
-        bar = progress_bar and sys.stderr.isatty()
+        every = whole_rollouts(checkpoint_every, ppo.rollout_steps)
+        checkpoints = PrunedCheckpoints(out_dir / CHECKPOINT_DIR, every, keep_checkpoints)
+        bar = progress_bar and on_terminal()
         label = f"{out_dir.parent.name}/{out_dir.name}"
         callbacks = CallbackList([
             timer,
             episode_log,
-            checkpoints,
             *([] if bar else [ProgressLog(label, target, episode_log.flags)]),
             *([] if ppo.log_std_max is None else [LogStdCap(ppo.log_std_max)]),
+            checkpoints,  # after the cap: a checkpoint holds the policy the next rollout acts with
             *extra_callbacks,
         ])
         t0 = time.perf_counter()
@@ -238,4 +286,4 @@ def train(
             rollout_time_s=timer.rollout, update_time_s=wall - timer.rollout, resumed_from=resumed_from,
         )
     finally:
-        venv.close()
+        close_vec_env(venv)
