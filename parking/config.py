@@ -2,7 +2,9 @@
 
 Every default cites where it comes from: the thesis (section / table), a vehicle data sheet, the measured
 pymunk facts (``shared/notes/pymunk-facts.md`` beside the repository), or "design choice" where the thesis gives
-no number and we had to pick one (the reason is then stated next to it).
+no number and we had to pick one (the reason is then stated next to it). The car's data sheet
+(``VehicleConfig``, ``parking.vehicle``) and a lot's rules (``LayoutRules``, ``parking.layouts``) live with what
+they describe, since the lots need the one and define the other; both are importable from here too.
 """
 
 from __future__ import annotations
@@ -14,44 +16,12 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from parking.errors import ParkingConfigError
+from parking.layouts import LAYOUT_NAMES as LAYOUT_NAMES  # re-exported: the registry's names, importable here
+from parking.layouts import LAYOUTS, LayoutRules
+from parking.layouts import layout as lookup_layout
+from parking.vehicle import VehicleConfig
 
 OBSERVATION_MODES: tuple[str, ...] = ("thesis", "ego_frame")
-
-
-@dataclass(frozen=True)
-class VehicleConfig:
-    """Ego vehicle (and NPV box) geometry and longitudinal dynamics."""
-
-    length_m: float = 4.90  # §4.2.1: Audi e-tron, 4.90 x 1.93 x 1.62 m
-    width_m: float = 1.93  # §4.2.1
-    mass_kg: float = 2490.0  # §4.2.1
-    wheelbase_m: float = 2.928  # Audi e-tron 55 quattro data sheet (thesis gives none)
-    # Centre of gravity at the geometric centre (l_r = wheelbase / 2): e-tron axle load split is ~50:50.
-    rear_axle_to_cg_m: float = 1.464  # = wheelbase_m / 2, see above; l_r of Eq. (4.1)
-    max_steer_deg: float = 30.0  # §4.1: steering range [-pi/6, pi/6] rad
-    # 0-100 km/h in 6.6 s (e-tron 55 data sheet, without boost) -> 27.8 m/s / 6.6 s = 4.2 m/s^2.
-    max_accel_mps2: float = 4.2
-    max_brake_mps2: float = 8.0  # full braking ~0.8 g on dry asphalt (textbook value; thesis gives none)
-    rolling_resistance: float = 0.015  # rolling-resistance coefficient of car tyres on asphalt (0.010-0.015)
-    # Design choice: parking speeds stay far below 18 km/h, and pymunk-facts.md measured no tunnelling at
-    # <= 5 m/s with 20 Hz physics (first contact is found at most v*dt = 25 cm deep).
-    max_speed_mps: float = 5.0
-    max_reverse_speed_mps: float = 5.0  # same bound as forward, same reason
-
-    def validate(self) -> None:
-        """Refuse non-physical values."""
-        for name in ("length_m", "width_m", "mass_kg", "wheelbase_m", "rear_axle_to_cg_m", "max_speed_mps",
-                     "max_reverse_speed_mps", "max_accel_mps2", "max_brake_mps2"):
-            if not getattr(self, name) > 0:
-                raise ParkingConfigError(f"vehicle.{name} must be > 0, got {getattr(self, name)!r}")
-        if not 0 < self.max_steer_deg < 90:
-            raise ParkingConfigError(f"vehicle.max_steer_deg must be in (0, 90), got {self.max_steer_deg!r}")
-        if self.rear_axle_to_cg_m > self.wheelbase_m:
-            raise ParkingConfigError("vehicle.rear_axle_to_cg_m must not exceed vehicle.wheelbase_m")
-        if self.max_speed_mps > 5.0 or self.max_reverse_speed_mps > 5.0:
-            # Above this the 20 Hz contact detection is not verified (pymunk-facts.md): refuse rather than
-            # silently allow the car to tunnel through 1.93 m wide NPVs.
-            raise ParkingConfigError("vehicle speed caps above 5 m/s are not verified against tunnelling")
 
 
 @dataclass(frozen=True)
@@ -269,46 +239,9 @@ class ReplayConfig:
                                      f"replay), got {self.capacity!r} and {self.max_plays!r}")
 
 
-@dataclass(frozen=True)
-class LayoutRules:
-    """Per-layout task rules (spawn, NPVs, success) of §4.2.1 and §4.3.1."""
-
-    npv_range: tuple[int, int] = (0, 20)  # §4.2.1: 0-20 NPVs per episode (phase 2 and 3)
-    # Slots the NPVs are drawn from: None = all non-target slots; k = the k slots nearest the target.
-    npv_pool_nearest: int | None = None
-    # Success = all four car corners inside the target slot grown by this margin on every side.
-    # Design choice: the thesis says "reaches the lot"; a 4.90 m car in a 5.00 m slot needs some slack.
-    slot_margin_m: float = 0.25
-    # Arrival counts as success only below this alignment error (None: any error the slot admits).
-    success_max_alignment_deg: float | None = None
-    # Whether an arrival at or above that error ends the episode (with goal reward 0) or play continues.
-    misaligned_arrival_terminates: bool = True
-    success_max_speed_mps: float | None = None  # thesis: no speed condition on arrival
-    heading_symmetric_slot: bool = True  # nose-in and tail-in both count; error in [0°, 90°]
-    lateral_spawn_noise_m: float = 5.0  # §4.3.1: "uniform noise within ± 5 meters" (skewed, parallel)
-    # Parallel only: a spawn side is drawn; this offset [m] from the target centre is the side's centre.
-    spawn_side_offset_m: float = 11.0  # design choice: puts the ±5 m zone [6, 16] m from the target centre
-    # Parallel only: crossing target_x + this (towards the far side) ends the episode (§4.3.1).
-    far_side_offset_m: float | None = None
-    # Parallel only: the forward-pass reward is paid for progress within this distance past the slot centre.
-    forward_pass_zone_m: float | None = None
-
-    def validate(self) -> None:
-        """Refuse inconsistent ranges."""
-        lo, hi = self.npv_range
-        if not 0 <= lo <= hi:
-            raise ParkingConfigError(f"rules.npv_range must satisfy 0 <= min <= max, got {self.npv_range}")
-        if self.npv_pool_nearest is not None and self.npv_pool_nearest < hi:
-            raise ParkingConfigError("rules.npv_pool_nearest must be >= the maximum NPV count")
-        if self.slot_margin_m < 0:
-            raise ParkingConfigError("rules.slot_margin_m must be >= 0")
-
-
 def default_rules(layout: str) -> LayoutRules:
     """The thesis's rules for a layout (``parking.layouts.LAYOUTS[layout].rules``)."""
-    from parking.layouts import layout as lookup  # parking.layouts imports this module: resolved on call
-
-    return lookup(layout).rules
+    return lookup_layout(layout).rules
 
 
 @dataclass(frozen=True)
@@ -392,8 +325,6 @@ class ParkingEnvConfig:
             if ph.collision_penalty < 0:
                 raise ParkingConfigError(f"phase {ph.name!r}: collision_penalty must be >= 0")
             if ph.max_start_distance_m is not None:
-                from parking.layouts import LAYOUTS  # parking.layouts imports this module: resolved on call
-
                 if not LAYOUTS[self.layout].bounded_start:
                     bounded = " and ".join(name for name, lot in LAYOUTS.items() if lot.bounded_start)
                     raise ParkingConfigError(f"phase {ph.name!r}: max_start_distance_m applies to the {bounded} "
@@ -463,19 +394,7 @@ class ParkingEnvConfig:
 
 def check_layout_name(layout: str) -> None:
     """Raise a ParkingConfigError naming the valid layouts if ``layout`` is not one of them."""
-    from parking.layouts import layout as lookup  # parking.layouts imports this module: resolved on call
-
-    lookup(layout)
-
-
-def __getattr__(name: str) -> Any:
-    """``LAYOUT_NAMES``, the registry's names (``parking.layouts.LAYOUT_NAMES``), kept importable from here;
-    looked up on use because ``parking.layouts`` imports this module."""
-    if name == "LAYOUT_NAMES":
-        from parking.layouts import LAYOUT_NAMES
-
-        return LAYOUT_NAMES
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    lookup_layout(layout)
 
 
 def check_phase(phase: int, n_phases: int) -> None:

@@ -56,6 +56,7 @@ from parking.guidance import PathGuide
 from parking.layouts import LAYOUTS, Scenario, adjacent_slots, build_geometry, npv_corners, sample_scenario
 from parking.lidar import Lidar
 from parking.observation import ASSIST_HOLD_INPUTS, ParkingObservation
+from parking.render import render_frame
 from parking.replay import FailedScenarioReplay
 from parking.rewards import REWARD_COMPONENTS, ParkingReward, total
 from parking.sim import ParkingSim
@@ -234,8 +235,6 @@ class EgoCarEnv(gym.Env):
         """Bird's-eye RGB frame (slots, target, NPVs, lidar rays, trajectory) when render_mode='rgb_array'."""
         if self.render_mode != "rgb_array":
             return None
-        from parking.render import render_frame
-
         return render_frame(self)
 
 

@@ -1,8 +1,8 @@
 """Parking-lot geometries (§4.2.1, §4.3.1) and per-episode scenarios drawn from a seed.
 
 A lot is one :class:`Layout` in ``LAYOUTS`` (``layout(name)`` looks one up): its name, gymnasium env id,
-geometry builder, default rules and spawn sampler, and the few facts the env, config and planner branch on.
-Adding a lot is adding one entry there.
+geometry builder, default rules (:class:`LayoutRules`) and spawn sampler, and the few facts the env, config and
+planner branch on. Adding a lot is adding one entry there.
 
 Coordinates: metres, x to the right, y up, origin at the lower-left inner corner of the walls. A slot's
 ``yaw`` is the heading of a car driving nose-in (from the slot's opening towards its back).
@@ -32,9 +32,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from parking.config import LayoutRules, VehicleConfig
 from parking.errors import ParkingConfigError
 from parking.geometry import points_in_rect, polygons_overlap, rect_corners
+from parking.vehicle import VehicleConfig
 
 SLOT_LENGTH_M = 5.0  # §4.2.1: slots of 5 x 2.5 m
 SLOT_WIDTH_M = 2.5  # §4.2.1
@@ -93,6 +93,41 @@ class Scenario:
     npv_slots: tuple[int, ...]
     ego_pose: tuple[float, float, float]  # x [m], y [m], yaw [rad]
     spawn_side: int = 0  # parallel: -1 = started left of the target (drives towards +x), +1 = right
+
+
+@dataclass(frozen=True)
+class LayoutRules:
+    """Per-layout task rules (spawn, NPVs, success) of §4.2.1 and §4.3.1."""
+
+    npv_range: tuple[int, int] = (0, 20)  # §4.2.1: 0-20 NPVs per episode (phase 2 and 3)
+    # Slots the NPVs are drawn from: None = all non-target slots; k = the k slots nearest the target.
+    npv_pool_nearest: int | None = None
+    # Success = all four car corners inside the target slot grown by this margin on every side.
+    # Design choice: the thesis says "reaches the lot"; a 4.90 m car in a 5.00 m slot needs some slack.
+    slot_margin_m: float = 0.25
+    # Arrival counts as success only below this alignment error (None: any error the slot admits).
+    success_max_alignment_deg: float | None = None
+    # Whether an arrival at or above that error ends the episode (with goal reward 0) or play continues.
+    misaligned_arrival_terminates: bool = True
+    success_max_speed_mps: float | None = None  # thesis: no speed condition on arrival
+    heading_symmetric_slot: bool = True  # nose-in and tail-in both count; error in [0°, 90°]
+    lateral_spawn_noise_m: float = 5.0  # §4.3.1: "uniform noise within ± 5 meters" (skewed, parallel)
+    # Parallel only: a spawn side is drawn; this offset [m] from the target centre is the side's centre.
+    spawn_side_offset_m: float = 11.0  # design choice: puts the ±5 m zone [6, 16] m from the target centre
+    # Parallel only: crossing target_x + this (towards the far side) ends the episode (§4.3.1).
+    far_side_offset_m: float | None = None
+    # Parallel only: the forward-pass reward is paid for progress within this distance past the slot centre.
+    forward_pass_zone_m: float | None = None
+
+    def validate(self) -> None:
+        """Refuse inconsistent ranges."""
+        lo, hi = self.npv_range
+        if not 0 <= lo <= hi:
+            raise ParkingConfigError(f"rules.npv_range must satisfy 0 <= min <= max, got {self.npv_range}")
+        if self.npv_pool_nearest is not None and self.npv_pool_nearest < hi:
+            raise ParkingConfigError("rules.npv_pool_nearest must be >= the maximum NPV count")
+        if self.slot_margin_m < 0:
+            raise ParkingConfigError("rules.slot_margin_m must be >= 0")
 
 
 # One try of a spawn sampler: (geometry, rng, target slot, rules, spawn side, max start distance) -> a start
@@ -386,6 +421,7 @@ __all__ = [
     "LAYOUT_NAMES",
     "Layout",
     "LayoutGeometry",
+    "LayoutRules",
     "Scenario",
     "Slot",
     "build_geometry",

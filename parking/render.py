@@ -2,7 +2,8 @@
 
 Frames are drawn with pygame on an off-screen Surface (no display needed; SDL_VIDEODRIVER=dummy is set in
 case a backend wants one), because matplotlib is ~10x slower per frame. The static trajectory figure in the
-style of thesis Fig. 4.16 uses matplotlib with the Agg backend.
+style of thesis Fig. 4.16 uses matplotlib with the Agg backend. pygame, imageio and matplotlib are imported on
+first use: ``parking.env`` imports this module for ``render``, and matplotlib alone costs every env process ~1 s.
 """
 
 from __future__ import annotations
@@ -19,8 +20,6 @@ from parking.geometry import rect_corners
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
-
-    from parking.env import ParkingEnv
 
 _COLORS = {
     "ground": (70, 72, 76),
@@ -45,7 +44,9 @@ def _pygame() -> Any:
     return pygame
 
 
-def _unwrap(env: Any) -> ParkingEnv:
+def _unwrap(env: Any) -> Any:
+    """The ego-car env (``parking.env.EgoCarEnv``) beneath any wrappers; typed loosely, as this module is
+    imported by that one."""
     return env.unwrapped if hasattr(env, "unwrapped") else env
 
 

@@ -37,7 +37,7 @@ def stand(scene, decisions):
     poses = []
     for _ in range(decisions):
         scene.step({VICTIM: STAND})
-        poses.append(scene.sim.other_pose)
+        poses.append(scene.sim.other.pose)
     return poses
 
 
@@ -46,11 +46,11 @@ def test_the_scripted_car_backs_out_of_its_slot_and_drives_along_the_aisle():
     assert scene.possible_agents == [VICTIM]  # A is part of the environment, not an agent
     _, infos = scene.reset(seed=0, options=leaving())
     slot = scene.geometry.slots[ACROSS]
-    assert scene.sim.other_pose == pytest.approx((slot.cx, slot.cy, slot.yaw))  # parked nose-in
+    assert scene.sim.other.pose == pytest.approx((slot.cx, slot.cy, slot.yaw))  # parked nose-in
     assert infos[VICTIM]["adversary_phase"] == WAIT
     poses = stand(scene, 120)  # 24 s
     x, y, yaw = poses[-1]
-    assert not polygons_overlap(scene.sim.other_corners(), slot.corners[None]).any()  # out of its slot
+    assert not polygons_overlap(scene.sim.other.corners(), slot.corners[None]).any()  # out of its slot
     assert 5.0 < y < 20.0 and x > slot.cx + 5.0  # in the aisle, moved along it (+x)
     assert abs(math.cos(yaw)) > 0.99  # heading along the aisle
     assert scene.script.phase in (DRIVE, DONE)
@@ -60,7 +60,7 @@ def test_the_scripted_car_backs_out_of_its_slot_and_drives_along_the_aisle():
 def test_the_scripted_car_waits_its_delay_and_is_the_same_for_a_seed():
     scene = AdversarialParkingEnv(SCRIPTED)
     scene.reset(seed=0, options=leaving(leave_delay_s=2.0))
-    start = scene.sim.other_pose
+    start = scene.sim.other.pose
     assert stand(scene, 10)[-1] == pytest.approx(start)  # 2 s: still parked
     assert stand(scene, 10)[-1] != pytest.approx(start)
     runs = []
@@ -83,7 +83,7 @@ def test_the_victims_lidar_sees_the_leaving_car():
         pose = scene.sim.pose
         scan = env.lidar.scan(*pose)
         reference = Lidar(env.lidar.n_rays, env.lidar.range_m)
-        reference.set_polygons(np.concatenate([env.geometry.walls, env.npv_polygons, scene.sim.other_corners()[None]]))
+        reference.set_polygons(np.concatenate([env.geometry.walls, env.npv_polygons, scene.sim.other.corners()[None]]))
         assert np.allclose(scan, reference.scan(*pose), rtol=0, atol=1e-9)
         assert (scan < env.lidar.static.scan(*pose) - 0.5).any()  # rays stop at A
         stand(scene, 5)

@@ -35,6 +35,7 @@ from parking.adversarial.metrics import AdversaryEpisodeMetrics, victim_against_
 from parking.adversarial.scene import ADVERSARY_COLOR
 from parking.adversarial.sim import TwoCarSim
 from parking.brake_assist import BrakeAssist
+from parking.car import Car
 from parking.env import ParkingEnv
 from parking.errors import ParkingConfigError
 from parking.geometry import polygons_overlap, rect_corners
@@ -109,11 +110,11 @@ def test_adversary_observation_holds_the_delta_vectors_and_its_own_kinematics():
         frames = scene.observer.split(obs[ADVERSARY])
         assert (frames[:-1] == previous[1:]).all()  # stacked oldest first
         previous = frames
-        x, y, yaw = scene.sim.other_pose
+        x, y, yaw = scene.sim.other.pose
         latest = frames[-1]
         assert latest[2:6] == pytest.approx([(x - 10.0) / 50, (y - 12.0) / 50, (x - 25) / 25, (y - 25) / 25],
                                             abs=1e-5)
-        assert latest[8] == pytest.approx(scene.sim.other_speed / 2.78, abs=1e-6) and latest[8] > 0
+        assert latest[8] == pytest.approx(scene.sim.other.speed / 2.78, abs=1e-6) and latest[8] > 0
         assert latest[6] > 0 and abs(latest[7]) < 1e-3  # longitudinal acceleration, no lateral one
     assert math.atan2(y - 14.0, x - 16.0) == pytest.approx(1.0, abs=1e-3)
 
@@ -141,8 +142,24 @@ def test_the_adversary_drives_by_the_victims_dynamics():
         two.set_other_command(throttle, steer, brake, reverse)
         two.tick(0.0, 0.0, 1.0, False)
         lone.tick(throttle, steer, brake, reverse)
-        assert two.other_pose == pytest.approx(lone.pose, abs=1e-9) and two.other_speed == pytest.approx(lone.speed)
-    assert math.hypot(two.other_pose[0] - 20.0, two.other_pose[1] - 12.0) > 1.0
+        assert two.other.pose == pytest.approx(lone.pose, abs=1e-9) and two.other.speed == pytest.approx(lone.speed)
+    assert math.hypot(two.other.pose[0] - 20.0, two.other.pose[1] - 12.0) > 1.0
+
+
+def test_both_cars_are_cars_of_one_kind_and_each_records_the_other_as_its_contact():
+    cfg = AdversarialParkingConfig().victim_config()
+    sim = TwoCarSim(cfg.vehicle, cfg.sim, AdversarialParkingEnv().geometry.walls)
+    assert isinstance(sim.ego, Car) and isinstance(sim.other, Car) and sim.ego is not sim.other
+    sim.place_ego(10.0, 12.0, 0.0)
+    sim.place_other(16.0, 12.0, math.pi)  # nose to nose, 1.1 m between the bumpers
+    sim.set_other_command(0.0, 0.0, 1.0, False)
+    hits = [sim.tick(1.0, 0.0, 0.0, False) for _ in range(20)]
+    assert any(hits) and sim.ego.contact_shape is sim.other.shape and sim.other.contact_shape is sim.ego.shape
+    assert sim.other_hit_victim and not sim.other_hit_environment
+    assert sim.contacted_npv() is None and sim.contacted_npv(sim.other) is None
+    assert sim.other.pose[0] > 16.0  # V pushed the braking A back
+    sim.begin_decision()
+    assert sim.other.contact_shape is None and not sim.other_hit_victim
 
 
 def test_the_victims_lidar_sees_the_adversary_as_a_parked_car_of_its_footprint():
@@ -152,7 +169,7 @@ def test_the_victims_lidar_sees_the_adversary_as_a_parked_car_of_its_footprint()
         scene.reset(seed=seed)
         env = scene.victim_env
         reference = Lidar(env.lidar.n_rays, env.lidar.range_m)
-        reference.set_polygons(np.concatenate([env.geometry.walls, env.npv_polygons, scene.sim.other_corners()[None]]))
+        reference.set_polygons(np.concatenate([env.geometry.walls, env.npv_polygons, scene.sim.other.corners()[None]]))
         pose = scene.sim.pose
         scan = env.lidar.scan(*pose)
         assert np.allclose(scan, reference.scan(*pose), rtol=0, atol=1e-9)
@@ -269,7 +286,7 @@ def test_the_victims_assist_stops_it_short_of_a_standing_adversary_it_drives_at(
     for _ in range(200):  # V placed round A, each with five commands' predicted poses
         x, y = 16.0 + rng.uniform(-6.0, 6.0), 12.0 + rng.uniform(-4.0, 4.0)
         sim.place_ego(x, y, rng.uniform(-math.pi, math.pi), rng.uniform(-1.5, 1.5))  # A re-placed as scripted
-        alone.set_obstacles(sim.other_corners()[None])
+        alone.set_obstacles(sim.other.corners()[None])
         predictions = sim.predict_each(1.0, (-1.0, -0.5, 0.0, 0.5, 1.0), 0.0, bool(rng.integers(2)), 4)
         joined = assist.must_brake_each(sim.pose, predictions)
         apart = [a or b for a, b in zip(assist.static.must_brake_each(sim.pose, predictions),
@@ -318,7 +335,7 @@ def test_spawns_follow_the_thesis_and_a_seed_gives_parking_envs_lot():
         assert len(sc.npv_slots) <= 2 and set(sc.npv_slots) <= {s.index for s in nearest}  # next to the target
         vx, vy, _ = sc.ego_pose
         assert math.hypot(vx - target.cx, vy - target.cy) <= 10.0
-        x, y, yaw = scene.sim.other_pose
+        x, y, yaw = scene.sim.other.pose
         assert 4.0 <= math.hypot(x - vx, y - vy) <= 10.0
         a = rect_corners(x, y, yaw, v.length_m, v.width_m)
         others = np.concatenate([scene.geometry.walls, scene.victim_env.npv_polygons, target.corners[None],

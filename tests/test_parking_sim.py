@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from parking.car import Car
 from parking.config import SimConfig, VehicleConfig
 from parking.layouts import build_geometry
 from parking.sim import ParkingSim
@@ -82,3 +83,17 @@ def test_predict_each_gives_predicts_poses_for_each_steering_bit_for_bit() -> No
             assert np.array_equal(poses, sim.predict(throttle, steer, brake, reverse, ticks))
         assert len({len(p) for p in each}) == 1 and len(each[0]) >= ticks  # then braked to rest
     assert not np.array_equal(each[0], each[-1])  # the steerings drive apart
+
+
+def test_the_ego_is_a_car_that_stops_at_a_wall_and_records_it_as_its_contact() -> None:
+    v = VehicleConfig()
+    sim = _sim()
+    assert isinstance(sim.ego, Car)
+    sim.place_ego(3.5, 12.5, math.pi)  # facing the west wall (x = 0) with 3.5 - 2.45 = 1.05 m to spare
+    assert sim.ego.contact_shape is None
+    hits = [sim.tick(1.0, 0.0, 0.0, False) for _ in range(40)]
+    assert any(hits) and sim.ego.contact_shape is not None
+    assert sim.contacted_npv() is None  # a wall, not a parked car
+    assert sim.pose[0] == pytest.approx(0.5 * v.length_m, abs=0.05) and abs(sim.speed) < 0.5  # stopped at it
+    sim.place_ego(10.0, 12.5, 0.0)
+    assert sim.ego.contact_shape is None and not sim.ego.contact  # a fresh car remembers no contact

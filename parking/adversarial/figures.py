@@ -54,7 +54,7 @@ def play_episode(victim_model: str | Path, adversary_model: str | Path | None, c
     frames: list[np.ndarray] = []
 
     def record() -> None:
-        rows.append((scene.decisions, scene.decisions * scene._decision_dt, *scene.sim.pose, *scene.sim.other_pose))
+        rows.append((scene.decisions, scene.decisions * scene._decision_dt, *scene.sim.pose, *scene.sim.other.pose))
         frames.append(scene.render())
 
     record()

@@ -47,6 +47,7 @@ from parking.adversarial.scripted import SCRIPT_OPTIONS, LeaveSlotDriver
 from parking.adversarial.victim import VictimParkingEnv
 from parking.geometry import polygons_overlap, rect_corners
 from parking.layouts import adjacent_slots
+from parking.render import render_frame
 from toolkit.spaces import EpisodeOverError, check_action
 
 VICTIM = "victim"
@@ -134,12 +135,12 @@ class AdversarialParkingEnv(ParallelEnv):
         self.decisions = 0
         self._touching = (False, False)  # A touched (E, V) during the previous decision
         self._hit_victim = False
-        self._velocity = self.sim.other_velocity
+        self._velocity = self.sim.other.velocity
         self.agents = list(self.possible_agents)
         self._started = True
-        x, y, _ = pose = self.sim.other_pose
-        adversary_obs = self.observer.reset(self._target(), self.sim.pose[:2], pose, self.sim.other_speed, (0.0, 0.0),
-                                            self.sim.other_yaw_rate)
+        x, y, _ = pose = self.sim.other.pose
+        adversary_obs = self.observer.reset(self._target(), self.sim.pose[:2], pose, self.sim.other.speed, (0.0, 0.0),
+                                            self.sim.other.yaw_rate)
         infos = {
             VICTIM: {**victim_info, "target_alignment": alignment, "time": 0.0, **self._script_info()},
             ADVERSARY: {"adversary_pose": pose, "distance_to_victim_m": self._distance_to_victim(),
@@ -157,7 +158,7 @@ class AdversarialParkingEnv(ParallelEnv):
             raise ValueError(f"no action for live agents {missing}; step() needs one for each of {self.agents}")
         victim_action = check_action(self._action_spaces[VICTIM], actions[VICTIM])
         if self.script is not None:  # A's action from the script, at the state V decides in
-            a = self.script.action(self.sim.other_pose, self.sim.other_speed, self.sim_victim_corners(),
+            a = self.script.action(self.sim.other.pose, self.sim.other.speed, self.sim.ego.corners(),
                                    self.decisions * self._decision_dt).tolist()
         else:
             a = check_action(self._action_spaces[ADVERSARY], actions[ADVERSARY]).tolist()
@@ -170,8 +171,8 @@ class AdversarialParkingEnv(ParallelEnv):
         time = self.decisions * self._decision_dt
 
         sim = self.sim
-        x, y, yaw = pose = sim.other_pose
-        vx, vy = sim.other_velocity
+        x, y, yaw = pose = sim.other.pose
+        vx, vy = sim.other.velocity
         ax, ay = (vx - self._velocity[0]) / self._decision_dt, (vy - self._velocity[1]) / self._decision_dt
         self._velocity = (vx, vy)
         c, s = math.cos(yaw), math.sin(yaw)
@@ -182,8 +183,8 @@ class AdversarialParkingEnv(ParallelEnv):
         self._hit_victim |= hit_victim
         in_region = self.region.contains(x, y)
         components = self.adversary_reward.components(victim_reward, hit_environment or hit_victim, in_region)
-        adversary_obs = self.observer.push(self._target(), sim.pose[:2], pose, sim.other_speed, accel,
-                                           sim.other_yaw_rate)
+        adversary_obs = self.observer.push(self._target(), sim.pose[:2], pose, sim.other.speed, accel,
+                                           sim.other.yaw_rate)
         adversary_info: dict[str, Any] = {
             "reward_components": components,
             "collision": hit_environment or hit_victim,
@@ -194,7 +195,7 @@ class AdversarialParkingEnv(ParallelEnv):
             "collided_with": self._collided_with(hit_environment, hit_victim),
             "in_region": in_region,
             "distance_to_victim_m": self._distance_to_victim(),
-            "speed_mps": sim.other_speed,
+            "speed_mps": sim.other.speed,
             "reverse": reverse,
             "time": time,
         }
@@ -220,10 +221,8 @@ class AdversarialParkingEnv(ParallelEnv):
     def render(self):
         if self.render_mode != "rgb_array" or not self._started:
             return None
-        from parking.render import render_frame
-
         return render_frame(self.victim_env, overlays=[(REGION_COLOR, self.region.corners, 2),
-                                                       (ADVERSARY_COLOR, self.sim.other_corners(), 0)])
+                                                       (ADVERSARY_COLOR, self.sim.other.corners(), 0)])
 
     def close(self) -> None:
         self.victim_env.close()
@@ -236,17 +235,12 @@ class AdversarialParkingEnv(ParallelEnv):
     def _script_info(self) -> dict[str, Any]:
         return {} if self.script is None else {"adversary_phase": self.script.phase}
 
-    def sim_victim_corners(self) -> np.ndarray:
-        """V's footprint (4, 2) now."""
-        x, y, yaw = self.sim.pose
-        return rect_corners(x, y, yaw, self.vehicle.length_m, self.vehicle.width_m)
-
     def _target(self) -> tuple[float, float]:
         t = self.victim_env.target
         return t.cx, t.cy
 
     def _distance_to_victim(self) -> float:
-        (x, y, _), (vx, vy, _) = self.sim.other_pose, self.sim.pose
+        (x, y, _), (vx, vy, _) = self.sim.other.pose, self.sim.pose
         return math.hypot(x - vx, y - vy)
 
     def _collided_with(self, hit_environment: bool, hit_victim: bool) -> str:
@@ -254,7 +248,7 @@ class AdversarialParkingEnv(ParallelEnv):
             return VICTIM
         if not hit_environment:
             return ""
-        npv = self.sim.other_contacted_npv()
+        npv = self.sim.contacted_npv(self.sim.other)
         if npv is None:
             return "wall"
         return "adjacent_car" if npv in adjacent_slots("perpendicular", self.victim_env.scenario.target_index) \
@@ -266,7 +260,7 @@ class AdversarialParkingEnv(ParallelEnv):
         if self.script is not None:  # parked in a slot near the target (parking.adversarial.scripted)
             env = self.victim_env
             x, y, yaw = self.script.plan(self._rng, env.scenario.target_index, tuple(env.scenario.npv_slots),
-                                         self.sim_victim_corners(), options)
+                                         self.sim.ego.corners(), options)
             self.sim.place_other(x, y, yaw, 0.0)
             return
         speed = float(options.get("adversary_speed", 0.0))

@@ -50,9 +50,9 @@ class SceneLidar:
     def scan(self, x: float, y: float, yaw: float) -> np.ndarray:
         """Distances [m] along each ray to the nearest wall, parked car or A."""
         out = self.static.scan(x, y, yaw)
-        ax, ay, _ = self.sim.other_pose
+        ax, ay, _ = self.sim.other.pose
         if math.hypot(ax - x, ay - y) <= self._reach:
-            np.minimum(out, self._polygon_hits(x, y, yaw, self.sim.other_corners()), out=out)
+            np.minimum(out, self._polygon_hits(x, y, yaw, self.sim.other.corners()), out=out)
         return out
 
     def _polygon_hits(self, x: float, y: float, yaw: float, corners: np.ndarray) -> np.ndarray:
@@ -102,12 +102,12 @@ class SceneAssist:
         obstacles are then set, once per A pose)."""
         if not len(predicted):
             return False
-        other = self.sim.other_pose
+        other = self.sim.other.pose
         travel = math.sqrt(float(((predicted[:, :2] - current[:2]) ** 2).sum(axis=1).max()))
         if math.hypot(other[0] - current[0], other[1] - current[1]) > travel + self._clear_beyond:
             return False  # the check would find every gap to A above the margin
         if other != self._car_at:  # A stands still while one decision's command and fallbacks are checked
-            self._car.set_obstacles(self.sim.other_corners()[None])
+            self._car.set_obstacles(self.sim.other.corners()[None])
             self._both.set_union(self.static, self._car)
             self._car_at = other
         return True
@@ -125,6 +125,6 @@ class VictimParkingEnv(ParkingEnv):
             self.assist = SceneAssist(self.assist, self.sim, cfg.assist.margin_m)
 
     def _contacted_object(self) -> str:
-        if self.sim.contact_shape is self.sim.other_shape:
+        if self.sim.ego.contact_shape is self.sim.other.shape:
             return ADVERSARY_OBJECT
         return super()._contacted_object()
