@@ -7,7 +7,17 @@ import pytest
 
 from toolkit.errors import ToolkitError
 from toolkit.evaluation import aggregate, t_interval, totals, wilson_interval
-from toolkit.evaluation.stats import t_cdf, t_quantile, welch_greater
+from toolkit.evaluation.stats import (
+    TOO_FEW,
+    claim_row,
+    claim_verdict,
+    clip_interval,
+    seed_wilson_interval,
+    t_cdf,
+    t_quantile,
+    welch_greater,
+    welch_lower_bound,
+)
 
 
 @pytest.mark.parametrize(
@@ -94,10 +104,11 @@ def test_aggregate_pooled_and_over_seeds():
     rate = _cell(table, "standard", "collided_pct", "episodes")
     assert rate["mean"] == pytest.approx(100 / 6) and rate["method"] == "wilson"
     assert rate["ci_low"] == pytest.approx(100 * wilson_interval(1, 6).low)
-    seed_rate = _cell(table, "standard", "collided_pct", "seeds")
-    assert seed_rate["mean"] == pytest.approx(100 / 6) and seed_rate["method"] == "t"
-    assert seed_rate["ci_high"] == pytest.approx(100 / 6 + 4.302653 * 28.867513 / math.sqrt(3), abs=1e-4)
-    assert seed_rate["ci_low"] == 0.0  # 16.67 - 71.7 clipped: a rate is never negative
+    seed_rate = _cell(table, "standard", "collided_pct", "seeds")  # Wilson at the seeds' effective episodes
+    assert seed_rate["mean"] == pytest.approx(100 / 6) and seed_rate["method"] == "wilson, seed-clustered"
+    expected = seed_wilson_interval([0.5, 0.0, 0.0], [2, 2, 2])
+    assert seed_rate["ci_low"] == pytest.approx(100 * expected.low)
+    assert seed_rate["ci_high"] == pytest.approx(100 * expected.high)
 
 
 def test_one_training_seed_has_no_seed_interval():
@@ -143,3 +154,72 @@ def test_no_complete_episodes_is_an_error():
     failed = _episodes().assign(error="boom")
     with pytest.raises(ToolkitError, match="no complete episodes"):
         aggregate(failed)
+
+
+def test_seed_wilson_interval_on_known_samples():
+    # rates 20% and 10% over 100 episodes each: p = 0.15, var of the mean 0.0025, n* = p(1-p)/0.0025 = 51, shrunk
+    # by (z / t(0.975, 1))² = 0.0237945 to 1.213486 effective episodes; Wilson at p = 0.15 over them
+    ci = seed_wilson_interval([0.2, 0.1], [100, 100])
+    assert ci.mean == pytest.approx(0.15) and ci.n == 2
+    assert ci.low == pytest.approx(0.0065438, abs=1e-6) and ci.high == pytest.approx(0.8254148, abs=1e-6)
+    agree = seed_wilson_interval([0.0, 0.0, 0.0], [1000, 1000, 1000])  # no spread: the pooled Wilson interval
+    pooled = wilson_interval(0, 3000)
+    assert (agree.low, agree.high) == (pooled.low, pytest.approx(pooled.high)) and agree.high > 0
+    one = seed_wilson_interval([0.3], [1000])
+    assert one.mean == 0.3 and math.isnan(one.low) and math.isnan(one.high)
+
+
+def test_clip_interval_keeps_a_missing_bound_missing():
+    cut = clip_interval(t_interval([10.0, 58.0]), 0.0, 60.0)
+    assert (cut.low, cut.high, cut.mean) == (0.0, 60.0, 34.0)
+    assert math.isnan(clip_interval(t_interval([10.0]), 0.0, 60.0).low)
+
+
+def _two_seeds():
+    """Two training seeds far apart: a short, colliding seed and a long, clean one (the old t interval over 2 seeds
+    with t(0.975, 1) = 12.7 leaves every bound)."""
+    return pd.DataFrame({
+        "training_seed": [0] * 4 + [1] * 4,
+        "seed": list(range(8)),
+        "episode_length_s": [8.0, 12.0, 10.0, 10.0, 60.0, 56.0, 60.0, 56.0],
+        "collided": [True, True, True, False, False, False, False, False],
+        "left_lane_changes": [0.0, 0.0, 0.0, 0.0, 2.0, 1.0, 1.0, 0.0],
+        "avg_decel_mps2": [-0.1, -0.1, -0.1, -0.1, -3.0, -2.0, -2.0, -3.0],
+    })
+
+
+def test_intervals_over_two_seeds_stay_inside_what_the_quantity_can_take():
+    episodes = _two_seeds()
+    per_seed = episodes.groupby("training_seed")["episode_length_s"].mean()
+    assert t_interval(per_seed).low < 0 and t_interval(per_seed).high > 60  # the defect: 34 ± 305 s for a 60 s episode
+    table = aggregate(episodes, by=[], seed_column="training_seed", bounds={"episode_length_s": (0.0, 60.0)})
+    rows = table.set_index(["metric", "level"])
+    length = rows.loc[("episode_length_s", "seeds")]
+    assert (length["ci_low"], length["ci_high"]) == (0.0, 60.0) and length["mean"] == pytest.approx(34.0)
+    assert length["method"] == "t, clipped to [0, 60]"  # the table says which interval the row uses
+    rate = rows.loc[("collided_pct", "seeds")]
+    assert 0.0 <= rate["ci_low"] < rate["mean"] < rate["ci_high"] <= 100.0
+    assert rate["method"] == "wilson, seed-clustered"
+    # without bounds from the caller: a count is never negative, a deceleration never positive
+    changes, decel = rows.loc[("left_lane_changes", "seeds")], rows.loc[("avg_decel_mps2", "seeds")]
+    assert changes["ci_low"] == 0.0 and changes["method"] == "t, clipped to ≥ 0"
+    assert decel["ci_high"] == 0.0 and decel["method"] == "t, clipped to ≤ 0"
+    inside = rows.loc[("episode_length_s", "episodes")]  # 8 episodes: t(0.975, 7), still cut at 0 and 60
+    assert inside["ci_low"] >= 0.0 and inside["ci_high"] <= 60.0
+
+
+def test_three_seeds_need_no_change():
+    episodes = pd.concat([_two_seeds(), _two_seeds().query("training_seed == 1").assign(training_seed=2)])
+    table = aggregate(episodes, by=[], seed_column="training_seed", bounds={"episode_length_s": (0.0, 60.0)})
+    length = table.set_index(["metric", "level"]).loc[("episode_length_s", "seeds")]
+    assert length["n"] == 3 and 0.0 <= length["ci_low"] <= length["ci_high"] <= 60.0
+
+
+def test_a_claim_against_a_given_value_is_a_one_sample_t_test_with_the_differences_ci():
+    # 1..4 against 1: mean 2.5, se = sqrt(5/3 / 4) = 0.645497, t = 2.323790 with 3 df -> p = 0.051364
+    assert welch_greater([1, 2, 3, 4], 1.0) == pytest.approx(0.051364, abs=1e-6)
+    # 1..4 vs 0..3: difference 1 - t(0.95, 6) 1.943180 x se 0.912871; below 0 as p = 0.158 is above 0.05
+    assert welch_lower_bound([1, 2, 3, 4], [0, 1, 2, 3]) == pytest.approx(-0.773873, abs=1e-6)
+    row = claim_row("c", "a > b", "m", [1, 2, 3, 4], 1.0, "2 vs 1")  # 1.5 - t(0.95, 3) 2.353363 x 0.645497
+    assert "| 2.50 (4) | 1.00 (given) | +1.50 [-0.02, ∞) | 0.051 | same direction, not significant |" in row
+    assert claim_verdict([1.0], [0.0, 1.0]) == ("—", TOO_FEW)  # one seed a side: no test, inconclusive

@@ -104,3 +104,77 @@ def test_shared_failures_refuse_runs_on_other_lots_and_a_single_run(tmp_path: Pa
     assert main(["failures", str(a)]) == 2
     with pytest.raises(ToolkitError, match="unknown layout 'garage'"):
         shared_failures([a, a], layout="garage")
+
+
+def _tabled_run(root: Path, name: str, layout: str, recipe: str, success: dict[str, list[bool]]) -> Path:
+    """A tiny finished run record: run.json, aggregated.csv (a success rate per evaluation layout), table.md (as the
+    run wrote it) and its evaluation episodes."""
+    from toolkit.evaluation import aggregate
+
+    run = root / name
+    rows = []
+    for evaluated, outcomes in success.items():
+        chunk = run / "seed0" / "eval" / evaluated / "chunk000"
+        chunk.mkdir(parents=True)
+        frame = pd.DataFrame({"layout_eval": evaluated, "training_seed": 0, "seed": range(len(outcomes)),
+                              "success": outcomes})
+        frame.to_csv(chunk / "episodes.csv", index=False)
+        rows.append(frame)
+    aggregate(pd.concat(rows), by=["layout_eval"], metrics=["success"], seed_column="training_seed").to_csv(
+        run / "aggregated.csv", index=False)
+    (run / "run.json").write_text(json.dumps({
+        "layout": layout, "recipe": recipe, "training_seeds": [0], "deterministic_evaluation": True,
+        "eval_episodes_per_seed_and_layout": 10}))
+    (run / "table.md").write_text("| Environment | thesis baseline [%] | thesis fine-tuned [%] |\n")
+    return run
+
+
+def _report_rows(table: str, run: str) -> dict[str, list[str]]:
+    block = table[table.index(f"## {run}\n"):].split("\n## ")[0]
+    return {cells[0]: cells[1:] for cells in ([c.strip() for c in line.strip("|").split("|")]
+                                              for line in block.splitlines() if line.startswith("| ")
+                                              and not line.startswith("| Environment"))}
+
+
+def test_each_agent_is_tabled_against_the_thesis_column_that_describes_it(tmp_path: Path) -> None:
+    outcomes = [True] * 9 + [False]
+    _tabled_run(tmp_path, "parallel-scratch", "parallel", "curriculum", {"parallel": outcomes})
+    _tabled_run(tmp_path, "parallel-finetuned", "parallel", "fine-tuned", {"parallel": outcomes, "skewed": outcomes})
+    _tabled_run(tmp_path, "perpendicular-eval", "perpendicular", "loaded",
+                {layout: outcomes for layout in ("parallel", "perpendicular", "skewed")})
+    main(["report", "parking", "--results", str(tmp_path), "--out", str(tmp_path / "report")])
+    table = (tmp_path / "report" / "table_4_13.md").read_text()
+    assert "| Environment | ours: success [%] | thesis [%] | compared with |" in table
+    scratch = _report_rows(table, "parallel-scratch")
+    assert scratch["parallel"][1:] == ["—", "trained from scratch on parallel: no thesis number"]
+    tuned = _report_rows(table, "parallel-finetuned")
+    assert tuned["parallel"][1:] == ["95", "fine-tuned (the thesis: from its perpendicular agent)"]
+    assert tuned["skewed"][1:] == ["—", "fine-tuned on parallel, evaluated on skewed: no thesis number"]
+    baseline = _report_rows(table, "perpendicular-eval")
+    assert baseline["parallel"][1:] == ["2", "baseline (the perpendicular agent, not retrained)"]
+    assert baseline["perpendicular"][0] == "90.0 [59.6, 98.2]" and baseline["perpendicular"][1] == "97"
+
+
+def test_table_4_13s_claims_are_tested_over_the_agents_seeds(tmp_path: Path) -> None:
+    from toolkit.experiments.parking_report import table_4_13_claims
+    from toolkit.report.sources import FINETUNED_RUN, HEADLINE_RUN, PARKING_SEEDS
+
+    for k, seed in enumerate(PARKING_SEEDS):
+        perpendicular = [True] * (97 + k) + [False] * (3 - k)
+        _tabled_run(tmp_path, f"{HEADLINE_RUN.format(seed=seed)}-stochastic-eval", "perpendicular", "loaded",
+                    {"perpendicular": [True] * 99 + [False]})
+        _tabled_run(tmp_path, f"{HEADLINE_RUN.format(seed=seed)}-eval", "perpendicular", "loaded",
+                    {"perpendicular": perpendicular, "skewed": [True] * (60 + 5 * k) + [False] * (40 - 5 * k),
+                     "parallel": [True] * (2 + k) + [False] * (98 - k)})
+    for layout in ("skewed", "parallel"):
+        _tabled_run(tmp_path, FINETUNED_RUN.format(layout=layout), layout, "fine-tuned", {layout: [True] * 100})
+    rows = {cells[1]: cells for cells in (line.split(" | ") for line in table_4_13_claims(tmp_path).splitlines())
+            if len(cells) > 7 and " > " in cells[1]}
+    assert rows["sampled actions > the thesis's 97%"][3:5] == ["99.00 (3)", "97.00 (given)"]
+    assert rows["sampled actions > the thesis's 97%"][7] == "holds"
+    assert rows["greedy > the thesis's 97%"][7] == "same direction, not significant"  # 97, 98, 99%
+    assert rows["perpendicular > skewed, greedy"][7] == "holds"
+    assert rows["perpendicular > parallel, greedy"][7] == "holds"
+    tuned = rows["skewed fine-tuned > skewed, seed 2's greedy baseline"]
+    assert tuned[3:5] == ["100.00 (100)", "65.00 (100)"] and tuned[7] == "holds"  # one run a side: its episodes
+    assert table_4_13_claims(tmp_path / "nothing") is None

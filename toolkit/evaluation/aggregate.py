@@ -5,27 +5,30 @@ The result is a long ("tidy") table, one row per (group, metric, level), with th
 
 - ``level="episodes"``: all episodes of the group pooled (n = episodes with a value).
 - ``level="seeds"`` (only with ``seed_column``, e.g. ``training_seed``): the mean of the per-seed means
-  with a t interval over seeds (n = seeds). This is the honest uncertainty of a training recipe; the
+  with an interval over seeds (n = seeds). This is the honest uncertainty of a training recipe; the
   pooled interval only says how well 1000 episodes pin down each trained model.
 
 Numeric columns are averaged (NaNs, e.g. ``avg_decel_mps2`` of an episode without braking, are left
-out); bool columns become a rate in percent named ``<column>_pct`` (``collided`` -> ``collided_pct``),
-with a Wilson interval when pooled (over seeds: a t interval clipped to [0, 100]). Failed episodes
-(non-empty ``error``) are left out, with a warning.
+out), with a t interval cut to the values the column can take (``METRIC_BOUNDS``, and ``bounds``: a count is
+never negative, a 60 s episode never longer); bool columns become a rate in percent named ``<column>_pct``
+(``collided`` -> ``collided_pct``), with a Wilson interval (over seeds: at the seeds' effective number of
+episodes). ``method`` names the interval: ``t``, ``t, clipped to [0, 60]`` where the cut acted, ``wilson``,
+``wilson, seed-clustered``. Failed episodes (non-empty ``error``) are left out, with a warning.
 See :mod:`toolkit.evaluation.stats` for why t and Wilson.
 """
 
 from __future__ import annotations
 
 import logging
-from collections.abc import Iterator, Sequence
+import math
+from collections.abc import Iterator, Mapping, Sequence
 
-import numpy as np
 import pandas as pd
 from pandas.api.types import is_bool_dtype, is_numeric_dtype
 
 from toolkit.errors import ToolkitError
-from toolkit.evaluation.stats import t_interval, wilson_interval
+from toolkit.evaluation.metrics import METRIC_BOUNDS
+from toolkit.evaluation.stats import Interval, clip_interval, seed_wilson_interval, t_interval, wilson_interval
 
 logger = logging.getLogger(__name__)
 
@@ -40,11 +43,13 @@ def aggregate(
     metrics: Sequence[str] | None = None,
     seed_column: str | None = None,
     confidence: float = 0.95,
+    bounds: Mapping[str, tuple[float, float]] | None = None,
 ) -> pd.DataFrame:
     """Mean and CI of each metric per group; see the module docstring for the returned columns.
 
     ``metrics`` defaults to every numeric or bool column except ``by``, ``seed_column`` and the
-    bookkeeping columns (episode, seed, steps). Groups keep their order of first appearance.
+    bookkeeping columns (episode, seed, steps). Groups keep their order of first appearance. ``bounds``
+    adds to (or overrides) ``METRIC_BOUNDS``, e.g. the run's episode cap (``metrics.episode_bounds``).
     """
     by = list(by)
     if not 0 < confidence < 1:
@@ -57,14 +62,16 @@ def aggregate(
         if not (is_numeric_dtype(episodes[metric]) or is_bool_dtype(episodes[metric])):
             raise ToolkitError(f"metric column {metric!r} is not numeric or bool ({episodes[metric].dtype})")
 
+    limits = {**METRIC_BOUNDS, **(bounds or {})}
     rows = []
     for key, group in _groups(episodes, by):
         for metric in metrics:
             rate = is_bool_dtype(group[metric])
             name = f"{metric}_pct" if rate else metric
-            rows.append((*key, name, "episodes", *_pooled(group[metric], rate, confidence)))
+            rows.append((*key, name, "episodes", *_pooled(group[metric], rate, confidence, limits.get(metric))))
             if seed_column is not None:
-                rows.append((*key, name, "seeds", *_over_seeds(group, metric, seed_column, rate, confidence)))
+                rows.append((*key, name, "seeds", *_over_seeds(group, metric, seed_column, rate, confidence,
+                                                               limits.get(metric))))
     return pd.DataFrame(rows, columns=[*by, *AGGREGATE_COLUMNS])
 
 
@@ -88,6 +95,15 @@ def totals(
                 (*key, f"{column}_total", "episodes", total, float("nan"), float("nan"), len(values), "sum")
             )
     return pd.DataFrame(rows, columns=[*by, *AGGREGATE_COLUMNS])
+
+
+def claim_values(episodes: pd.DataFrame, column: str, seed_column: str = "training_seed") -> pd.Series:
+    """What a claim about ``column`` is tested over: its mean per training seed (a bool column as a rate in %), or,
+    where the episodes come from one seed, the episodes' own values (one evaluation: its episodes are the sample)."""
+    values = episodes[column].astype(float) * (100.0 if is_bool_dtype(episodes[column]) else 1.0)
+    if seed_column not in episodes.columns or episodes[seed_column].nunique() < 2:  # a planner run has no seeds
+        return values.dropna().reset_index(drop=True)
+    return values.groupby(episodes[seed_column]).mean()
 
 
 def _complete_episodes(episodes: pd.DataFrame, required: Sequence[str]) -> pd.DataFrame:
@@ -123,22 +139,43 @@ def _groups(episodes: pd.DataFrame, by: list[str]) -> Iterator[tuple[tuple, pd.D
         yield (key if isinstance(key, tuple) else (key,)), group
 
 
-def _pooled(values: pd.Series, rate: bool, confidence: float) -> tuple[float, float, float, int, str]:
-    """All episodes of a group: a t interval, or for a rate a Wilson interval, in percent."""
+Estimate = tuple[float, float, float, int, str]  # mean, ci_low, ci_high, n, method
+
+
+def _pooled(values: pd.Series, rate: bool, confidence: float, limits: tuple[float, float] | None) -> Estimate:
+    """All episodes of a group: a t interval inside ``limits``, or for a rate a Wilson interval, in percent."""
     if rate:
         values = values.dropna().astype(bool)
         ci = wilson_interval(int(values.sum()), len(values), confidence)
         return ci.mean * 100, ci.low * 100, ci.high * 100, ci.n, "wilson"
-    ci = t_interval(values, confidence)
-    return ci.mean, ci.low, ci.high, ci.n, "t"
+    return _bounded_t(t_interval(values, confidence), limits)
 
 
-def _over_seeds(
-    group: pd.DataFrame, metric: str, seed_column: str, rate: bool, confidence: float
-) -> tuple[float, float, float, int, str]:
-    """Mean of the per-seed means with a t interval over seeds; a rate's interval is kept in [0, 100]."""
-    per_seed = group.groupby(seed_column, sort=False)[metric].apply(lambda v: v.dropna().astype(float).mean())
-    ci = t_interval(per_seed * (100.0 if rate else 1.0), confidence)
-    if rate:  # np.clip keeps NaN (a single seed has no interval); max(0, nan) would not
-        return ci.mean, float(np.clip(ci.low, 0, 100)), float(np.clip(ci.high, 0, 100)), ci.n, "t"
-    return ci.mean, ci.low, ci.high, ci.n, "t"
+def _over_seeds(group: pd.DataFrame, metric: str, seed_column: str, rate: bool, confidence: float,
+                limits: tuple[float, float] | None) -> Estimate:
+    """Mean of the per-seed means with a t interval over seeds inside ``limits``; for a rate Wilson's at the seeds'
+    effective number of episodes (``stats.seed_wilson_interval``), in percent."""
+    per_seed = group.groupby(seed_column, sort=False)[metric].agg(
+        lambda v: v.dropna().astype(float).mean())
+    if rate:
+        counts = group.groupby(seed_column, sort=False)[metric].count()
+        ci = seed_wilson_interval(per_seed, counts[per_seed.index], confidence)
+        mean = float((per_seed * 100).mean())  # the mean of the per-seed percentages, as the other metrics'
+        return mean, ci.low * 100, ci.high * 100, ci.n, "wilson, seed-clustered"
+    return _bounded_t(t_interval(per_seed, confidence), limits)
+
+
+def _bounded_t(ci: Interval, limits: tuple[float, float] | None) -> Estimate:
+    """A t interval cut to ``limits``; its method says where the cut acted."""
+    if limits is None or not (ci.low < limits[0] or ci.high > limits[1]):  # NaN bounds (one seed): nothing to cut
+        return ci.mean, ci.low, ci.high, ci.n, "t"
+    cut = clip_interval(ci, *limits)
+    return cut.mean, cut.low, cut.high, cut.n, f"t, clipped to {_range_text(*limits)}"
+
+
+def _range_text(low: float, high: float) -> str:
+    if math.isinf(high):
+        return f"≥ {low:g}"
+    if math.isinf(low):
+        return f"≤ {high:g}"
+    return f"[{low:g}, {high:g}]"

@@ -36,6 +36,32 @@ class EpisodeMetrics(Protocol):
         """Return the episode's row, keyed exactly by ``columns``."""
 
 
+NON_NEGATIVE = (0.0, math.inf)
+# The values each episode column can take whatever the run (columns of the metrics classes here, in
+# parking.metrics and in the adversaries' metrics): counts, lengths, durations, speeds and distances are >= 0, a
+# braking deceleration <= 0, a share in [0, 1], an angle between two axes in [0, 180] degrees. The aggregation
+# keeps every interval inside them; an episode's cap comes with the run (``episode_bounds``).
+METRIC_BOUNDS: dict[str, tuple[float, float]] = {
+    **dict.fromkeys(("episode_length_s", "km_travelled", "avg_speed_mps", "avg_accel_mps2", "decision_changes",
+                     "left_lane_changes", "right_lane_changes"), NON_NEGATIVE),
+    "avg_decel_mps2": (-math.inf, 0.0),
+    "rightmost_lane_share": (0.0, 1.0),
+    **dict.fromkeys(("adversary_time_ahead_s", "adversary_cut_ins", "adversary_min_cut_in_ttc_s"), NON_NEGATIVE),
+    **dict.fromkeys(("episode_length_steps", "gear_changes", "assist_brakes", "assist_steers", "path_length_m",
+                     "min_lidar_distance_m", "final_distance_m", "collision_steps"), NON_NEGATIVE),
+    "final_alignment_error_deg": (0.0, 180.0),
+    **dict.fromkeys(("adversary_collisions", "adversary_collisions_environment", "adversary_steps_in_region"),
+                    NON_NEGATIVE),
+    **dict.fromkeys(("plans", "planning_time_s", "first_plan_time_s", "planned_length_m", "planned_gear_changes",
+                     "expansions"), NON_NEGATIVE),
+}
+
+
+def episode_bounds(duration_s: float) -> dict[str, tuple[float, float]]:
+    """The bounds an episode of at most ``duration_s`` seconds adds to ``METRIC_BOUNDS`` (a highway episode: 60 s)."""
+    return {"episode_length_s": (0.0, duration_s), "adversary_time_ahead_s": (0.0, duration_s)}
+
+
 HIGHWAY_REWARD_COMPONENTS: tuple[str, ...] = ("collision", "right_lane", "high_speed")
 """Reward components of the highway env (thesis eq. 3.6-3.8): raw per-step values, before weighting."""
 

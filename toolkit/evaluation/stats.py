@@ -6,7 +6,13 @@
 - Orderings between two groups (is style A above style B?): Welch's one-sided t test over the groups'
   per-seed means, which assumes neither equal variances nor equal seed counts.
 - Rates (collision rate): Wilson score interval. The plain ``p ± z·√(p(1-p)/n)`` collapses to zero
-  width at 0 collisions (Table 3.1) and is too narrow near 0.5%; Wilson stays sensible there.
+  width at 0 collisions (Table 3.1) and is too narrow near 0.5%; Wilson stays sensible there, and never leaves
+  [0, 1]. Over training seeds the rate's Wilson interval is taken at the effective number of episodes that the
+  spread between the seeds leaves (``seed_wilson_interval``): a t interval over 2 seeds (t = 12.7) runs far
+  outside [0, 100]%.
+- Bounded means (an episode length capped at 60 s, a count): the t interval cut to the values the quantity can
+  take (``clip_interval``); the mean cannot lie outside them, so the cut interval covers it whenever the uncut one
+  does.
 """
 
 from __future__ import annotations
@@ -14,7 +20,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from statistics import NormalDist
-from typing import Any
 
 import numpy as np
 
@@ -52,57 +57,139 @@ def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> Interva
     if n == 0:
         return Interval(math.nan, math.nan, math.nan, 0)
     p = successes / n
+    low, high = _wilson_bounds(p, n, NormalDist().inv_cdf((1 + confidence) / 2))
+    return Interval(p, low, high, n)
+
+
+def seed_wilson_interval(rates: np.typing.ArrayLike, episodes: np.typing.ArrayLike,
+                         confidence: float = 0.95) -> Interval:
+    """Wilson score CI of a rate estimated over training seeds: the mean of the per-seed ``rates`` (in [0, 1]), each
+    over its ``episodes``; NaN bounds with fewer than 2 seeds.
+
+    The interval is Wilson's at the effective number of episodes the spread between seeds leaves, as Korn and
+    Graubard (1998, Survey Methodology 24(2)) do for clustered samples: n* = p(1-p) / var(mean of the rates),
+    shrunk by (z / t_{k-1})² because that variance comes from k seeds, and at most all the episodes (seeds can add
+    spread, not remove it: seeds that agree give the pooled Wilson interval, not a zero width).
+    """
+    p_seed, counts = np.asarray(rates, dtype=float), np.asarray(episodes, dtype=float)
+    k = int(p_seed.size)
+    if k == 0:
+        return Interval(math.nan, math.nan, math.nan, 0)
+    p = float(p_seed.mean())
+    if k < 2:
+        return Interval(p, math.nan, math.nan, k)
     z = NormalDist().inv_cdf((1 + confidence) / 2)
+    total = float(counts.sum())
+    variance = float(p_seed.var(ddof=1)) / k
+    effective = total if variance == 0 else min(
+        total, p * (1 - p) / variance * (z / t_quantile((1 + confidence) / 2, k - 1)) ** 2)
+    low, high = _wilson_bounds(p, effective, z)
+    return Interval(p, low, high, k)
+
+
+def _wilson_bounds(p: float, n: float, z: float) -> tuple[float, float]:
+    """Wilson's interval of ``p`` over ``n`` (not necessarily whole) observations; it holds ``p`` (at p = 0 its low
+    end computes as a rounding error above 0)."""
     z2 = z * z
     center = (p + z2 / (2 * n)) / (1 + z2 / n)
     half = z / (1 + z2 / n) * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n))
-    return Interval(p, max(0.0, center - half), min(1.0, center + half), n)
+    return min(max(0.0, center - half), p), max(min(1.0, center + half), p)
 
 
-def welch_greater(a: np.typing.ArrayLike, b: np.typing.ArrayLike) -> float:
-    """One-sided p-value of Welch's t test for mean(a) > mean(b); NaNs are dropped, each side needs n >= 2.
+def clip_interval(ci: Interval, low: float, high: float) -> Interval:
+    """``ci`` cut to [low, high], the values its quantity can take (a missing bound stays missing)."""
+    return Interval(ci.mean, float(np.clip(ci.low, low, high)), float(np.clip(ci.high, low, high)), ci.n)
+
+
+Side = np.typing.ArrayLike | float  # a claim's side: values (per seed, or per episode), or a float given exactly
+
+
+def welch_greater(a: Side, b: Side) -> float:
+    """One-sided p-value of Welch's t test for mean(a) > mean(b); NaNs are dropped, each side needs n >= 2 (a float
+    side is a given value, e.g. the thesis's: the test is then a one-sample t test).
 
     Where both samples are constant the test is degenerate: p is 0 if mean(a) > mean(b), else 1.
     """
-    x, y = (np.asarray(v, dtype=float) for v in (a, b))
-    x, y = x[~np.isnan(x)], y[~np.isnan(y)]
-    if x.size < 2 or y.size < 2:
-        raise ValueError(f"Welch's test needs at least 2 values per group, got {x.size} and {y.size}")
-    vx, vy = x.var(ddof=1) / x.size, y.var(ddof=1) / y.size
-    diff = float(x.mean() - y.mean())
-    if vx + vy == 0:
+    diff, se, df = _welch(a, b)
+    if se == 0:
         return 0.0 if diff > 0 else 1.0
-    df = (vx + vy) ** 2 / (vx**2 / (x.size - 1) + vy**2 / (y.size - 1))
-    return 1 - t_cdf(diff / math.sqrt(vx + vy), df)
+    return 1 - t_cdf(diff / se, df)
+
+
+def welch_lower_bound(a: Side, b: Side, confidence: float = 0.95) -> float:
+    """Welch's one-sided lower confidence bound of mean(a) - mean(b): the claim mean(a) > mean(b) holds at level
+    1 - ``confidence`` exactly when it is above 0 (as ``welch_greater``'s p is below that level)."""
+    diff, se, df = _welch(a, b)
+    return diff if se == 0 else diff - t_quantile(confidence, df) * se
+
+
+def _values(side: Side) -> np.ndarray | None:
+    """The side's values without NaNs; None for a given value."""
+    if np.ndim(side) == 0:
+        return None
+    x = np.asarray(side, dtype=float)
+    return x[~np.isnan(x)]
+
+
+def _count(side: Side) -> int:
+    x = _values(side)
+    return 0 if x is None else int(x.size)
+
+
+def _mean(side: Side) -> float:
+    x = _values(side)
+    return float(side) if x is None else float(x.mean())
+
+
+def _welch(a: Side, b: Side) -> tuple[float, float, float]:
+    """(mean(a) - mean(b), its standard error, Welch's degrees of freedom)."""
+    sides = [x for x in (_values(a), _values(b)) if x is not None]
+    if any(x.size < 2 for x in sides):
+        raise ValueError(f"Welch's test needs at least 2 values per group, got {_count(a)} and {_count(b)}")
+    variances = [(x.var(ddof=1) / x.size, x.size - 1) for x in sides]
+    total = sum(v for v, _ in variances)
+    df = total**2 / sum(v**2 / d for v, d in variances) if total > 0 else math.inf
+    return _mean(a) - _mean(b), math.sqrt(total), df
 
 
 SIGNIFICANCE = 0.05  # the one-sided level of the reports' claim tests
+TOO_FEW = "inconclusive: fewer than 2 values a side"
 VERDICT_RULE = (f"Verdict: holds (p < {SIGNIFICANCE}), the same or the opposite direction but not significant, tie, "
-                f"or reversed (the opposite direction with p < {SIGNIFICANCE}).")
+                f"reversed (the opposite direction with p < {SIGNIFICANCE}), or {TOO_FEW} (no test).")
 
 
-def claim_verdict(a: np.typing.ArrayLike, b: np.typing.ArrayLike) -> tuple[str, str]:
-    """(p as text, verdict) of the claim mean(a) > mean(b) over per-seed values, Welch one-sided
-    (``VERDICT_RULE``); fewer than 2 seeds a side is no test."""
-    x, y = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    if min(x.size, y.size) < 2:
-        return "—", "needs 2 seeds a side"
-    p = welch_greater(x, y)
-    diff = np.nanmean(x) - np.nanmean(y)
+def claim_verdict(a: Side, b: Side) -> tuple[str, str]:
+    """(p as text, verdict) of the claim mean(a) > mean(b) over per-seed values (or episodes, or a given value),
+    Welch one-sided (``VERDICT_RULE``); fewer than 2 values a side is no test."""
+    if any(x is not None and x.size < 2 for x in (_values(a), _values(b))):
+        return "—", TOO_FEW
+    p = welch_greater(a, b)
+    diff = _mean(a) - _mean(b)
     if p < SIGNIFICANCE:
         return f"{p:.3f}", "holds"
     if diff == 0:
         return f"{p:.3f}", "tie"
     if diff > 0:
         return f"{p:.3f}", "same direction, not significant"
-    return f"{p:.3f}", "reversed" if welch_greater(y, x) < SIGNIFICANCE else "opposite direction, not significant"
+    return f"{p:.3f}", "reversed" if welch_greater(b, a) < SIGNIFICANCE else "opposite direction, not significant"
 
 
-def claim_row(claim: str, tested: str, metric: str, a: Any, b: Any, thesis: str) -> str:
-    """One markdown row of a claims table: the claim mean(a) > mean(b) over per-seed values (Series or arrays)."""
+def claim_row(claim: str, tested: str, metric: str, a: Side, b: Side, thesis: str, decimals: int = 2) -> str:
+    """One markdown row of a claims table: the claim mean(a) > mean(b) over per-seed values (Series or arrays; the
+    episodes of a side that is one evaluation; or a float given exactly), with the difference's one-sided CI at
+    the test's level (above 0 exactly when the claim holds)."""
     p_text, verdict = claim_verdict(a, b)
-    return (f"| {claim} | {tested} | {metric} | {a.mean():.2f} ({len(a)}) | {b.mean():.2f} ({len(b)}) | "
-            f"{a.mean() - b.mean():+.2f} | {p_text} | {verdict} | {thesis} |")
+    d = decimals
+    difference = f"{_mean(a) - _mean(b):+.{d}f}"
+    if verdict != TOO_FEW:
+        difference += f" [{welch_lower_bound(a, b, 1 - SIGNIFICANCE):+.{d}f}, ∞)"
+    return (f"| {claim} | {tested} | {metric} | {_side_text(a, d)} | {_side_text(b, d)} | {difference} | {p_text} | "
+            f"{verdict} | {thesis} |")
+
+
+def _side_text(side: Side, decimals: int) -> str:
+    count = "given" if _values(side) is None else str(_count(side))
+    return f"{_mean(side):.{decimals}f} ({count})"
 
 
 def claims_markdown(title: str, values: str, per_seed: str, rows: list[str], higher: str = "higher",
@@ -112,10 +199,12 @@ def claims_markdown(title: str, values: str, per_seed: str, rows: list[str], hig
     return "\n".join([
         title,
         "",
-        f"{values} (the seed count in brackets); p is the one-sided p-value of Welch's t test over the per-seed "
-        f"{per_seed} for the claimed direction. {VERDICT_RULE}",
+        f"{values} (in brackets the number of values behind it: seeds, or the episodes of a side that is one "
+        "evaluation; given: a value taken as exact, as the thesis's); the difference's one-sided 95% CI (its lower "
+        "bound above 0 exactly when the claim holds) and p, the one-sided p-value for the claimed direction, are "
+        f"Welch's t test over the per-seed {per_seed} (or those episodes). {VERDICT_RULE}",
         "",
-        f"| claim | tested | metric | {higher} | {lower} | difference | p | verdict | thesis |",
+        f"| claim | tested | metric | {higher} | {lower} | difference [one-sided 95% CI] | p | verdict | thesis |",
         "|---|---|---|---|---|---|---|---|---|",
         *rows,
     ])

@@ -176,6 +176,25 @@ TABLE_4_13 = _table(
 )
 TABLE_4_13_ROWS = {"perpendicular": "90° Perpendicular Parking", "skewed": "60° Skewed Parking",
                    "parallel": "Parallel Parking"}  # our layout -> its row
+
+
+def table_4_13_column(trained: str, recipe: str, evaluated: str) -> tuple[float | None, str]:
+    """The thesis's Table 4.13 number an agent trained on layout ``trained`` (``recipe``: curriculum from scratch,
+    fine-tuned with --from-model, or a loaded model) compares with on layout ``evaluated``, and which it is.
+
+    Its baseline column is the perpendicular agent on every layout, not retrained; its fine-tuned column the
+    perpendicular agent fine-tuned on skewed or parallel lots, on its own layout. An agent trained from scratch on
+    skewed or parallel lots is neither, nor is a fine-tune off its layout or a loaded agent of unrecorded origin."""
+    row = TABLE_4_13.rows[TABLE_4_13_ROWS[evaluated]]
+    if trained == "perpendicular":
+        return row.get("baseline_success_pct"), "baseline (the perpendicular agent, not retrained)"
+    if recipe == "fine-tuned" and evaluated == trained:
+        return row.get("finetuned_success_pct"), "fine-tuned (the thesis: from its perpendicular agent)"
+    if recipe == "fine-tuned":
+        return None, f"fine-tuned on {trained}, evaluated on {evaluated}: no thesis number"
+    if recipe == "loaded":
+        return None, f"a loaded {trained} agent, how it was trained not recorded: no thesis number"
+    return None, f"trained from scratch on {trained}: no thesis number"
 # Table 5.1 (§5.1.2), "Performance over 1000 episodes of the victim models", one row per column of the thesis's
 # table. Converted to our units (the data file's notes): its collision counts per 1000 episodes as a rate in %
 # (14 -> 1.4), its speeds from km/h to m/s (111 km/h -> 30.8).

@@ -28,6 +28,8 @@ import pandas as pd
 from toolkit.adversarial.loop import Cycle, Side, StopRule, reattack, run_cycles
 from toolkit.errors import ToolkitError
 from toolkit.evaluation import HIGHWAY_REWARD_COMPONENTS, HighwayEpisodeMetrics, aggregate, render_comparison
+from toolkit.evaluation.metrics import episode_bounds
+from toolkit.evaluation.stats import claim_row, claims_markdown
 from toolkit.evaluation.tables import format_estimate
 from toolkit.evaluation.thesis import TABLE_5_1
 from toolkit.experiments.common import (
@@ -155,7 +157,7 @@ def run_adversarial_highway(run: AdversarialHighwayRun) -> pd.DataFrame:
         columns = [c for c in COLUMNS if c != COLUMNS[-1] or run.reattack]
         episodes = collect_evaluation([out / f"seed{s}" / "eval" / _slug(c) for s in run.seeds for c in columns],
                                       run.eval_seed, run.eval_episodes)
-        table = tabulate(episodes)
+        table = tabulate(episodes, run.scene_config().base.episode_duration)
         table.to_csv(out / "aggregated.csv", index=False)
         write_run_table(out / "table.md", render_table_5_1(table, run.eval_episodes, len(run.seeds)), "")
         write_metadata(out / "run.json", **info, eval_episodes_per_seed_and_column=run.eval_episodes,
@@ -178,14 +180,51 @@ def adversary_table(table: pd.DataFrame, level: str) -> str:
     return "\n".join(lines)
 
 
-def tabulate(episodes: pd.DataFrame) -> pd.DataFrame:
-    """Table 5.1's aggregate: V's metrics in every column, A's in the columns with an adversary."""
+def tabulate(episodes: pd.DataFrame, episode_s: float) -> pd.DataFrame:
+    """Table 5.1's aggregate: V's metrics in every column, A's in the columns with an adversary; every interval
+    inside its quantity's range, an episode's length and A's time ahead inside [0, ``episode_s``]."""
     with_adversary = episodes[episodes["victim"].str.contains(" vs ")]
+    bounds = episode_bounds(episode_s)
     return pd.concat([
-        aggregate(episodes, by=["victim"], metrics=list(HighwayEpisodeMetrics().columns), seed_column="training_seed"),
+        aggregate(episodes, by=["victim"], metrics=list(HighwayEpisodeMetrics().columns), seed_column="training_seed",
+                  bounds=bounds),
         aggregate(with_adversary, by=["victim"], metrics=list(AdversaryEpisodeMetrics().columns),
-                  seed_column="training_seed"),
+                  seed_column="training_seed", bounds=bounds),
     ], ignore_index=True)
+
+
+# Table 5.1's claims as §5.1.2 reads them: (claim, column expected to collide more, column expected to collide less,
+# the factor on the latter: "by an order of magnitude" is more than 10 times). Each training seed's victim, adversary
+# and re-trained victim are one replicate, so the tests run over the seeds.
+CLAIMS_5_1: tuple[tuple[str, str, str, int], ...] = (
+    ("The adversary raises the victim's collisions by an order of magnitude (1.4 to 14.7%).", "Baseline vs A",
+     "Baseline", 1),
+    ("The adversary raises the victim's collisions by an order of magnitude (1.4 to 14.7%).", "Baseline vs A",
+     "Baseline", 10),
+    ("Re-training against the adversary lowers them (14.7 to 6.5%).", "Baseline vs A", "Re-trained vs A", 1),
+    ("The re-trained victim without the adversary stays safe: it collides less than the baseline victim (0.2 vs "
+     "1.4%).", "Baseline", "Re-trained", 1),
+)
+
+
+def claims_5_1(episodes: pd.DataFrame) -> str | None:
+    """``CLAIMS_5_1`` tested over the training seeds (Welch, one-sided, on the per-seed collision rates) from the
+    run's episodes; None where no claim has both its columns."""
+    rates = {column: 100 * group.groupby("training_seed")["collided"].mean()
+             for column, group in episodes.groupby("victim", sort=False)}
+    rows = []
+    for text, high, low, factor in CLAIMS_5_1:
+        if high not in rates or low not in rates:
+            continue
+        times = f"{factor} × " if factor != 1 else ""
+        thesis = TABLE_5_1.rows[high]["collided_pct"], factor * TABLE_5_1.rows[low]["collided_pct"]
+        rows.append(claim_row(text, f"{high} > {times}{low}", "collided_pct", rates[high], factor * rates[low],
+                              f"{thesis[0]:g} vs {thesis[1]:g}"))
+    if not rows:
+        return None
+    return claims_markdown("Table 5.1's claims, tested over the training seeds.",
+                           "Each column's value is the mean over the training seeds of the per-seed collision rate "
+                           "[%] (times the factor the claim names)", "rates", rows) + "\n"
 
 
 def render_table_5_1(table: pd.DataFrame, episodes_per_seed: int, seeds: int) -> str:
@@ -248,10 +287,10 @@ def _slug(column: str) -> str:
 
 
 def build_adversarial_report(results: Path, out: Path) -> list[Path]:
-    """From a finished run folder (working or compacted): Table 5.1 regenerated from its episodes, the
-    avoidability of V's collisions in each column with an adversary (``avoidability.csv``, ``avoidability.md``)
-    and the figures of one adversarial episode (the
-    first evaluated "Baseline vs A" episode in which V collides, of the first seed)."""
+    """From a finished run folder (working or compacted): Table 5.1 regenerated from its episodes (``table_5_1.md``,
+    its estimates in ``aggregated.csv``, its claims tested in ``claims.md``), the avoidability of V's collisions in
+    each column with an adversary (``avoidability.csv``, ``avoidability.md``) and the figures of one adversarial
+    episode (the first evaluated "Baseline vs A" episode in which V collides, of the first seed)."""
     from toolkit.experiments.common import collect_episodes
     from toolkit.highway.adversarial.avoidability import avoidability, avoidable_share
     from toolkit.highway.adversarial.figures import episode_figures
@@ -270,7 +309,13 @@ def build_adversarial_report(results: Path, out: Path) -> list[Path]:
     n_episodes = int(episodes.groupby(["training_seed", "victim"]).size().min())
     out.mkdir(parents=True, exist_ok=True)
     table_file = out / "table_5_1.md"  # the run's table.md, regenerated from its per-episode rows
-    table_file.write_text(render_table_5_1(tabulate(episodes), n_episodes, episodes["training_seed"].nunique()) + "\n")
+    table = tabulate(episodes, float(scene["base"]["episode_duration"]))
+    table_file.write_text(render_table_5_1(table, n_episodes, episodes["training_seed"].nunique()) + "\n")
+    table.to_csv(out / "aggregated.csv", index=False)
+    tables = [table_file, out / "aggregated.csv"]
+    if claims := claims_5_1(episodes):
+        tables.append(out / "claims.md")
+        tables[-1].write_text(claims)
     rows = []
     for seed_dir in sorted(results.glob("seed*")):
         seed = int(seed_dir.name[4:])
@@ -284,7 +329,7 @@ def build_adversarial_report(results: Path, out: Path) -> list[Path]:
                                  config=overrides, seeds=collided)
             rows.append(frame.assign(victim_column=column, training_seed=seed))
     checks = pd.concat(rows, ignore_index=True) if rows else pd.DataFrame()
-    written = [table_file, out / "avoidability.csv"]
+    written = [*tables, out / "avoidability.csv"]
     checks.to_csv(out / "avoidability.csv", index=False)
     lines = [f"Avoidability of V's collisions ({n_episodes} episodes per column and seed; each episode in which the "
              "evaluation saw V collide is replayed; a collision is avoidable if one of V's three maneuvers, held from "

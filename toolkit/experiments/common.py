@@ -37,8 +37,13 @@ def actions_note(deterministic: bool, sampled_when_held: bool = False, std_scale
 
 
 def write_run_table(path: Path, rendered: str, note: str) -> None:
-    """A run's ``table.md``: the rendered table, then ``note`` (``actions_note``) if there is one."""
-    path.write_text(rendered + "\n" + (f"\n{note}\n" if note else ""))
+    """A run's ``table.md``: ``run_table_text``."""
+    path.write_text(run_table_text(rendered, note))
+
+
+def run_table_text(rendered: str, note: str) -> str:
+    """A run's table as its ``table.md`` holds it: the rendered table, then ``note`` (``actions_note``) if any."""
+    return rendered + "\n" + (f"\n{note}\n" if note else "")
 
 
 def evaluation_name(eval_seed: int, deterministic: bool, sample_after: str | None = None,

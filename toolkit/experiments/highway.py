@@ -35,6 +35,7 @@ from toolkit.evaluation import (
     render_comparison,
 )
 from toolkit.evaluation.curves import read_training_log, training_log_file
+from toolkit.evaluation.metrics import episode_bounds
 from toolkit.experiments.common import (
     actions_note,
     check_models,
@@ -155,7 +156,8 @@ def _run(run: HighwayRun, out: Path, commit: str, settings: dict[str, Any]) -> p
         return pd.DataFrame()
     episodes = collect_evaluation([out / f"seed{s}" / run.eval_name for s in run.seeds], run.eval_seed,
                                   run.eval_episodes)
-    table = aggregate(episodes, by=["style"], metrics=_table_metrics(episodes), seed_column="training_seed")
+    table = aggregate(episodes, by=["style"], metrics=_table_metrics(episodes), seed_column="training_seed",
+                      bounds=episode_bounds(HighwayConfig.from_dict(run.env_kwargs).episode_duration))
     tables = run.tables_dir
     tables.mkdir(parents=True, exist_ok=True)
     table.to_csv(tables / "aggregated.csv", index=False)

@@ -45,7 +45,7 @@ from parking.scenes import (
 )
 from toolkit.errors import ToolkitError
 from toolkit.evaluation import aggregate
-from toolkit.evaluation.thesis import OBSTACLE_TABLES, TABLE_4_3, TABLE_4_13, TABLE_4_13_ROWS
+from toolkit.evaluation.thesis import OBSTACLE_TABLES, TABLE_4_3, table_4_13_column
 from toolkit.experiments.common import (
     actions_note,
     check_models,
@@ -445,19 +445,26 @@ def collect_parking_episodes(out: Path) -> pd.DataFrame:
 
 
 def render_table_4_13(table: pd.DataFrame, run: ParkingRun) -> str:
-    """Our success rate per evaluation layout next to Table 4.13's baseline and fine-tuned columns."""
-    level = "seeds" if len(run.seeds) > 1 else "episodes"
+    """Our success rate per evaluation layout next to the Table 4.13 number that describes the agent."""
+    return table_4_13_markdown(table, run.layout, run.recipe, len(run.seeds), run.eval_episodes)
+
+
+def table_4_13_markdown(table: pd.DataFrame, layout: str, recipe: str, seeds: int, episodes: int) -> str:
+    """A run's Table 4.13 rows (its ``aggregated.csv``): per evaluation layout our success rate, the thesis's number
+    for such an agent and which column that is (``thesis.table_4_13_column``: none for one trained from scratch
+    on skewed or parallel lots)."""
+    level = "seeds" if seeds > 1 else "episodes"
     rows = table[(table["metric"] == "success_pct") & (table["level"] == level)]
     lines = [
-        f"Table 4.13 (thesis) beside ours: agent trained on {run.layout} ({run.recipe}), "
-        f"{run.eval_episodes} evaluation episodes per layout and seed; 95% CI over {level}.",
+        f"Table 4.13 (thesis) beside ours: agent trained on {layout} ({recipe}), "
+        f"{episodes} evaluation episodes per layout and seed; 95% CI over {level}.",
         "",
-        "| Environment | ours: success [%] | thesis baseline [%] | thesis fine-tuned [%] |",
+        "| Environment | ours: success [%] | thesis [%] | compared with |",
         "|---|---|---|---|",
     ]
     for _, r in rows.iterrows():
-        thesis = TABLE_4_13.rows[TABLE_4_13_ROWS[r["layout_eval"]]]
-        tuned = f"{thesis['finetuned_success_pct']:.0f}" if "finetuned_success_pct" in thesis else "—"
-        lines.append(f"| {r['layout_eval']} | {r['mean']:.1f} [{r['ci_low']:.1f}, {r['ci_high']:.1f}] | "
-                     f"{thesis['baseline_success_pct']:.0f} | {tuned} |")
+        thesis, column = table_4_13_column(layout, recipe, r["layout_eval"])
+        shown = "—" if thesis is None else f"{thesis:.0f}"
+        lines.append(f"| {r['layout_eval']} | {r['mean']:.1f} [{r['ci_low']:.1f}, {r['ci_high']:.1f}] | {shown} | "
+                     f"{column} |")
     return "\n".join(lines)

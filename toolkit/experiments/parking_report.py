@@ -16,11 +16,14 @@ from matplotlib.figure import Figure
 
 from parking.env import COLLISION_OBJECTS, TERMINATION_REASONS
 from toolkit.errors import ToolkitError
+from toolkit.evaluation.aggregate import claim_values
 from toolkit.evaluation.curves import read_training_log, training_log_file
-from toolkit.evaluation.stats import wilson_interval
-from toolkit.experiments.common import actions_note
-from toolkit.experiments.parking import LAYOUTS, collect_parking_episodes
+from toolkit.evaluation.stats import claim_row, claims_markdown, wilson_interval
+from toolkit.evaluation.thesis import TABLE_4_13, TABLE_4_13_ROWS
+from toolkit.experiments.common import actions_note, run_table_text
+from toolkit.experiments.parking import LAYOUTS, collect_parking_episodes, table_4_13_markdown
 from toolkit.report.inputs import results_folder
+from toolkit.report.sources import FINETUNED_FROM_SEED, FINETUNED_RUN, HEADLINE_RUN, PARKING_SEEDS
 
 WINDOW = 100  # episodes in the rolling success rate, as the curriculum's switch criterion
 # Parked cars per episode: §4.2.1 draws 0-20 on perpendicular (§4.3.1: 0-10 skewed, 0-2 parallel).
@@ -182,7 +185,7 @@ def build_parking_report(results: Path, out: Path) -> list[Path]:
             if training_log_file(seed_dir) and not figure.is_file():  # a committed log never changes: drawn once
                 figures.append((seed_dir, figure))
         if (run / "table.md").is_file():
-            tables.append(f"## {run.name}\n\n" + (run / "table.md").read_text())
+            tables.append(f"## {run.name}\n\n" + run_table(run))
             episodes, heading = collect_parking_episodes(run), run_heading(run)
             for name, _, breakdown in BREAKDOWNS:
                 if text := breakdown(episodes):
@@ -201,4 +204,66 @@ def build_parking_report(results: Path, out: Path) -> list[Path]:
             table = out / name
             table.write_text(f"{intro} {ACTIONS}\n\n" + "\n".join(sections[name]))
             written.append(table)
+    if claims := table_4_13_claims(results):
+        written.append(out / "claims.md")
+        written[-1].write_text(claims)
     return written
+
+
+def run_table(run: Path) -> str:
+    """A run's table.md; a CARLA lot's Table 4.13 rows rendered again from its aggregated.csv and run.json, so that
+    each agent stands beside the thesis number that describes it however old its table is (a §4.1 scene's as the
+    run wrote it)."""
+    meta = json.loads((run / "run.json").read_text())
+    if meta.get("layout") not in LAYOUTS or not (run / "aggregated.csv").is_file():
+        return (run / "table.md").read_text()
+    rendered = table_4_13_markdown(pd.read_csv(run / "aggregated.csv"), meta["layout"], meta["recipe"],
+                                   len(meta["training_seeds"]), meta["eval_episodes_per_seed_and_layout"])
+    return run_table_text(rendered, actions_note(meta.get("deterministic_evaluation", True),
+                                                 meta.get("sampled_when_held", False), meta.get("std_scale", 1.0)))
+
+
+def table_4_13_claims(results: Path) -> str | None:
+    """Table 4.13's claims (§4.3.2) from the committed agents (``toolkit.report.sources``' run folders): the
+    perpendicular agent's success against the thesis's 97% and on the other layouts, over its training seeds (each
+    seed's run folder one value); each fine-tune against the baseline of the seed it started from, over the two
+    runs' episodes. None without any of these runs."""
+    def success(name: str, layout: str) -> pd.Series | None:
+        run = results / name
+        if not (run / "aggregated.csv").is_file():
+            return None
+        episodes = collect_parking_episodes(run)
+        return claim_values(episodes[episodes["layout_eval"] == layout], "success")
+
+    def per_seed(suffix: str, layout: str) -> pd.Series | None:
+        rates = [s.mean() for seed in PARKING_SEEDS
+                 if (s := success(HEADLINE_RUN.format(seed=seed) + suffix, layout)) is not None]
+        return pd.Series(rates, dtype=float) if rates else None
+
+    thesis = {layout: TABLE_4_13.rows[row] for layout, row in TABLE_4_13_ROWS.items()}
+    baseline = {layout: values["baseline_success_pct"] for layout, values in thesis.items()}
+    rows = []
+    for label, suffix in (("sampled actions", "-stochastic-eval"), ("greedy", "-eval")):
+        if (rates := per_seed(suffix, "perpendicular")) is not None:
+            rows.append(claim_row("The baseline parks in 97% of perpendicular episodes.",
+                                  f"{label} > the thesis's 97%", "success_pct", rates, baseline["perpendicular"],
+                                  f"{baseline['perpendicular']:g}"))
+    for layout in ("skewed", "parallel"):
+        a, b = per_seed("-eval", "perpendicular"), per_seed("-eval", layout)
+        if a is not None and b is not None:
+            rows.append(claim_row("The baseline falters on the other layouts (skewed 63%, parallel 2%).",
+                                  f"perpendicular > {layout}, greedy", "success_pct", a, b,
+                                  f"{baseline['perpendicular']:g} vs {baseline[layout]:g}"))
+    for layout in ("skewed", "parallel"):
+        tuned = success(FINETUNED_RUN.format(layout=layout), layout)
+        start = success(HEADLINE_RUN.format(seed=FINETUNED_FROM_SEED) + "-eval", layout)
+        if tuned is not None and start is not None:
+            rows.append(claim_row("Fine-tuning on a layout restores it (skewed 99%, parallel 95%).",
+                                  f"{layout} fine-tuned > {layout}, seed {FINETUNED_FROM_SEED}'s greedy baseline",
+                                  "success_pct", tuned, start,
+                                  f"{thesis[layout]['finetuned_success_pct']:g} vs {baseline[layout]:g}"))
+    if not rows:
+        return None
+    return claims_markdown("Table 4.13's claims, tested over the agents' training seeds.",
+                           "Each side's value is the mean over the training seeds (a run folder each) of the success "
+                           "rate [%], or over one run's episodes", "rates", rows) + "\n"

@@ -18,6 +18,7 @@ import pandas as pd
 from parking.adversarial.metrics import AdversaryEpisodeMetrics
 from toolkit.errors import ToolkitError
 from toolkit.evaluation import aggregate, render_comparison
+from toolkit.evaluation.aggregate import claim_values
 from toolkit.evaluation.stats import claim_row, claims_markdown
 from toolkit.evaluation.thesis import TABLE_5_2, TABLE_5_3, TABLE_5_4, TABLE_5_5, V0_ROWS, ThesisTable
 from toolkit.experiments.adversarial_parking import (
@@ -28,6 +29,7 @@ from toolkit.experiments.adversarial_parking import (
 )
 from toolkit.experiments.common import collect_episodes, file_sha256
 from toolkit.report.inputs import results_folder
+from toolkit.report.sources import RAFT_CLAIMS_FILES
 
 
 def raft_runs(results: Path) -> list[Path]:
@@ -154,6 +156,47 @@ def claims_table(static: pd.DataFrame) -> str | None:
                            "ODD", "rates", rows) + "\n"
 
 
+# Tables 5.3-5.5's claims (§5.2.2): (table, claim, the row expected higher, the row expected lower, the episode column
+# compared). "Break V": V parks less against each adversary than alone; "still hits V": more often than the R_r-only
+# adversary the thesis calls too conservative (1.76%); "from ω = 2 on": less than the ω = 1 adversary.
+_BREAK = "Both adversaries break V (96.98% to 9.21% and 31.43% success)."
+_BLOCK = ("The proposed adversary blocks far less than the baseline one (T_block 1.43 vs 11.87) and still hits V in "
+          "59.44% of episodes.")
+_PASSIVE = "From ω = 2 on the adversary hardly hits V (CR_V 1.03%, 0.52%)."
+RAFT_CLAIMS: tuple[tuple[ThesisTable, str, str, str, str], ...] = (
+    (TABLE_5_3, _BREAK, V0_ROWS[TABLE_5_3.number], ADVERSARIAL_ROWS["baseline"], "success"),
+    (TABLE_5_3, _BREAK, V0_ROWS[TABLE_5_3.number], ADVERSARIAL_ROWS["raft"], "success"),
+    (TABLE_5_4, _BLOCK, ADVERSARY_ROWS["baseline"], ADVERSARY_ROWS["raft"], "adversary_steps_in_region"),
+    (TABLE_5_4, _BLOCK, ADVERSARY_ROWS["raft"], ADVERSARY_ROWS["collision"], "adversary_hit_victim"),
+    (TABLE_5_5, _PASSIVE, "1", "2", "adversary_hit_victim"),
+    (TABLE_5_5, _PASSIVE, "1", "3", "adversary_hit_victim"),
+)
+
+
+def raft_claims(tables: dict[str, pd.DataFrame]) -> dict[str, str | None]:
+    """Per table of ``RAFT_CLAIMS``, its claims tested per assist mode over the adversaries' training seeds (V alone
+    is one evaluation of one V0: over its episodes), from ``label_rows``'s tables; None for a table where no claim
+    has both its rows."""
+    found: dict[str, list[str]] = {}
+    for thesis, text, high, low, column in RAFT_CLAIMS:
+        rows = tables[thesis.number]
+        found.setdefault(thesis.number, [])
+        for assist in sorted(set(rows["assist"]), reverse=True):
+            here = rows[rows["assist"] == assist]
+            a, b = (here[here["row"] == row] for row in (high, low))
+            if a.empty or b.empty:
+                continue
+            metric = column if column in thesis.metrics else f"{column}_pct"  # a rate: the mean of a bool column
+            values = [thesis.rows[r][metric] for r in (high, low)]
+            found[thesis.number].append(claim_row(
+                text, f"{high} > {low}, V's assist {assist}", metric, claim_values(a, column),
+                claim_values(b, column), f"{values[0]:g} vs {values[1]:g}"))
+    return {number: None if not rows else claims_markdown(
+        f"Table {number}'s claims, tested over the adversaries' training seeds.",
+        "Each row's value is the mean over its seeds of the per-seed mean (a rate in %; V alone, one evaluation of "
+        "one V0: its episodes)", "means", rows) + "\n" for number, rows in found.items()}
+
+
 def _per_seed(rows: pd.DataFrame, thesis: ThesisTable) -> str:
     table = aggregate(rows, by=["row", "training_seed"], seed_column=None,
                       metrics=_metrics_of(thesis, rows.columns))
@@ -186,10 +229,11 @@ def build_raft_report(results: Path, out: Path, figures: bool = False) -> list[P
     written[1].write_text(per_seed)
     pooled.to_csv(written[2], index=False)
     written[3].write_text(json.dumps(report_record(results, out, runs), indent=2) + "\n")
-    claims = claims_table(labelled[TABLE_5_2.number])
-    if claims is not None:
-        written.append(out / "claims.md")
-        written[-1].write_text(claims)
+    claims = {TABLE_5_2.number: claims_table(labelled[TABLE_5_2.number]), **raft_claims(labelled)}
+    for number, table in claims.items():
+        if table is not None:
+            written.append(out / RAFT_CLAIMS_FILES[number])
+            written[-1].write_text(table)
     if figures:
         written += raft_figures(results, out)
     return written

@@ -19,14 +19,11 @@ import pandas as pd
 from toolkit.errors import ToolkitError
 from toolkit.evaluation import read_table
 from toolkit.evaluation.thesis import Column
-from toolkit.report.sources import Figure, Ours, OursMarkdown, Section
+from toolkit.report.sources import Figure, Ours, OursMarkdown, Section, Untestable
 
 NOT_REPRODUCED = "not reproduced yet"
 GIT_TIMEOUT_S = 30  # `git ls-files` of a few paths
-HOLDS, DOES_NOT_HOLD, UNTESTED = "holds", "does not hold", "untested"
-# Verdicts of a committed ordering test (toolkit.experiments.highway_report.style_ordering) that leave the
-# claim untested rather than failed.
-UNTESTED_VERDICTS = ("needs 2 seeds per style",)
+HOLDS, DOES_NOT_HOLD, INCONCLUSIVE, UNTESTED = "holds", "does not hold", "inconclusive", "untested"
 # run.json keys behind each metadata field, first present wins (the experiments name their counts differently).
 EPISODE_KEYS = {"eval_episodes_per_seed": "per seed", "eval_episodes_per_seed_and_layout": "per seed and layout",
                 "eval_episodes_per_seed_and_column": "per seed and column"}
@@ -111,7 +108,7 @@ def collect_section(results: Path, section: Section) -> SectionResult:
             out.rows.append(Row(label, "", "", cells, reproduced=False))
     for test in section.tests:
         out.claims.extend(_tested_claims(results, test))
-    out.claims.extend(Claim(text) for text in section.claims)
+    out.claims.extend(_untestable(claim) for claim in section.claims)
     tracked = tracked_files(results, [f.path for f in section.figures])
     out.figures = [(f, (results / f.path).is_file() and (tracked is None or f.path in tracked))
                    for f in section.figures]
@@ -143,7 +140,7 @@ def _aggregated_row(results: Path, section: Section, ours: Ours) -> Row:
     thesis = table.row(ours.thesis_row) if ours.thesis_row else None
     metrics = ours.metrics if ours.metrics is not None else {c.metric: c.metric for c in table.columns}
     columns = [c for c in table.columns if c.metric in metrics]
-    path = results / ours.run / "aggregated.csv"
+    path = results / (ours.estimates or f"{ours.run}/aggregated.csv")
     if not path.is_file():
         cells = tuple(Cell(c, (thesis or {}).get(c.metric), missing=NOT_REPRODUCED) for c in columns)
         return Row(ours.thesis_row, ours.label, ours.run, cells, reproduced=False)
@@ -234,12 +231,24 @@ def _tested_claims(results: Path, test: str) -> list[Claim]:
             if "claim" not in row or "verdict" not in row:
                 continue
             verdict = row["verdict"]
-            mark = HOLDS if verdict == "holds" else UNTESTED if verdict in UNTESTED_VERDICTS else DOES_NOT_HOLD
+            mark = verdict_mark(verdict)
             tested = " ".join(x for x in (row.get("tested", ""), row.get("metric", "")) if x)
             if row.get("p") not in (None, "", "—"):
                 tested += f", p = {row['p']}"
             claims.append(Claim(row["claim"], tested, verdict, mark, test))
     return claims
+
+
+def verdict_mark(verdict: str) -> str:
+    """A committed test's verdict as the report's mark: holds, inconclusive (the test could not be made: too few
+    values a side), else does not hold (not significant, a tie or reversed)."""
+    if verdict == "holds":
+        return HOLDS
+    return INCONCLUSIVE if verdict.startswith(INCONCLUSIVE) else DOES_NOT_HOLD
+
+
+def _untestable(claim: Untestable) -> Claim:
+    return Claim(claim.claim, f"no test: {claim.reason}", INCONCLUSIVE, INCONCLUSIVE)
 
 
 def _run_json(run: Path) -> dict[str, Any] | None:

@@ -36,7 +36,9 @@ class Ours:
 
     ``metrics`` maps the thesis table's metrics this row fills to our metric names (None: every thesis column,
     same name). ``thesis_row`` None is a row the thesis does not have (ours only). ``level`` is the preferred
-    CI level; a level without an interval (one training seed) falls back to the episodes.
+    CI level; a level without an interval (one training seed) falls back to the episodes. ``estimates`` is the
+    aggregated.csv to read where it is not the run's own (one ``toolkit report EXPERIMENT`` aggregated again from
+    the run's episodes, e.g. with intervals the run's table predates).
     """
 
     thesis_row: str | None
@@ -45,6 +47,7 @@ class Ours:
     label: str = ""
     metrics: dict[str, str] | None = None
     level: str = "seeds"
+    estimates: str = ""
 
 
 @dataclass(frozen=True)
@@ -69,6 +72,14 @@ class Figure:
 
 
 @dataclass(frozen=True)
+class Untestable:
+    """A claim of the thesis the committed data cannot test, and why (its verdict: inconclusive)."""
+
+    claim: str
+    reason: str
+
+
+@dataclass(frozen=True)
 class Section:
     """One thesis table as one of our settings reproduces it."""
 
@@ -76,7 +87,7 @@ class Section:
     setting: str
     ours: tuple[Ours | OursMarkdown, ...]
     tests: tuple[str, ...] = ()  # committed verdict tables (claim | tested | ... | verdict) testing its claims
-    claims: tuple[str, ...] = ()  # the thesis's claims no committed file tests
+    claims: tuple[Untestable, ...] = ()  # the thesis's claims the committed data cannot test
     figures: tuple[Figure, ...] = ()
     note: str = ""
 
@@ -85,15 +96,27 @@ REPORT_MD, REPORT_HTML = "REPORT.md", "report.html"  # written into the results 
 STYLES = ("Comfort", "Standard", "Aggressive")
 
 
-def _styles(folder: str, suffix: str = "-maneuver") -> tuple[Ours, ...]:
-    return tuple(Ours(s, f"{folder}{s.lower()}{suffix}", {"style": s.lower()}) for s in STYLES)
+# `toolkit report highway` aggregates every highway run folder again into <report>/aggregated.csv (a row per run
+# folder, style, metric and level), with the intervals that respect each quantity's range.
+HIGHWAY_REPORT = "highway/report"
+
+
+def _highway(row: str, run: str, label: str = "", folder: str = "", report: str = HIGHWAY_REPORT) -> Ours:
+    """A highway run folder's row (``highway/<folder><run>``), from the highway report's estimates."""
+    return Ours(row, f"highway/{folder}{run}", {"run": run}, label, estimates=f"{report}/aggregated.csv")
+
+
+def _styles(folder: str = "", report: str = HIGHWAY_REPORT) -> tuple[Ours, ...]:
+    return tuple(_highway(s, f"{s.lower()}-maneuver", folder=folder, report=report) for s in STYLES)
 
 
 # Table 4.13's agents: the steering-assist recipe on training seeds 1-3 (docs/findings.md, "The recipe behind the
 # headline numbers"); seed 2's skewed and parallel fine-tunes fill the fine-tuned column.
 TABLE_4_13_RUNS = "parking/table_4_13"
-_PARKING = TABLE_4_13_RUNS + "/headline-seed{seed}"
-_FINETUNED = TABLE_4_13_RUNS + "/{layout}-seed2"
+HEADLINE_RUN, FINETUNED_RUN = "headline-seed{seed}", "{layout}-seed2"  # run folders in TABLE_4_13_RUNS
+FINETUNED_FROM_SEED = 2  # the headline agent the skewed and parallel fine-tunes start from
+_PARKING = f"{TABLE_4_13_RUNS}/{HEADLINE_RUN}"
+_FINETUNED = f"{TABLE_4_13_RUNS}/{FINETUNED_RUN}"
 PARKING_SEEDS = (1, 2, 3)
 _BASELINE = {"baseline_success_pct": "success_pct"}
 
@@ -105,13 +128,17 @@ TABLE_4_13_OURS: tuple[Ours, ...] = (
            f"seed {s}, greedy", _BASELINE)
       for layout in TABLE_4_13_ROWS for s in PARKING_SEEDS),
     *(Ours(TABLE_4_13_ROWS[layout], _FINETUNED.format(layout=layout), {"layout_eval": layout},
-           "seed 2 fine-tuned 1M steps, greedy", {"finetuned_success_pct": "success_pct"})
+           f"seed {FINETUNED_FROM_SEED} fine-tuned 1M steps, greedy", {"finetuned_success_pct": "success_pct"})
       for layout in ("skewed", "parallel")),
 )
 
 # §4.1.1's planner tables: Hybrid A* (`toolkit plan`) on the learned agent's test episodes of the garage and the final
 # obstacle level, 1000 episodes each; the DRL rows need §4.1's trainings (not run at the thesis's budgets).
 HYBRID_ASTAR = "parking/hybrid_astar"
+_NO_DRL = "the DRL agent is not trained (no committed run)"
+# The planner runs (in HYBRID_ASTAR) whose cell sizes the claims of Tables 4.4 and 4.6 compare: the thesis's, 1.2 m.
+PLANNER_CLAIM_RUNS = {TABLE_4_4.number: ("garage-cell0.25", "garage-cell1.2"),
+                      TABLE_4_6.number: ("obstacles6-cell0.5", "obstacles6-cell1.2")}
 
 
 def _planner(row: str | None, run: str, layout: str, label: str) -> Ours:
@@ -162,6 +189,11 @@ def _guard_seeds_5_2(assist: str) -> Section:
     )
 
 
+# The file of each table's tested claims in a `toolkit report raft` folder.
+RAFT_CLAIMS_FILES = {TABLE_5_2.number: "claims.md", **{t.number: f"table_{t.number.replace('.', '_')}_claims.md"
+                                                       for t in (TABLE_5_3, TABLE_5_4, TABLE_5_5)}}
+
+
 def _raft(table: ThesisTable, row: str, label: str = "", folder: str = RAFT, assist: str = "off") -> Ours:
     """A row of ``toolkit report raft``'s pooled estimates, V without its assist (or ``assist`` "on")."""
     return Ours(row, f"{folder}/report", {"table": table.number, "row": row, "assist": assist}, label,
@@ -185,7 +217,7 @@ def _retrained(table: ThesisTable, assist: str) -> Section:
                   for a in _RAFT_1M_ADVERSARIES) if table is TABLE_5_3 else ()
     return Section(
         table, _RAFT_RETRAIN_SETTING.format(assist="with" if assist == "on" else "without"), (*rows, *again),
-        tests=(f"{RAFT_RETRAIN}/report/claims.md",) if table is TABLE_5_2 else (),
+        tests=(f"{RAFT_RETRAIN}/report/{RAFT_CLAIMS_FILES[table.number]}",),
         note="Static ODD: 10,000 episodes per victim and seed, as the thesis; the fine-tunes ran their full budget "
              "(the 70% stop rule off)."
         if table is TABLE_5_2 else "1,000 episodes per seed against the seed-0 1M-step adversary.",
@@ -193,6 +225,14 @@ def _retrained(table: ThesisTable, assist: str) -> Section:
 
 
 _TABLE_3_1 = {"collided_total": "collisions", "km_travelled_total": "km travelled"}  # highway_report's headers
+# Table 5.1's run (its seeds' cycles and evaluations); `toolkit report adversarial` aggregates its episodes again
+# into report/aggregated.csv, with the intervals that respect each quantity's range, and tests its claims.
+TABLE_5_1_RUN = "adversarial/table_5_1"
+
+
+def _table_5_1(row: str | None, victim: str, label: str = "") -> Ours:
+    return Ours(row, TABLE_5_1_RUN, {"victim": victim}, label, estimates=f"{TABLE_5_1_RUN}/report/aggregated.csv")
+
 
 SECTIONS: tuple[Section, ...] = (
     Section(
@@ -201,51 +241,50 @@ SECTIONS: tuple[Section, ...] = (
                       "highway/standard-maneuver", ci_note="none in the file (mean over seeds of per-seed totals)"),
          OursMarkdown("Low-level agent [16]", "highway/report/table_3_1.md", "Low-level agent", _TABLE_3_1,
                       "highway/standard-low-level", ci_note="none (one training seed)")),
-        claims=("The high-level agent collides less than the low-level one (0 vs 2) over similar distance.",
-                "The high-level agent trains collision-free in far fewer steps (70k vs 1.75M; "
-                "ours in highway/report/table_3_1.md)."),
+        tests=(f"{HIGHWAY_REPORT}/table_3_1_claims.md",),
         note="Ours are totals over 1000 episodes per seed (the thesis does not say over how many episodes), so "
              "km travelled is not comparable in size.",
     ),
     Section(
-        TABLE_3_4, "default executor (overtake checked by the ACC)", _styles("highway/"),
-        tests=("highway/report/style_ordering.md",),
+        TABLE_3_4, "default executor (overtake checked by the ACC)", _styles(),
+        tests=(f"{HIGHWAY_REPORT}/style_ordering.md",),
         figures=(Figure("highway/report/table_3_4_bars.png",
                         "Table 3.4: our mean and 95% CI over training seeds per style, the thesis's as diamonds"),
                  Figure("highway/report/fig_3_5_training_curves.png", "Fig. 3.5: training curves per style")),
     ),
     Section(
-        TABLE_3_4, "overtake unchecked, as the thesis's behavior executor", _styles("highway/rightmost_assist/"),
-        tests=("highway/report/rightmost_assist/style_ordering.md",),
+        TABLE_3_4, "overtake unchecked, as the thesis's behavior executor",
+        _styles("rightmost_assist/", f"{HIGHWAY_REPORT}/rightmost_assist"),
+        tests=(f"{HIGHWAY_REPORT}/rightmost_assist/style_ordering.md",),
         figures=(Figure("highway/report/rightmost_assist/table_3_4_bars.png",
                         "Table 3.4, overtake unchecked: our mean and 95% CI over training seeds per style"),),
     ),
     Section(
         TABLE_3_5, "default executor; comfort and aggressive fine-tuned from standard",
-        (Ours("Comfort", "highway/comfort-maneuver-curriculum", {"style": "comfort"}),
-         Ours("Standard", "highway/standard-maneuver", {"style": "standard"}, "the from-scratch standard agent"),
-         Ours("Aggressive", "highway/aggressive-maneuver-curriculum", {"style": "aggressive"})),
-        claims=("The curriculum aggressive agent collides much less than the one from scratch (11.9 vs 29.2%).",
-                "The curriculum comfort agent collides more and changes decision more often than the one "
-                "from scratch (1.0 vs 0.5%, 6.22 vs 3.61)."),
+        (_highway("Comfort", "comfort-maneuver-curriculum"),
+         _highway("Standard", "standard-maneuver", "the from-scratch standard agent"),
+         _highway("Aggressive", "aggressive-maneuver-curriculum")),
+        tests=(f"{HIGHWAY_REPORT}/table_3_5_claims.md",),
     ),
     Section(
         TABLE_4_3, "the garage's DRL agents (toolkit parking --layout garage), not trained at the thesis's budgets",
         (),
-        claims=("Ten training lots through the two-stage curriculum park better than one lot (94 vs 50%).",
-                "Without the curriculum the ten-lot agent does not learn (0% after 80M steps, §4.1.1's text)."),
+        claims=(Untestable("Ten training lots through the two-stage curriculum park better than one lot (94 vs 50%).",
+                           "the garage's DRL agents are not trained (no committed run)"),
+                Untestable("Without the curriculum the ten-lot agent does not learn (0% after 80M steps, §4.1.1's "
+                           "text).", "the garage's DRL agents are not trained (no committed run)")),
         note="The garage env, its curriculum and the test table run (docs/findings.md, \"Garage and obstacle "
              "layouts\"); only 0.1M-step pilots were trained. The camera agent (--observation camera) is built, "
              "not trained.",
     ),
     Section(
         TABLE_4_4, "Hybrid A* in the garage (toolkit plan, 1000 test episodes); the DRL agent not trained yet",
-        (_planner("Hybrid A*", "garage-cell0.25", "garage", "25 cm cells, as the thesis"),
+        (_planner("Hybrid A*", PLANNER_CLAIM_RUNS[TABLE_4_4.number][0], "garage", "25 cm cells, as the thesis"),
          _planner(None, "garage-cell0.5", "garage", "0.5 m cells"),
-         _planner(None, "garage-cell1.2", "garage", "1.2 m cells")),
-        claims=("The DRL agent reaches the target more often than Hybrid A* (94 vs 85%) with 25% fewer gear "
-                "inversions.",
-                "With 1.2 m cells Hybrid A* plans in almost 0.2 s but reaches the target in 21% (§4.1.1's text)."),
+         _planner(None, PLANNER_CLAIM_RUNS[TABLE_4_4.number][1], "garage", "1.2 m cells")),
+        tests=(f"{HYBRID_ASTAR}/report/table_4_4_claims.md",),
+        claims=(Untestable("The DRL agent reaches the target more often than Hybrid A* (94 vs 85%) with 25% fewer "
+                           "gear inversions.", _NO_DRL),),
         figures=(Figure(f"{HYBRID_ASTAR}/figures/garage/figures/episode1000000.png",
                         "Hybrid A* in the garage (25 cm cells), the first test episode: the plan dotted, the driven "
                         "path solid (reverse dashed), the car's footprints"),),
@@ -255,11 +294,10 @@ SECTIONS: tuple[Section, ...] = (
     Section(
         TABLE_4_6, "Hybrid A* at the final obstacle level, 6 obstacles (toolkit plan, 1000 test episodes); the DRL "
         "agent not trained yet",
-        (_planner("Hybrid A*", "obstacles6-cell0.5", "obstacles", "0.5 m cells, as the thesis"),
-         _planner(None, "obstacles6-cell1.2", "obstacles", "1.2 m cells")),
-        claims=("Hybrid A* slightly outperforms the DRL agent (99 vs 98%).",
-                "Cutting Hybrid A*'s time from 0.56 to 0.17 s with 1.2 m cells drops its success to 69% (§4.1.1's "
-                "text)."),
+        (_planner("Hybrid A*", PLANNER_CLAIM_RUNS[TABLE_4_6.number][0], "obstacles", "0.5 m cells, as the thesis"),
+         _planner(None, PLANNER_CLAIM_RUNS[TABLE_4_6.number][1], "obstacles", "1.2 m cells")),
+        tests=(f"{HYBRID_ASTAR}/report/table_4_6_claims.md",),
+        claims=(Untestable("Hybrid A* slightly outperforms the DRL agent (99 vs 98%).", _NO_DRL),),
         figures=(Figure(f"{HYBRID_ASTAR}/figures/obstacles/figures/episode1000000.png",
                         "Hybrid A* at obstacle level 6 (0.5 m cells), the first test episode"),),
         note="1000 episodes (the thesis: 100); our obstacle field is a reconstruction (docs/parking.md).",
@@ -271,9 +309,7 @@ SECTIONS: tuple[Section, ...] = (
     Section(
         TABLE_4_13, "this toolkit's parking recipe (10 km/h, 10 m lidar, route input, steering brake assist)",
         TABLE_4_13_OURS,
-        claims=("The baseline parks in 97% of perpendicular episodes.",
-                "The baseline falters on the other layouts (skewed 63%, parallel 2%).",
-                "Fine-tuning on a layout restores it (skewed 99%, parallel 95%)."),
+        tests=(f"{TABLE_4_13_RUNS}/report/claims.md",),
         figures=tuple(Figure(f"{TABLE_4_13_RUNS}/report/fig_4_14_headline-seed{s}_seed{s}.png",
                              f"Fig. 4.14: success and collision rate over the seed-{s} agent's dense-lot "
                              "fine-tune (its last 4M of 10M steps)") for s in PARKING_SEEDS),
@@ -281,12 +317,10 @@ SECTIONS: tuple[Section, ...] = (
              "See docs/findings.md for the recipe, none of which is in the thesis.",
     ),
     Section(
-        TABLE_5_1, "victim: the overtake-unchecked standard agent, 2 training seeds",
-        (*(Ours(r, "adversarial/table_5_1", {"victim": r}) for r in TABLE_5_1.rows),
-         Ours(None, "adversarial/table_5_1", {"victim": "Re-trained vs re-attack"}, "Re-trained vs re-attack")),
-        claims=("The adversary raises the victim's collisions by an order of magnitude (1.4 to 14.7%).",
-                "Re-training against the adversary lowers them (14.7 to 6.5%).",
-                "The re-trained victim without the adversary stays safe (0.2%)."),
+        TABLE_5_1, "victim: the overtake-unchecked standard agent, one per training seed",
+        (*(_table_5_1(r, r) for r in TABLE_5_1.rows),
+         _table_5_1(None, "Re-trained vs re-attack", "Re-trained vs re-attack")),
+        tests=(f"{TABLE_5_1_RUN}/report/claims.md",),
         figures=(Figure("adversarial/table_5_1/report/figures/space_time_seed1000000.png",
                         "An adversarial episode: the cars' lanes and positions over time"),),
     ),
@@ -294,7 +328,7 @@ SECTIONS: tuple[Section, ...] = (
         TABLE_5_2, _RAFT_SETTING,
         (_raft(TABLE_5_2, V0_ROWS[TABLE_5_2.number], f"V before re-training {_V0}"),
          *(_raft(TABLE_5_2, row) for row in TABLE_5_2.rows if row != V0_ROWS[TABLE_5_2.number])),
-        tests=(f"{RAFT}/report/claims.md",),
+        tests=(f"{RAFT}/report/{RAFT_CLAIMS_FILES[TABLE_5_2.number]}",),
         note="The re-trained victims' fine-tunes stopped at their first window (V0 is above the 70% rule), so they "
              "are nearly V0: the claim's test here cannot show a difference; see the raft-retrain section.",
     ),
@@ -302,12 +336,11 @@ SECTIONS: tuple[Section, ...] = (
         TABLE_5_3, _RAFT_SETTING,
         (_raft(TABLE_5_3, V0_ROWS[TABLE_5_3.number], f"V alone {_V0}"),
          *(_raft(TABLE_5_3, row) for row in TABLE_5_3.rows if row != V0_ROWS[TABLE_5_3.number])),
-        claims=("Both adversaries break V (96.98% to 9.21% and 31.43% success).",),
+        tests=(f"{RAFT}/report/{RAFT_CLAIMS_FILES[TABLE_5_3.number]}",),
     ),
     Section(
         TABLE_5_4, _RAFT_SETTING, tuple(_raft(TABLE_5_4, row) for row in TABLE_5_4.rows),
-        claims=("The proposed adversary blocks far less than the baseline one (T_block 1.43 vs 11.87) and still "
-                "hits V in 59.44% of episodes.",),
+        tests=(f"{RAFT}/report/{RAFT_CLAIMS_FILES[TABLE_5_4.number]}",),
     ),
     Section(
         TABLE_5_3, _RAFT_1M_SETTING,
@@ -317,10 +350,11 @@ SECTIONS: tuple[Section, ...] = (
     Section(
         TABLE_5_4, _RAFT_1M_SETTING,
         tuple(_raft(TABLE_5_4, row, folder=RAFT_1M) for row in _RAFT_1M_ADVERSARIES),
+        tests=(f"{RAFT_1M}/report/{RAFT_CLAIMS_FILES[TABLE_5_4.number]}",),
     ),
     Section(
         TABLE_5_5, _RAFT_SETTING, tuple(_raft(TABLE_5_5, w) for w in TABLE_5_5.rows),
-        claims=("From ω = 2 on the adversary hardly hits V (CR_V 1.03%, 0.52%).",),
+        tests=(f"{RAFT}/report/{RAFT_CLAIMS_FILES[TABLE_5_5.number]}",),
     ),
     _guard_seeds_5_2("off"),
     _guard_seeds_5_2("on"),
