@@ -81,6 +81,15 @@ def test_a_ctrl_c_reaching_a_worker_leaves_it_serving():
     assert all(p.exitcode == 0 for p in venv.processes)
 
 
+def test_close_after_a_step_cut_short_between_two_groups_replies_does_not_hang():
+    venv = WorkerGroupVecEnv([_build] * 2, n_workers=2)
+    venv.reset()
+    venv.step_async(np.zeros((2, *venv.action_space.shape), dtype=np.float32))
+    venv.remotes[0].recv()  # Ctrl-C lands here: the first group's reply taken, the second's still in its pipe
+    venv.close()
+    assert all(p.exitcode == 0 for p in venv.processes)
+
+
 def test_more_workers_than_envs_is_refused():
     with pytest.raises(ToolkitError, match="env workers"):
         make_vec_env(ENV_ID, {}, n_envs=2, seed=0, env_workers=3)

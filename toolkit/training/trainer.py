@@ -28,7 +28,7 @@ from toolkit.training.callbacks import EpisodeStatsCallback, LogStdCap, Progress
 from toolkit.training.camera import policy_for
 from toolkit.training.config import PPOConfig
 from toolkit.training.guard import SimulatorErrorGuard
-from toolkit.training.vec_env import WorkerGroupVecEnv
+from toolkit.training.vec_env import WORKER_EXIT_TIMEOUT_S, WorkerGroupVecEnv
 from toolkit.training.widen import load_widened
 from toolkit.workers import start_forkserver
 
@@ -36,8 +36,6 @@ MODEL_FILE = "model.zip"
 CHECKPOINT_DIR = "checkpoints"
 ENV_PACKAGES = {"toolkit": "toolkit.highway", "parking": "parking"}  # env id namespace -> registering module
 _CHECKPOINT = re.compile(r"ppo_(\d+)_steps\.zip$")
-# A worker closes its simulator in well under a second; one still running this long after the close request is stuck.
-WORKER_EXIT_TIMEOUT_S = 10.0
 
 
 @dataclass(frozen=True)

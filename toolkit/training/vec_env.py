@@ -12,6 +12,7 @@ mid-message and leaves the learner an ``EOFError`` on top of the ``KeyboardInter
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
 import signal
 from collections.abc import Callable, Sequence
@@ -28,6 +29,9 @@ from stable_baselines3.common.vec_env.base_vec_env import (
     VecEnvObs,
     VecEnvStepReturn,
 )
+
+# A worker closes its envs in well under a second; one still running this long after the close request is stuck.
+WORKER_EXIT_TIMEOUT_S = 10.0
 
 
 def _worker(remote: Any, parent_remote: Any, env_fns: CloudpickleWrapper) -> None:
@@ -65,7 +69,6 @@ def _worker(remote: Any, parent_remote: Any, env_fns: CloudpickleWrapper) -> Non
             remote.send((envs.observation_space, envs.action_space))
         elif cmd == "close":
             envs.close()
-            remote.send(None)
             remote.close()
             break
         else:
@@ -127,24 +130,23 @@ class WorkerGroupVecEnv(VecEnv):
         return _concat(obs, self.observation_space)
 
     def close(self) -> None:
+        """Ask each worker to close and reap it. Nothing is read: after a Ctrl-C between two groups' replies, one
+        reply is taken already and another waits in its pipe, so reading would hang; the worker reads the close
+        request after its reply either way. One not gone after ``WORKER_EXIT_TIMEOUT_S`` is terminated."""
         if self.closed:
             return
         self.closed = True
         for remote in self.remotes:
-            try:
-                if self.waiting:  # a step interrupted by Ctrl-C: take its answer first
-                    remote.recv()
+            with contextlib.suppress(OSError):  # that worker is gone already
                 remote.send(("close", None))
-                remote.recv()
-            except (EOFError, BrokenPipeError, ConnectionResetError):
-                pass  # that worker is gone already
         for process in self.processes:
-            process.join(timeout=5)
+            process.join(WORKER_EXIT_TIMEOUT_S)
             if process.is_alive():
                 process.terminate()
                 process.join()
         for remote in self.remotes:
             remote.close()
+        self.waiting = False
 
     # ---------------------------------------------------------------------------------- per-env calls
     def _calls(self, cmd: str, indices: VecEnvIndices, *data: Any) -> list[Any]:
