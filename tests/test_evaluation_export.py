@@ -215,6 +215,14 @@ def test_export_refuses_a_folder_or_another_device_and_leaves_it(run_dir, tmp_pa
     assert not list(tmp_path.glob("*.tmp"))
 
 
+def test_an_unwritable_out_is_one_line_and_leaves_no_temporary_file(run_dir, capsys):
+    # /proc takes no new files, for root either (a folder's mode bits do not stop root)
+    assert main(["export", str(run_dir), "--out", "/proc/episodes.csv"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("toolkit: error: cannot write /proc/episodes.csv") and len(err.splitlines()) == 1
+    assert not os.path.exists("/proc/episodes.csv.tmp")
+
+
 def test_export_to_dev_stdout_writes_into_the_stream_and_keeps_the_link(run_dir, tmp_path):
 
     command = [sys.executable, "-m", "toolkit.cli", "export", str(run_dir), "--out", "/dev/stdout"]

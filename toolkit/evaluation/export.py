@@ -58,10 +58,15 @@ def export_table(episodes: pd.DataFrame, fmt: str, out: str | os.PathLike[str]) 
             raise ToolkitError(f"cannot write {path}: {error}") from None
         return None
     target = path.resolve()  # a link to a file: the file is replaced, the link kept
-    target.parent.mkdir(parents=True, exist_ok=True)
     tmp = target.with_name(target.name + ".tmp")
-    tmp.write_bytes(_encode(episodes, fmt))
-    tmp.replace(target)  # never leave a half-written export behind
+    data = _encode(episodes, fmt)
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        tmp.write_bytes(data)
+        tmp.replace(target)  # never leave a half-written export behind
+    except OSError as error:
+        tmp.unlink(missing_ok=True)
+        raise ToolkitError(f"cannot write {path}: {error.strerror or error}") from None
     return path
 
 
