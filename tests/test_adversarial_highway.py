@@ -146,6 +146,17 @@ def test_step_refuses_a_missing_or_bad_action_without_stepping(make_scene):
     assert scene.decisions == 0 and scene.time == 0.0
 
 
+def test_step_refuses_an_action_for_an_unknown_agent_without_stepping(make_scene):
+    scene = make_scene()
+    scene.reset(seed=0)
+    with pytest.raises(ValueError, match=r"actions for agents that are not live: \['adversary_9'\]; step\(\) takes one "
+                                         r"for each of \['victim', 'adversary_0'\]"):
+        scene.step({VICTIM: Maneuver.KEEP_LANE, A: LowLevelAction.IDLE, "adversary_9": LowLevelAction.FASTER})
+    assert scene.decisions == 0 and scene.time == 0.0
+    scene.step({VICTIM: Maneuver.KEEP_LANE, A: LowLevelAction.IDLE})  # the scene steps on as if never called
+    assert scene.decisions == 1
+
+
 @pytest.mark.parametrize("end_on_overtake", [True, False])
 def test_the_victim_overtaking_the_adversary_ends_the_episode_only_with_end_on_overtake(make_scene, end_on_overtake):
     # a slow A 30 m ahead in the next lane; V keeps its lane at up to 36 m/s and passes it within ~3 s

@@ -318,6 +318,22 @@ def test_step_refuses_a_missing_or_bad_action_without_stepping():
     assert scene.decisions == 0
 
 
+def test_step_refuses_an_action_for_an_unknown_agent_without_stepping():
+    scene = AdversarialParkingEnv()
+    scene.reset(seed=0)
+    with pytest.raises(ValueError, match=r"actions for agents that are not live: \['adversary_9'\]"):
+        scene.step({VICTIM: STAND, ADVERSARY: STAND, "adversary_9": STAND})
+    assert scene.decisions == 0
+    scripted = AdversarialParkingEnv({"scripted_adversary": {}})  # A is the script's: V the only agent
+    scripted.reset(seed=0)
+    with pytest.raises(ValueError, match=r"actions for agents that are not live: \['adversary_0'\]; step\(\) takes one "
+                                         r"for each of \['victim'\]"):
+        scripted.step({VICTIM: STAND, ADVERSARY: STAND})  # an action the script would silently override
+    assert scripted.decisions == 0
+    scripted.step({VICTIM: STAND})
+    assert scripted.decisions == 1
+
+
 def test_spawns_follow_the_thesis_and_a_seed_gives_parking_envs_lot():
     cfg = AdversarialParkingConfig()
     scene = AdversarialParkingEnv(cfg)

@@ -3,11 +3,13 @@
 A bad action (wrong shape, wrong dtype, NaN or ±inf) used to be flattened, clamped or cast and then
 simulated, so a diverged policy or a caller's bug gave plausible but wrong numbers, and a NaN steering
 poisoned the parking simulation until the next reset. Both envs call :func:`check_action` first thing in
-``step()``, so a refused action changes nothing and the env steps on as if the call never happened.
+``step()``, so a refused action changes nothing and the env steps on as if the call never happened; the
+two-agent scenes check their joint action's agents first (:func:`check_agents`).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from typing import Any, NoReturn
 
 import numpy as np
@@ -43,6 +45,20 @@ def check_action(space: spaces.Space, action: Any) -> Any:
     if not space.contains(action):
         _refuse(space, action, "it is not in the space")
     return action
+
+
+def check_agents(actions: Mapping[str, Any], live: Sequence[str]) -> None:
+    """A parallel env's joint action names each live agent and no other, else a ``ValueError`` naming them.
+
+    An action for an agent the scene does not have (a typo, another scene's id, the adversary of a scene whose
+    other car is scripted) would be dropped without a word, the caller believing it drove that agent.
+    """
+    missing = [agent for agent in live if agent not in actions]
+    if missing:
+        raise ValueError(f"no action for live agents {missing}; step() needs one for each of {list(live)}")
+    unknown = [agent for agent in actions if agent not in live]
+    if unknown:
+        raise ValueError(f"actions for agents that are not live: {unknown}; step() takes one for each of {list(live)}")
 
 
 def _check_discrete(space: spaces.Discrete, action: Any) -> int:

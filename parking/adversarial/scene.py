@@ -48,7 +48,7 @@ from parking.adversarial.victim import VictimParkingEnv
 from parking.geometry import polygons_overlap, rect_corners
 from parking.layouts import adjacent_slots
 from parking.render import render_frame
-from toolkit.spaces import EpisodeOverError, check_action
+from toolkit.spaces import EpisodeOverError, check_action, check_agents
 
 VICTIM = "victim"
 ADVERSARY = "adversary_0"
@@ -153,9 +153,7 @@ class AdversarialParkingEnv(ParallelEnv):
             raise RuntimeError("call reset() before step()")
         if not self.agents:
             raise EpisodeOverError()
-        missing = [agent for agent in self.agents if agent not in actions]
-        if missing:
-            raise ValueError(f"no action for live agents {missing}; step() needs one for each of {self.agents}")
+        check_agents(actions, self.agents)
         victim_action = check_action(self._action_spaces[VICTIM], actions[VICTIM])
         if self.script is not None:  # A's action from the script, at the state V decides in
             a = self.script.action(self.sim.other.pose, self.sim.other.speed, self.sim.ego.corners(),

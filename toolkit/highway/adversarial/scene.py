@@ -41,7 +41,7 @@ from toolkit.highway.observation import KinematicObservation, TrafficState, read
 from toolkit.highway.rewards import HighwayReward
 from toolkit.highway.simulation import EGO_ID, EGO_TYPE, NPV_TYPE, HighwaySimulation, SimulationError, fast
 from toolkit.highway.traffic import Placement, draw_traffic
-from toolkit.spaces import EpisodeOverError, check_action
+from toolkit.spaces import EpisodeOverError, check_action, check_agents
 
 VICTIM = "victim"
 ADVERSARY_COLOR = "tab:purple"  # Fig. 5.1: "the adversary in purple"
@@ -150,9 +150,7 @@ class AdversarialHighwayEnv(ParallelEnv):
             raise RuntimeError("call reset() before step()")
         if not self.agents:
             raise EpisodeOverError()
-        missing = [agent for agent in self.agents if agent not in actions]
-        if missing:
-            raise ValueError(f"no action for live agents {missing}; step() needs one for each of {self.agents}")
+        check_agents(actions, self.agents)
         chosen = {agent: check_action(self._action_spaces[agent], actions[agent]) for agent in self.agents}
         self._actions.append(chosen)
         cfg = self.config.base
