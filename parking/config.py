@@ -20,6 +20,7 @@ from parking.layouts import LAYOUT_NAMES as LAYOUT_NAMES  # re-exported: the reg
 from parking.layouts import LAYOUTS, LayoutRules
 from parking.layouts import layout as lookup_layout
 from parking.vehicle import VehicleConfig
+from toolkit.config_values import updated
 
 OBSERVATION_MODES: tuple[str, ...] = ("thesis", "ego_frame")
 
@@ -337,6 +338,12 @@ class ParkingEnvConfig:
         if "layout" in changes and "rules" not in changes:
             changes["rules"] = None
         return dataclasses.replace(self, **changes)
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> ParkingEnvConfig:
+        """From plain (JSON) values, e.g. a run's recorded ``env`` settings (``toolkit.config_values.resolved``):
+        the sections as mappings (a partial one keeps the layout's defaults), the phases as a list of them."""
+        return updated(cls(**{key: values[key] for key in ("layout",) if key in values}), values)
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> ParkingEnvConfig:
         """A copy with dotted-path overrides, e.g. ``{"lidar.n_rays": 36, "obs.mode": "ego_frame"}``; a curriculum

@@ -50,6 +50,7 @@ from parking.obstacles import (
     field_geometry,
     sample_obstacle_scene,
 )
+from toolkit.config_values import updated
 from toolkit.spaces import EpisodeOverError, check_action
 
 SCENE_NAMES: tuple[str, ...] = ("garage", "obstacles")
@@ -176,6 +177,12 @@ class SceneEnvConfig:
             raise ParkingConfigError("obs.path_ahead and obs.assist_hold are not available in the §4.1 scenes")
         assert self.phase is not None
         check_phase(self.phase, len(self.phases))
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> SceneEnvConfig:
+        """From plain (JSON) values, e.g. a run's recorded ``env`` settings (``toolkit.config_values.resolved``):
+        the sections as mappings (a partial one keeps the scene's defaults), the camera as its fields."""
+        return updated(cls(**{key: values[key] for key in ("scene", "level") if key in values}), values)
 
     def with_overrides(self, overrides: Mapping[str, Any]) -> SceneEnvConfig:
         """A copy with dotted overrides (``{"reward.c3": -1.0, "phase": 1}``); unknown keys are refused."""

@@ -127,7 +127,10 @@ class AdversarialParkingConfig:
     scripted_adversary: Mapping[str, Any] | None = None
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "victim", dict(self.victim))
+        # tuples as lists, the JSON form run.json records (V's with_overrides reads both alike): a recorded scene
+        # loads back equal
+        object.__setattr__(self, "victim", {key: list(value) if isinstance(value, tuple) else value
+                                            for key, value in self.victim.items()})
         if self.scripted_adversary is not None:  # every value recorded, the defaults too
             object.__setattr__(self, "scripted_adversary",
                                dataclasses.asdict(LeaveSlotConfig.from_dict(self.scripted_adversary)))

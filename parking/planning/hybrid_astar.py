@@ -37,6 +37,7 @@ import functools
 import heapq
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -48,6 +49,7 @@ from parking.geometry import wrap_angle
 from parking.goal_window import GoalWindow
 from parking.guidance import grid_distances
 from parking.planning.reeds_shepp import RSPath, candidates, sample, sample_batch, scalar_candidates
+from toolkit.config_values import from_resolved
 
 
 @dataclass(frozen=True)
@@ -102,6 +104,11 @@ class HybridAStarConfig:
     # Beyond it the holonomic term alone (the two agree within a few metres there).
     rs_table_half_width_m: float = 16.0
     rs_table_resolution_m: float = 0.5
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> HybridAStarConfig:
+        """From plain (JSON) values, e.g. ``toolkit plan``'s recorded ``planner`` settings; unknown keys refused."""
+        return from_resolved(cls, values)
 
 
 @dataclass

@@ -15,7 +15,6 @@ kernel if the process dies), so a second writer is refused instead of interleavi
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import fcntl
 import json
 import os
@@ -24,9 +23,10 @@ from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
+from toolkit.config_values import REPO as REPO  # re-exported: the settings' paths are relative to it
+from toolkit.config_values import resolved as resolved  # re-exported: how every run records its configs
 from toolkit.errors import ToolkitError
 
-REPO = Path(__file__).resolve().parents[2]
 RUN_FILE = "run.json"
 LOCK_FILE = ".lock"
 COMPACTED = "episodes.parquet"  # toolkit.evaluation.compact: a finished run, its chunks merged
@@ -121,19 +121,6 @@ def differences(recorded: Mapping[str, Any], settings: Mapping[str, Any], *, res
             first[top] = key
     both_set = sorted(first, key=lambda top: flat_old.get(first[top]) is None or flat_new.get(first[top]) is None)
     return [f"{first[t]}: {_show(flat_old.get(first[t]))} -> {_show(flat_new.get(first[t]))}" for t in both_set]
-
-
-def resolved(config: Any) -> dict[str, Any]:
-    """A config dataclass as plain JSON values; paths inside the repository relative to it, so a moved
-    checkout (or another machine) holds the same settings."""
-    return json.loads(json.dumps(dataclasses.asdict(config), default=_relative))
-
-
-def _relative(value: Any) -> str:
-    if isinstance(value, Path):
-        with contextlib.suppress(ValueError):
-            return str(value.resolve().relative_to(REPO))
-    return str(value)
 
 
 def write_json(path: Path, value: Mapping[str, Any]) -> None:

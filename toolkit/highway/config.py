@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields, is_dataclass, replace
+from dataclasses import dataclass, field, is_dataclass, replace
 from pathlib import Path
 from typing import Any, Literal, get_args
 
+from toolkit.config_values import field_types, typed
 from toolkit.errors import ToolkitError
 
 SUMO_NETS = Path(__file__).resolve().parents[2] / "sumo_nets"
@@ -239,7 +240,8 @@ class HighwayConfig:
 
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> HighwayConfig:
-        """Build from plain (e.g. JSON) values, refusing unknown keys with a clear message."""
+        """Build from plain (e.g. JSON) values: overrides of the defaults, or a run's recorded settings (a
+        relative path is the repository's, as run.json records it); unknown keys are refused with a clear message."""
         return _update(cls(), values)
 
     def with_updates(self, **values: Any) -> HighwayConfig:
@@ -247,19 +249,18 @@ class HighwayConfig:
 
 
 def _update(obj: Any, values: dict[str, Any]) -> Any:
-    known = {f.name: f for f in fields(obj)}
+    """``obj`` with ``values``: a section given as a mapping updates ``obj``'s section (so a partial one keeps the
+    rest, e.g. the §5.1 scene's traffic), any other value becomes its field's type (``config_values.typed``)."""
+    known = field_types(type(obj))
     changes: dict[str, Any] = {}
     for key, value in values.items():
         if key not in known:
             raise ToolkitError(f"unknown config key {key!r} for {type(obj).__name__}; known: {', '.join(known)}")
         current = getattr(obj, key)
         if is_dataclass(current) and isinstance(value, dict):
-            value = _update(current, value)
-        elif key == "reward_weights" and isinstance(value, dict):
-            value = RewardWeights(**value)
-        elif isinstance(current, tuple) and isinstance(value, list):
-            value = tuple(value)
-        changes[key] = value
+            changes[key] = _update(current, value)
+        else:
+            changes[key] = typed(known[key], value)
     if "style" in changes and "reward_weights" not in changes and isinstance(obj, HighwayConfig):
         changes["reward_weights"] = None
     return replace(obj, **changes)
