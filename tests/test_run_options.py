@@ -164,3 +164,84 @@ def test_a_setting_added_after_a_folder_was_written_differs_only_when_on():
     assert differences(recorded, {"experiment": "adversarial-parking", "n_envs": 8, "reattack": True}) == [
         "reattack: unset -> true"]
     assert differences(recorded, {"experiment": "adversarial-parking", "n_envs": 4}) == ["n_envs: 8 -> 4"]
+
+
+# --model takes the settings the model's own run recorded (its <out>/run.json beside <out>/seed<k>/model.zip); the
+# committed runs are the record-holding models, read only.
+AGGRESSIVE = REPO / "results/highway/aggressive-maneuver/seed{seed}/model.zip"  # legacy run.json: style aggressive
+ASSISTED = REPO / "results/highway/rightmost_assist/comfort-maneuver/seed0/model.zip"  # comfort, env overrides
+LOW_LEVEL = REPO / "results/highway/standard-low-level/seed0/model.zip"
+ROUTE = REPO / "results/parking/table_4_13/route-seed1/seed1/model.zip"  # ego_frame observation, route overrides
+
+
+def recorded_field(model: Path, name: str) -> Any:
+    return json.loads((model.parents[1] / "run.json").read_text())[name]
+
+
+def refused_line(argv: list[str], monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> str:
+    """The one error line ``toolkit <argv>`` is refused with (runners stubbed: nothing runs if it is not)."""
+    for module, name in RUNNERS:
+        monkeypatch.setattr(module, name, lambda run: pytest.fail(f"ran {run}"))
+    capsys.readouterr()
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("toolkit: error: ") and err.count("\n") == 1, err
+    return err
+
+
+def test_a_model_is_evaluated_with_the_style_actions_and_overrides_its_run_recorded(monkeypatch):
+    run = cli_run(["highway", "--model", str(AGGRESSIVE), "--seed", "0", "1"], monkeypatch)
+    assert (run.style, run.actions, run.env_overrides) == ("aggressive", "maneuver", {})
+    assert run.settings()["env"]["style"] == "aggressive" and run.out_dir.name == "aggressive-maneuver-loaded"
+    run = cli_run(["highway", "--model", str(ASSISTED)], monkeypatch)
+    assert (run.style, run.env_overrides) == ("comfort", {"ego": {"lane_change_assist": "rightmost"}})
+    assert cli_run(["highway", "--model", str(LOW_LEVEL)], monkeypatch).actions == "low-level"
+    # --set on top of the recorded overrides; a --config replaces them, as it replaces any command's default
+    run = cli_run(["highway", "--model", str(ASSISTED), "--set", "traffic.npv_count=[12, 14]"], monkeypatch)
+    assert run.env_overrides == {"ego": {"lane_change_assist": "rightmost"}, "traffic": {"npv_count": [12, 14]}}
+    run = cli_run(["highway", "--model", str(ASSISTED), "--config", '{"traffic": {"npv_count": [12, 14]}}'],
+                  monkeypatch)
+    assert (run.style, run.env_overrides) == ("comfort", {"traffic": {"npv_count": [12, 14]}})
+    run = cli_run(["highway", "--model", str(AGGRESSIVE), "--style", "aggressive"], monkeypatch)  # as recorded
+    assert run.style == "aggressive"
+
+
+def test_a_parking_model_is_evaluated_with_the_observation_and_overrides_its_run_recorded(monkeypatch):
+    run = cli_run(["parking", "--model", str(ROUTE), "--eval-layouts", "skewed"], monkeypatch)
+    assert (run.layout, run.observation_mode, run.eval_layouts) == ("perpendicular", "ego_frame", ("skewed",))
+    assert run.env_overrides == recorded_field(ROUTE, "env_overrides") and run.env_overrides
+    assert run.env_config().lidar.range_m == 10.0
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["highway", "--model", str(AGGRESSIVE), "--style", "standard"],
+     "--style standard contradicts the model's run record"),
+    (["highway", "--model", str(LOW_LEVEL), "--actions", "maneuver"], "trained with actions 'low-level'"),
+    (["parking", "--model", str(ROUTE), "--observation", "thesis"], "trained with observation 'ego_frame'"),
+    (["parking", "--model", str(ROUTE), "--layout", "skewed"], "--layout skewed contradicts the model's run record"),
+])
+def test_a_setting_given_against_the_models_run_record_is_refused(argv, message, monkeypatch, capsys):
+    err = refused_line(argv, monkeypatch, capsys)
+    assert message in err and "drop --" in err
+
+
+def test_a_model_without_a_run_record_keeps_the_defaults(monkeypatch, tmp_path):
+    model = tmp_path / "seed0" / "model.zip"  # a seed folder whose parent holds no run.json
+    model.parent.mkdir()
+    shutil.copy(str(AGGRESSIVE).format(seed=0), model)
+    shutil.copy(model, tmp_path / "model.zip")  # no seed folder at all
+    for path in (model, tmp_path / "model.zip"):
+        run = cli_run(["highway", "--model", str(path)], monkeypatch)
+        assert (run.style, run.actions, run.env_overrides) == ("standard", "maneuver", {})
+    assert cli_run(["parking", "--model", str(model)], monkeypatch).observation_mode == "thesis"
+
+
+def test_the_evaluation_of_a_model_files_its_rows_under_its_recorded_style(tmp_path):
+    out = tmp_path / "eval"
+    assert cli.main(["highway", "--model", str(AGGRESSIVE).format(seed=0), "--eval-episodes", "2", "--n-envs", "1",
+                     "--out", str(out), "--no-progress"]) == 0
+    rows = pd.read_csv(out / "seed0" / "eval" / "chunk000" / "episodes.csv")
+    assert len(rows) == 2 and set(rows["style"]) == {"aggressive"}
+    assert "Aggressive" in (out / "table.md").read_text()
+    record = json.loads((out / "run.json").read_text())
+    assert record["style"] == "aggressive" and record["executor"]["overtake_sides"] == "both"  # its own executor

@@ -25,6 +25,11 @@ if TYPE_CHECKING:
     from toolkit.presets import Overrides
 
 EXIT_BAD_INPUT = 2
+# How --model fills the options it is evaluated with (toolkit.experiments.model_record).
+AS_RECORDED = ("with --model: as the model's run recorded it (the run.json of the folder it was trained in), "
+               "refused if given otherwise; a model without that record: the default")
+RECORDED_CONFIG = "with --model: the overrides its run recorded, if it has that record; --set applies on top of either"
+
 
 
 class _Help(argparse.ArgumentDefaultsHelpFormatter):
@@ -153,12 +158,14 @@ def build_parser() -> argparse.ArgumentParser:
         description="Train (or load with --model) a PPO agent of a driving style on the SUMO highway, "
         "evaluate it and write per-episode and aggregated tables (Table 3.4) under the run folder.",
     )
-    hw.add_argument("--style", default="standard", help="comfort, standard or aggressive (Table 3.3; default standard)")
-    hw.add_argument("--actions", default="maneuver", choices=["maneuver", "low-level"],
-                    help="maneuver-level (Discrete 3) or low-level (Discrete 5) actions (default maneuver)")
+    hw.add_argument("--style", help=f"comfort, standard or aggressive (Table 3.3; default standard; {AS_RECORDED})")
+    hw.add_argument("--actions", choices=["maneuver", "low-level"],
+                    help="maneuver-level (Discrete 3) or low-level (Discrete 5) actions (default maneuver; "
+                    f"{AS_RECORDED})")
     hw.add_argument("--config", nargs="+", metavar="SOURCE",
                     help='env config overrides, layered in order (later wins): preset names (e.g. rightmost-assist), '
-                    'JSON files or inline JSON, e.g. \'{"traffic": {"npv_count": [10, 15]}}\'')
+                    'JSON files or inline JSON, e.g. \'{"traffic": {"npv_count": [10, 15]}}\' (default: none; '
+                    f'{RECORDED_CONFIG})')
     _add_common(hw, default_n_envs=4, timesteps="200000 from scratch, 100000 fine-tuning (§3.2)")
 
     pk = sub.add_parser(
@@ -168,9 +175,9 @@ def build_parser() -> argparse.ArgumentParser:
         "fine-tune another layout's agent with --from-model, or load one with --model), evaluate it and "
         "write per-episode and success-rate tables (Table 4.13) under the run folder.",
     )
-    pk.add_argument("--layout", default="perpendicular",
-                    help="perpendicular, skewed or parallel (default perpendicular); or §4.1's Unity scenes: "
-                    "garage or obstacles")
+    pk.add_argument("--layout",
+                    help="the training layout: perpendicular, skewed or parallel, or §4.1's Unity scenes: garage or "
+                    f"obstacles (default perpendicular; {AS_RECORDED})")
     pk.add_argument("--level", type=int, metavar="N",
                     help="obstacles: Table 4.5's level by its number of obstacles, 0, 1, 3, 4, 5 or 6 (default 6); "
                     "the curriculum climbs the levels up to N, --no-curriculum trains at N from the start")
@@ -178,9 +185,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="garage: train on one lot only (§4.1.1 subexperiment 1), test on all 10")
     pk.add_argument("--eval-layouts", nargs="+", metavar="LAYOUT",
                     help="layouts to evaluate on (default: the training layout; 'all' for Table 4.13's baseline row)")
-    pk.add_argument("--observation", default="thesis", choices=["thesis", "ego_frame", "camera"],
+    pk.add_argument("--observation", choices=["thesis", "ego_frame", "camera"],
                     help="Table 4.12's world-frame observation, the target pose in the ego frame, or (garage and "
-                    "obstacles) §4.1.1's camera: an 84x84 top-down image and 8 state values, a CNN policy")
+                    "obstacles) §4.1.1's camera: an 84x84 top-down image and 8 state values, a CNN policy (default "
+                    f"thesis; {AS_RECORDED})")
     pk.add_argument("--no-curriculum", action="store_true", help="train in the final phase from the start")
     pk.add_argument("--stochastic-when-held", action="store_true",
                     help="evaluate with the most likely action, but sample (seeded per episode) each decision "
@@ -191,7 +199,7 @@ def build_parser() -> argparse.ArgumentParser:
     pk.add_argument("--config", nargs="+", metavar="SOURCE",
                     help='env config overrides (dotted keys), layered in order (later wins): preset or recipe names '
                     '(e.g. low-speed lidar10, perpendicular-headline), JSON files or inline JSON, e.g. '
-                    '\'{"lidar.n_rays": 36}\'')
+                    f'\'{{"lidar.n_rays": 36}}\' (default: none; {RECORDED_CONFIG})')
     pk.add_argument("--net", default="512,512", metavar="W,W", help="MLP hidden sizes (default 512,512, §4.2.1)")
     from toolkit.experiments.demos import DEFAULT_BC_EPOCHS
 
@@ -455,11 +463,12 @@ def _highway(args: argparse.Namespace) -> int:
     from toolkit.experiments.options import EVAL_BASE_SEED, EVAL_EPISODES
     from toolkit.training.config import PPOConfig
 
-    resolved = _overrides(args, "highway")
+    chosen, env_base = _as_trained(args, "highway", {"style": "--style", "actions": "--actions"})
+    resolved = _overrides(args, "highway", env_base)
     overrides = resolved.env
     ppo = PPOConfig().with_overrides(resolved.ppo) if resolved.ppo else PPOConfig()
     run = HighwayRun(
-        style=args.style, actions=args.actions, timesteps=args.timesteps, seeds=tuple(args.seed),
+        **_given(**chosen), timesteps=args.timesteps, seeds=tuple(args.seed),
         n_envs=args.n_envs, eval_episodes=EVAL_EPISODES if args.eval_episodes is None else args.eval_episodes,
         model=args.model, from_model=args.from_model, out=args.out, resume=args.resume,
         progress=not args.no_progress, env_overrides=overrides, ray=args.ray, deterministic=not args.stochastic,
@@ -484,16 +493,18 @@ def _parking(args: argparse.Namespace) -> int:
     if not net or min(net) < 1:
         raise ToolkitError(f"--net layer widths must be positive, got {args.net!r}")
     ppo = replace(THESIS_PPO, net_arch=net)
-    resolved = _overrides(args, "parking")
+    chosen, env_base = _as_trained(args, "parking", {"layout": "--layout", "observation": "--observation"})
+    resolved = _overrides(args, "parking", env_base)
     if resolved.ppo:
         ppo = ppo.with_overrides(resolved.ppo)
     eval_layouts = tuple(LAYOUTS if args.eval_layouts == ["all"] else args.eval_layouts or ())
     run = ParkingRun(
-        layout=args.layout, timesteps=args.timesteps, seeds=tuple(args.seed), n_envs=args.n_envs,
+        **_given(layout=chosen["layout"], observation_mode=chosen["observation"]), timesteps=args.timesteps,
+        seeds=tuple(args.seed), n_envs=args.n_envs,
         eval_episodes=EVAL_EPISODES if args.eval_episodes is None else args.eval_episodes,
         eval_layouts=eval_layouts, model=args.model, from_model=args.from_model, out=args.out,
         resume=args.resume, progress=not args.no_progress, ray=args.ray, curriculum=not args.no_curriculum,
-        observation_mode=args.observation, ppo=ppo,
+        ppo=ppo,
         env_overrides=resolved.env, deterministic=not args.stochastic,
         sample_when_held=args.stochastic_when_held, std_scale=args.std_scale,
         eval_seed=EVAL_BASE_SEED if args.eval_seed is None else args.eval_seed,
@@ -587,6 +598,25 @@ def _adversarial_dynamic(args: argparse.Namespace) -> int:
     run_dynamic_test(run)
     _print_run(run.out_dir)
     return 0
+
+
+def _as_trained(args: argparse.Namespace, experiment: str,
+                options: dict[str, str]) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    """The settings ``options`` names (setting: its CLI option) as given, else, with --model, as the model's run
+    recorded them (``toolkit.experiments.model_record``); and its recorded env overrides, the default of --config
+    (None: the command's own)."""
+    given = {name: getattr(args, name) for name in options}
+    if args.model is None:
+        return given, None
+    from toolkit.experiments.model_record import recorded_settings, settled
+
+    recorded = recorded_settings(args.model, args.seed, experiment, (*options, "env_overrides"))
+    return settled(given, recorded, options, args.model), recorded.get("env_overrides")
+
+
+def _given(**values: Any) -> dict[str, Any]:
+    """The options given (not None); the others take the run's defaults."""
+    return {name: value for name, value in values.items() if value is not None}
 
 
 def _print_run(tables: Path) -> None:
