@@ -31,7 +31,6 @@ AS_RECORDED = ("with --model: as the model's run recorded it (the run.json of th
 RECORDED_CONFIG = "with --model: the overrides its run recorded, if it has that record; --set applies on top of either"
 
 
-
 class _Help(argparse.ArgumentDefaultsHelpFormatter):
     """Help texts end with their default (where the text does not give it already)."""
 
