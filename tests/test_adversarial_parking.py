@@ -689,7 +689,7 @@ def test_table_5_2s_claim_is_tested_over_the_phase_2_seeds():
     assert verdict({"raft": [0.98, 0.97, 0.99], "baseline": [0.90, 0.91, 0.89]}) == "holds"
     assert verdict({"raft": [0.90, 0.91, 0.89], "baseline": [0.98, 0.97, 0.99]}) == "reversed"
     assert verdict({"raft": [0.95, 0.90, 0.99], "baseline": [0.94, 0.93, 0.92]}) == "same direction, not significant"
-    assert verdict({"raft": [0.98], "baseline": [0.90]}) == "needs 2 seeds a side"
+    assert verdict({"raft": [0.98], "baseline": [0.90]}) == "inconclusive: fewer than 2 values a side"
     assert verdict({"raft": [0.98, 0.97]}) is None  # no victim re-trained against -R_V: nothing to compare
     table = claims({"raft": [0.98, 0.97, 0.99], "baseline": [0.90, 0.91, 0.89]})
-    assert "| 98.00 (3) | 90.00 (3) | +8.00 |" in table and "| 97.15 vs 93.36 |" in table
+    assert "| 98.00 (3) | 90.00 (3) | +8.00 [+6.26, ∞) |" in table and "| 97.15 vs 93.36 |" in table

@@ -37,3 +37,15 @@ def test_the_cell_size_claims_are_tested_over_each_runs_episodes(tmp_path: Path)
     with pytest.raises(ToolkitError, match="no planner runs under"):
         build_plan_report(tmp_path / "report", tmp_path / "again")  # no planner run there: nothing written
     assert not (tmp_path / "again").exists()
+
+
+def test_toolkit_report_plan_writes_the_claims_or_refuses_with_one_line(tmp_path: Path, capsys) -> None:
+    from toolkit.cli import main
+
+    for name in PLANNER_CLAIM_RUNS["4.6"]:
+        _planner_run(tmp_path, name, successes=50, plan_s=0.040)
+    assert main(["report", "plan", "--results", str(tmp_path)]) == 0  # default --out: <results>/report
+    assert capsys.readouterr().out.split() == [str(tmp_path / "report" / "table_4_6_claims.md")]
+    assert main(["report", "plan", "--results", str(tmp_path / "report")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("toolkit: error: no planner runs under") and len(err.strip().splitlines()) == 1

@@ -5,7 +5,7 @@ import pytest
 
 from toolkit.cli import main
 
-EXPERIMENTS = [[], ["highway"], ["parking"], ["adversarial"], ["raft"]]
+EXPERIMENTS = [[], ["highway"], ["parking"], ["adversarial"], ["raft"], ["plan"]]
 # What each experiment says an empty results folder lacks.
 EMPTY_MESSAGES = {
     "": "nothing to report under",
@@ -13,6 +13,7 @@ EMPTY_MESSAGES = {
     "parking": "no finished parking runs under",
     "adversarial": "no run.json in",
     "raft": "no run folder of `toolkit adversarial parking`",
+    "plan": "no planner runs under",
 }
 
 

@@ -315,14 +315,16 @@ def build_parser() -> argparse.ArgumentParser:
                     "RUN/export/episodes.<format>)")
 
     rp = sub.add_parser("report", help="assemble the thesis tables and figures from finished run folders")
-    rp.add_argument("experiment", nargs="?", choices=["highway", "parking", "adversarial", "raft"],
+    rp.add_argument("experiment", nargs="?", choices=["highway", "parking", "adversarial", "raft", "plan"],
                     help="which chapter's runs to assemble (adversarial: one adversarial highway run folder's "
                     "avoidability of collisions and episode figures; raft: Tables 5.2-5.5 from the adversarial "
-                    "parking run folders under --results); none: REPORT.md and report.html of every thesis "
+                    "parking run folders under --results; plan: Tables 4.4 and 4.6's cell-size claims from the "
+                    "Hybrid A* runs); none: REPORT.md and report.html of every thesis "
                     "table from the committed files under --results (default results)")
     rp.add_argument("--results", type=Path, metavar="DIR",
                     help="folder holding the run folders (default results/<experiment>, results/parking/table_4_13, "
-                    "results/adversarial/table_5_1 or results/adversarial/raft; or results)")
+                    "results/adversarial/table_5_1, results/adversarial/raft or results/parking/hybrid_astar; or "
+                    "results)")
     rp.add_argument("--out", type=Path, metavar="DIR",
                     help="where to write (default <results>/report, or <results> without an experiment)")
     rp.add_argument("--figures", action="store_true", help="raft: also Fig. 5.5, the trajectories and a GIF of "
@@ -439,13 +441,16 @@ def _dispatch(args: argparse.Namespace) -> int:
         from toolkit.experiments.adversarial_highway import build_adversarial_report
         from toolkit.experiments.highway_report import build_highway_report
         from toolkit.experiments.parking_report import build_parking_report
+        from toolkit.experiments.plan_report import build_plan_report
         from toolkit.experiments.raft_report import build_raft_report
 
         build = {"highway": build_highway_report, "parking": build_parking_report,
-                 "adversarial": build_adversarial_report, "raft": build_raft_report}[args.experiment]
+                 "adversarial": build_adversarial_report, "raft": build_raft_report,
+                 "plan": build_plan_report}[args.experiment]
         default = {"adversarial": Path("results") / "adversarial" / "table_5_1",
                    "raft": Path("results") / "adversarial" / "raft",
-                   "parking": Path("results") / "parking" / "table_4_13"}
+                   "parking": Path("results") / "parking" / "table_4_13",
+                   "plan": Path("results") / "parking" / "hybrid_astar"}
         results = args.results or default.get(args.experiment, Path("results") / args.experiment)
         if args.figures:
             if args.experiment != "raft":

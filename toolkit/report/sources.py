@@ -136,6 +136,7 @@ TABLE_4_13_OURS: tuple[Ours, ...] = (
 # obstacle level, 1000 episodes each; the DRL rows need §4.1's trainings (not run at the thesis's budgets).
 HYBRID_ASTAR = "parking/hybrid_astar"
 _NO_DRL = "the DRL agent is not trained (no committed run)"
+_NO_GARAGE_DRL = "the garage's DRL agents are not trained (no committed run)"
 # The planner runs (in HYBRID_ASTAR) whose cell sizes the claims of Tables 4.4 and 4.6 compare: the thesis's, 1.2 m.
 PLANNER_CLAIM_RUNS = {TABLE_4_4.number: ("garage-cell0.25", "garage-cell1.2"),
                       TABLE_4_6.number: ("obstacles6-cell0.5", "obstacles6-cell1.2")}
@@ -270,9 +271,9 @@ SECTIONS: tuple[Section, ...] = (
         TABLE_4_3, "the garage's DRL agents (toolkit parking --layout garage), not trained at the thesis's budgets",
         (),
         claims=(Untestable("Ten training lots through the two-stage curriculum park better than one lot (94 vs 50%).",
-                           "the garage's DRL agents are not trained (no committed run)"),
+                           _NO_GARAGE_DRL),
                 Untestable("Without the curriculum the ten-lot agent does not learn (0% after 80M steps, §4.1.1's "
-                           "text).", "the garage's DRL agents are not trained (no committed run)")),
+                           "text).", _NO_GARAGE_DRL)),
         note="The garage env, its curriculum and the test table run (docs/findings.md, \"Garage and obstacle "
              "layouts\"); only 0.1M-step pilots were trained. The camera agent (--observation camera) is built, "
              "not trained.",
