@@ -114,7 +114,7 @@ def _add_common(p: argparse.ArgumentParser, *, default_n_envs: int, timesteps: s
 
 def _add_checkpoint_every(p: argparse.ArgumentParser) -> None:
     """``--checkpoint-every``, named the same in every training command."""
-    from toolkit.experiments.options import CHECKPOINT_EVERY
+    from toolkit.training.trainer import CHECKPOINT_EVERY
 
     p.add_argument("--checkpoint-every", type=int, default=CHECKPOINT_EVERY, metavar="N",
                    help="training steps between checkpoints, rounded up to whole PPO rollouts; checkpoints fall "

@@ -31,11 +31,10 @@ from stable_baselines3.common.callbacks import BaseCallback
 
 from toolkit.adversarial.guard import ForgettingGuard, GuardSpec
 from toolkit.errors import ToolkitError
-from toolkit.experiments.options import CHECKPOINT_EVERY
 from toolkit.runinfo import git_commit
 from toolkit.training import PPOConfig, train
 from toolkit.training.callbacks import EpisodeStatsCallback
-from toolkit.training.trainer import whole_rollouts
+from toolkit.training.trainer import CHECKPOINT_EVERY, whole_rollouts
 
 PHASE_FILE = "phase.json"
 GUARD_FILE = "guard.json"  # the forgetting guard's checks as they are made (toolkit.adversarial.guard)

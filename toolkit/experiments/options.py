@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from toolkit.errors import ToolkitError
+from toolkit.training.trainer import CHECKPOINT_EVERY
 
 if TYPE_CHECKING:  # SB3 loads with it: the subclasses import it for their defaults
     from toolkit.training.config import PPOConfig
@@ -25,9 +26,6 @@ if TYPE_CHECKING:  # SB3 loads with it: the subclasses import it for their defau
 EVAL_CHUNK = 100  # episodes per evaluation chunk: fixed seed ranges, so a resume never repeats one
 EVAL_BASE_SEED = 1_000_000  # the standard evaluation episodes' first seed; training seeds never reach it
 EVAL_EPISODES = 1000  # Tables 3.4/3.5, 4.13 and 5.1: 1,000 test episodes per agent
-# Steps between training checkpoints, rounded up to whole rollouts (highway's 4096: 20,480): a kill loses at most
-# this much training, about 16 s of highway training (1,253 steps/s, results/benchmarks/training.json).
-CHECKPOINT_EVERY = 20_000
 
 
 def check_seeds(seeds: Sequence[int], option: str = "--seed") -> None:

@@ -22,7 +22,6 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
 from toolkit.errors import ToolkitError
-from toolkit.experiments.options import CHECKPOINT_EVERY
 from toolkit.progress import on_terminal
 from toolkit.training.callbacks import EpisodeStatsCallback, LogStdCap, ProgressLog, PrunedCheckpoints
 from toolkit.training.camera import policy_for
@@ -36,6 +35,9 @@ MODEL_FILE = "model.zip"
 CHECKPOINT_DIR = "checkpoints"
 ENV_PACKAGES = {"toolkit": "toolkit.highway", "parking": "parking"}  # env id namespace -> registering module
 _CHECKPOINT = re.compile(r"ppo_(\d+)_steps\.zip$")
+# Steps between training checkpoints, rounded up to whole rollouts (highway's 4096: 20,480): a kill loses at most
+# this much training, about 16 s of highway training (1,253 steps/s, results/benchmarks/training.json).
+CHECKPOINT_EVERY = 20_000
 
 
 @dataclass(frozen=True)
