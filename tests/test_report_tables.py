@@ -59,7 +59,10 @@ def test_table_5_1_says_which_interval_each_row_uses(collected):
     (result,) = [r for r in collected if r.section.table is TABLE_5_1]
     cells = {(row.thesis_row or row.label, cell.column.metric): cell for row in result.rows for cell in row.cells}
     assert cells["Baseline vs A", "collided_pct"].over.endswith("seeds (wilson, seed-clustered)")
-    assert cells["Re-trained vs re-attack", "episode_length_s"].over.endswith("seeds (t, clipped to [0, 60])")
+    # over the 3 seeds, the baseline victim's episodes (59.4 s) give a t interval past the 60 s cap; the re-attack's
+    # (42.5 s) one inside it
+    assert cells["Baseline", "episode_length_s"].over == "3 seeds (t, clipped to [0, 60])"
+    assert cells["Re-trained vs re-attack", "episode_length_s"].over == "3 seeds (t)"
 
 
 def _markdown_headers(text: str) -> list[list[str]]:

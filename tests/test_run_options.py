@@ -32,7 +32,7 @@ FOLDERS = (
     "results/parking/table_4_13/route-seed1",  # from scratch, --config, --seed 1
     "results/parking/table_4_13/headline-seed2",  # the RAFT victim's fine-tune: --config, --ppo, --from-model, --resume
     "results/parking/table_4_13/headline-seed1-stochastic-eval",  # --model --stochastic
-    "results/adversarial/table_5_1",  # --config --reattack, two seeds
+    "results/adversarial/table_5_1",  # --config --reattack, three seeds
     "results/adversarial/table_5_1_default_executor",
 )
 

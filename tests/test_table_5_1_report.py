@@ -1,13 +1,20 @@
-"""Table 5.1's report: its intervals inside each quantity's range over few seeds, and its claims tested over the
-training seeds (2 now, 3 once the third pre-registered seed is run: the same code)."""
+"""Table 5.1's report: its intervals inside each quantity's range over few seeds, its claims tested over the
+training seeds, and the committed run holding every pre-registered seed."""
+
+import json
+from pathlib import Path
 
 import pandas as pd
 
+from toolkit import reproduce
 from toolkit.evaluation import HighwayEpisodeMetrics
+from toolkit.evaluation.compact import read_compacted_episodes
 from toolkit.experiments.adversarial_highway import COLUMNS, claims_5_1, tabulate
 from toolkit.highway.adversarial.metrics import AdversaryEpisodeMetrics
 
 EPISODE_S = 60.0  # the scene's episode cap (HighwayConfig.episode_duration)
+COMMITTED = Path(__file__).resolve().parents[1] / "results" / "adversarial" / "table_5_1"
+PREREGISTERED_SEEDS = (0, 1, 2)  # docs/findings.md, Table 5.1, "Settings, fixed before the runs"
 
 
 def episodes(collisions: dict[str, list[int]], n: int = 100) -> pd.DataFrame:
@@ -64,3 +71,17 @@ def test_the_claims_are_tested_over_the_training_seeds():
     one = claims_5_1(episodes({c: [10] for c in COLUMNS[:4]}))
     assert set(verdicts(one).values()) == {"inconclusive: fewer than 2 values a side"}
     assert claims_5_1(episodes({"Baseline": [1, 2]})) is None  # no column to compare it with: no claim tested
+
+
+def test_the_committed_table_holds_every_preregistered_seed():
+    record = json.loads((COMMITTED / "run.json").read_text())
+    assert record["training_seeds"] == list(PREREGISTERED_SEEDS)
+    assert sorted(record["settings"]["victim_sha256"]) == [str(s) for s in PREREGISTERED_SEEDS]
+    assert sorted(record["phases"]) == [str(s) for s in PREREGISTERED_SEEDS]
+    per_cell = read_compacted_episodes(COMMITTED).groupby(["training_seed", "victim"]).size()
+    assert sorted(per_cell.index.get_level_values("training_seed").unique()) == list(PREREGISTERED_SEEDS)
+    assert len(per_cell) == len(PREREGISTERED_SEEDS) * len(COLUMNS)
+    assert set(per_cell) == {record["eval_episodes_per_seed_and_column"]}
+    report = pd.read_csv(COMMITTED / "report" / "aggregated.csv")  # what REPORT.md's Table 5.1 reads
+    assert set(report.loc[report["level"] == "seeds", "n"]) == {len(PREREGISTERED_SEEDS)}
+    assert reproduce.VICTIM_SEEDS_5_1 == PREREGISTERED_SEEDS  # toolkit reproduce table-5.1 reruns these seeds

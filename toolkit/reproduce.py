@@ -38,7 +38,7 @@ PARKING_BUDGET = 10_000_000  # the issue's 10M-step budget per parking agent
 ROUTE_STEPS = 6_000_000  # the route stage; the headline fine-tune takes the rest of the budget
 ODD_STEPS = 1_000_000  # skewed/parallel fine-tunes (results/parking/table_4_13/skewed-seed2/run.json)
 PARKING_OPTIONS = {"observation": "ego_frame", "net": "64,64"}  # every committed recipe's
-VICTIM_SEEDS_5_1 = (0, 1)  # Table 5.1's 2 training seeds (results/adversarial/table_5_1/run.json)
+VICTIM_SEEDS_5_1 = (0, 1, 2)  # Table 5.1's 3 training seeds (results/adversarial/table_5_1/run.json)
 # RAFT, docs/findings.md "RAFT for parking, Pre-registration": 200k steps per phase, one cycle, 1,000 episodes per
 # cell and seed; Table 5.4's four rewards on seeds 0-2 at omega 1, Table 5.5's other omegas on seed 0 (pre-registered)
 # and seeds 1-2 (run after it).
@@ -322,7 +322,7 @@ def experiments() -> dict[str, Experiment]:
                    tuple(_plan_figure(layout, "0.25" if layout == "garage" else "0.5")
                          for layout in ("perpendicular", "skewed", "parallel", "garage", "obstacles"))),
         Experiment("table-5.1", "Table 5.1",
-                   "the overtake-unchecked standard victim (seeds 0, 1) attacked, hardened and re-attacked (§5.1)",
+                   "the overtake-unchecked standard victim (seeds 0-2) attacked, hardened and re-attacked (§5.1)",
                    (rightmost, Run("adversarial highway", f"{ROOT_TOKEN}/adversarial/table_5_1",
                                    {"victim": f"{ROOT_TOKEN}/highway/rightmost_assist/standard-maneuver/"
                                               f"seed{SEED_TOKEN}/model.zip", "reattack": True},
