@@ -104,7 +104,9 @@ def main() -> None:
     parser.add_argument("--ppo", nargs="+")
     parser.add_argument("--phase", type=int, default=1, help="curriculum phase (parking; default 1)")
     parser.add_argument("--n-envs", type=int, default=8)
-    parser.add_argument("--workers", type=int, nargs="+", default=[2], help="worker-process counts to try")
+    parser.add_argument("--workers", type=int, nargs="+", default=[2],
+                        help="worker-process counts to try (0: none; libsumo holds one simulation per process, so the "
+                        "highway's envs take one process each: --env highway --workers 0)")
     parser.add_argument("--timesteps", type=int, default=65_536)
     parser.add_argument("--raw-steps", type=int, default=20_000)
     parser.add_argument("--rounds", type=int, default=2)
@@ -114,12 +116,12 @@ def main() -> None:
     if args.env == "parking":
         env_id, env_kwargs, ppo = parking_setup(args)
         modes = {"in process": {"in_process": True},
-                 **{f"{w} workers": {"env_workers": w} for w in args.workers}}
+                 **{f"{w} workers": {"env_workers": w} for w in args.workers if w}}
     else:
         from toolkit.highway import ENV_ID
 
         env_id, env_kwargs, ppo = ENV_ID, {}, PPOConfig()
-        modes = {f"{args.n_envs} subprocesses": {}, **{f"{w} workers": {"env_workers": w} for w in args.workers}}
+        modes = {f"{args.n_envs} subprocesses": {}}
     runs: dict[str, list[Measurement]] = {"raw env": [], **{m: [] for m in modes}}
     for _ in range(args.rounds):
         runs["raw env"].append(raw_rate(env_id, env_kwargs, args.raw_steps))
