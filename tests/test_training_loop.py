@@ -52,8 +52,11 @@ def test_ctrl_c_inside_a_rollout_ends_cleanly_with_exit_130_and_no_process_left(
     command = [sys.executable, "-m", "toolkit.cli", "highway", "--timesteps", str(256 * 4096), "--n-envs", "2",
                "--ppo", json.dumps(ppo), "--eval-episodes", "0", "--out", str(out)]
     # its own session: the signal goes to its whole process group, as a terminal's Ctrl-C does
+    # SIGINT at its default, as in a shell's foreground job: a suite started in the background (nohup, a CI
+    # runner) has it ignored, and a child would inherit that and rightly never see the Ctrl-C
     process = subprocess.Popen(command, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                               start_new_session=True)
+                               start_new_session=True,
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.monotonic() + 180
         log = out / "seed0" / "training_episodes.csv"  # its rows reach the file at a rollout's end: the next begins
