@@ -24,6 +24,7 @@ from pathlib import Path
 
 from toolkit.errors import ToolkitError
 from toolkit.experiments.options import check_seeds
+from toolkit.progress import duration
 from toolkit.runinfo import recorded_wall_time
 
 ROOT = Path("runs") / "reproduce"
@@ -397,19 +398,10 @@ def _expected(record_file: Path, trains: int) -> Expected:
         return Expected(None, f"expected: no record ({record_file})")
     recorded = len(record.get("training_seeds") or [0])  # a plan or a dynamic test: one run, no training seed
     if recorded == trains:
-        return Expected(seconds, f"expected {_duration(seconds)} ({record_file})")
+        return Expected(seconds, f"expected {duration(seconds)} ({record_file})")
     seconds *= trains / recorded
-    return Expected(seconds, f"expected {_duration(seconds)} ({record_file}, scaled from its {recorded} seeds to "
+    return Expected(seconds, f"expected {duration(seconds)} ({record_file}, scaled from its {recorded} seeds to "
                              f"{trains})")
-
-
-def _duration(seconds: float) -> str:
-    """Seconds, minutes or hours, as a person plans by them."""
-    if seconds < 90:
-        return f"{seconds:.0f} s"
-    if seconds < 90 * 60:
-        return f"{seconds / 60:.0f} min"
-    return f"{seconds / 3600:.1f} h"
 
 
 def add_parser(sub: argparse._SubParsersAction, formatter: type[argparse.HelpFormatter]) -> None:
@@ -441,7 +433,7 @@ def main_reproduce(args: argparse.Namespace) -> int:
         for argv, wall in zip(commands, expected, strict=True):
             print(f"{command_line(argv)}  # {wall.note}")
         unknown = sum(wall.seconds is None for wall in expected)
-        total = _duration(sum(wall.seconds or 0.0 for wall in expected))
+        total = duration(sum(wall.seconds or 0.0 for wall in expected))
         print(f"# expected in all: {total}" + (f", and {unknown} command{'s' * (unknown > 1)} with no record"
                                                if unknown else ""))
         return 0

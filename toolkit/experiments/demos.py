@@ -233,7 +233,7 @@ def record_demos(run: DemoRun) -> dict[str, Any]:
 def add_demos_parser(sub: Any, formatter: type, add_set: Any) -> None:
     """The ``toolkit demos`` subcommand (registered by ``toolkit.cli``, which gives its ``--set``)."""
     p = sub.add_parser(
-        "demos", formatter_class=formatter, allow_abbrev=False,
+        "demos", formatter_class=formatter,
         help="record Hybrid A* parking episodes as demonstrations for behaviour cloning (--from-demos)",
         description="Drive seeded parking episodes with the Hybrid A* planner and its path follower in the env "
         "toolkit parking trains and tests in (same --layout, --observation, --config, --set, --level) and write "

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
 import importlib
 import math
 import re
@@ -27,7 +26,7 @@ from toolkit.training.callbacks import EpisodeStatsCallback, LogStdCap, Progress
 from toolkit.training.camera import policy_for
 from toolkit.training.config import PPOConfig
 from toolkit.training.guard import SimulatorErrorGuard
-from toolkit.training.vec_env import WORKER_EXIT_TIMEOUT_S, WorkerGroupVecEnv
+from toolkit.training.vec_env import WorkerGroupVecEnv, close_workers
 from toolkit.training.widen import load_widened
 from toolkit.workers import start_forkserver
 
@@ -137,27 +136,14 @@ def check_model_fits(model: PPO, env: gym.Env, path: Path, appended_inputs: int 
 
 
 def close_vec_env(venv: VecEnv) -> None:
-    """Close ``venv`` and reap its worker processes, also when Ctrl-C cut a step short.
-
-    SB3's ``SubprocVecEnv.close`` first reads the reply of every worker to a step under way: after an interrupt
-    between two workers' replies it waits forever on the one already read. Here nothing is read: a worker's reply
-    is small and stays in its pipe while the worker goes on to read the close request and exit. One that has not
-    exited after ``WORKER_EXIT_TIMEOUT_S`` is terminated.
-    """
+    """Close ``venv`` and reap its worker processes, also when Ctrl-C cut a step short (SB3's
+    ``SubprocVecEnv.close`` would wait forever there: ``toolkit.training.vec_env.close_workers``)."""
     if not isinstance(venv, SubprocVecEnv):
         venv.close()
         return
-    if venv.closed:
-        return
-    for remote in venv.remotes:
-        with contextlib.suppress(OSError):  # a worker already gone cannot be asked
-            remote.send(("close", None))
-    for process in venv.processes:
-        process.join(WORKER_EXIT_TIMEOUT_S)
-        if process.is_alive():
-            process.terminate()
-            process.join()
-    venv.waiting, venv.closed = False, True
+    if not venv.closed:
+        close_workers(venv.remotes, venv.processes)
+        venv.waiting, venv.closed = False, True
 
 
 def whole_rollouts(timesteps: int, rollout_steps: int) -> int:

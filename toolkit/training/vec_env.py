@@ -75,6 +75,26 @@ def _worker(remote: Any, parent_remote: Any, env_fns: CloudpickleWrapper) -> Non
             raise ValueError(f"unknown command {cmd!r}")
 
 
+def close_workers(remotes: Sequence[Any], processes: Sequence[Any]) -> None:
+    """Ask each env worker to close and reap it, also when Ctrl-C cut a step short (this class's workers and
+    SB3's ``SubprocVecEnv``'s take the same ``("close", None)``).
+
+    Nothing is read: after an interrupt between two workers' replies one reply is taken already and another waits in
+    its pipe, so reading (as SB3's own close does) would hang; a worker reads the close request after its reply
+    either way. One not gone after ``WORKER_EXIT_TIMEOUT_S`` is terminated.
+    """
+    for remote in remotes:
+        with contextlib.suppress(OSError):  # a worker already gone cannot be asked
+            remote.send(("close", None))
+    for process in processes:
+        process.join(WORKER_EXIT_TIMEOUT_S)
+        if process.is_alive():
+            process.terminate()
+            process.join()
+    for remote in remotes:
+        remote.close()
+
+
 def _concat(parts: Sequence[VecEnvObs], space: spaces.Space) -> VecEnvObs:
     """The groups' stacked observations as one stack, in env order."""
     if isinstance(space, spaces.Dict):
@@ -130,23 +150,9 @@ class WorkerGroupVecEnv(VecEnv):
         return _concat(obs, self.observation_space)
 
     def close(self) -> None:
-        """Ask each worker to close and reap it. Nothing is read: after a Ctrl-C between two groups' replies, one
-        reply is taken already and another waits in its pipe, so reading would hang; the worker reads the close
-        request after its reply either way. One not gone after ``WORKER_EXIT_TIMEOUT_S`` is terminated."""
-        if self.closed:
-            return
-        self.closed = True
-        for remote in self.remotes:
-            with contextlib.suppress(OSError):  # that worker is gone already
-                remote.send(("close", None))
-        for process in self.processes:
-            process.join(WORKER_EXIT_TIMEOUT_S)
-            if process.is_alive():
-                process.terminate()
-                process.join()
-        for remote in self.remotes:
-            remote.close()
-        self.waiting = False
+        if not self.closed:
+            close_workers(self.remotes, self.processes)
+            self.waiting, self.closed = False, True
 
     # ---------------------------------------------------------------------------------- per-env calls
     def _calls(self, cmd: str, indices: VecEnvIndices, *data: Any) -> list[Any]:
