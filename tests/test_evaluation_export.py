@@ -9,6 +9,7 @@ import sys
 import threading
 
 import gymnasium as gym
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -131,6 +132,16 @@ def test_export_of_a_chunked_run_merges_in_memory_and_writes_only_its_output(chu
     table = pd.read_csv(written)
     assert sorted(zip(table["training_seed"], table["seed"], strict=True)) == [
         (0, 0), (0, 1), (0, 2), (1, 0), (1, 1), (1, 2)]  # every chunk's rows, once
+
+
+def test_chunks_merged_in_memory_keep_a_true_false_column_boolean_where_one_chunk_leaves_it_empty():
+    from toolkit.evaluation.episode_log import concat_episodes
+
+    empty = pd.DataFrame({"seed": [0], "collided": [np.nan]})  # a chunk whose episode recorded no value
+    filled = pd.DataFrame({"seed": [1, 2], "collided": pd.array([True, False], dtype="boolean")})
+    merged = concat_episodes([empty, filled])
+    assert str(merged["collided"].dtype) == "boolean"  # as one CSV of the chunks reads (read_episodes)
+    assert merged["collided"].isna().tolist() == [True, False, False]
 
 
 def test_export_to_dash_streams_the_csv_to_stdout_and_writes_no_file(chunked_run, tmp_path, monkeypatch, capsys):

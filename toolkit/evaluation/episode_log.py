@@ -136,13 +136,14 @@ def read_episodes(run_dir: str | os.PathLike[str]) -> pd.DataFrame:
 
 def concat_episodes(frames: Sequence[pd.DataFrame]) -> pd.DataFrame:
     """Chunks' rows as one table, typed as one CSV of them would read: a text column empty in some chunks (float
-    NaN there) and text in others stays text (pandas' ``str``), as parquet reads it back, not ``object``."""
+    NaN there) and text in others stays text (pandas' ``str``), as parquet reads it back, not ``object``; a
+    True/False column empty in some chunks stays ``boolean`` (``normalize_dtypes``)."""
     table = pd.concat(frames, ignore_index=True)
     for column in table.columns:
         values = table[column]
         if values.dtype == object and len(values.dropna()) and all(isinstance(v, str) for v in values.dropna()):
             table[column] = values.astype("str")
-    return table
+    return normalize_dtypes(table)
 
 
 def normalize_dtypes(df: pd.DataFrame) -> pd.DataFrame:
