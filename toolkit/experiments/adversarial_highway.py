@@ -303,8 +303,7 @@ def build_adversarial_report(results: Path, out: Path) -> list[Path]:
     if meta.get("experiment") != "adversarial-highway":
         raise ToolkitError(f"{results} is not an adversarial highway run (experiment {meta.get('experiment')!r})")
     scene = meta["settings"]["scene"]
-    # the resolved scene's V env as overrides; its SUMO files are the toolkit's own (stored repository-relative)
-    overrides = {"base": {k: v for k, v in scene["base"].items() if k not in ("net_file", "additional_files")}}
+    overrides = {"base": scene["base"]}  # the resolved scene's V env, its SUMO files repository-relative as recorded
     episodes = collect_episodes(results, "seed*/eval/*/chunk*")
     n_episodes = int(episodes.groupby(["training_seed", "victim"]).size().min())
     out.mkdir(parents=True, exist_ok=True)
